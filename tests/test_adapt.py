@@ -101,7 +101,7 @@ def test_cli_adapt_writes_json_csv_png_and_roundtrips(fronts_file, tmp_path):
     maps = AdaptationMaps.load(js)
     d = json.loads(js.read_text())
     assert d["provenance"]["results"].endswith("sweep.parquet") and d["provenance"]["version"]
-    tab = pd.read_csv(csv)
+    tab = pd.read_csv(csv, comment="#")
     assert list(tab.columns[:4]) == ["q", "qfdyn_fc_low", "qfdyn_Dc_low", "qfdyn_Dc_high"]
     np.testing.assert_allclose(tab["qfdyn_Dc_low"], maps.qfdyn(tab["q"].to_numpy())["Dc_low"], rtol=1e-12)
     assert png.stat().st_size > 15_000
@@ -111,7 +111,7 @@ def test_bad_input_gives_clear_errors(fronts_file, tmp_path):
     res = runner.invoke(app, ["adapt", str(fronts_file), "--model", "type1"])
     assert res.exit_code == 2 and "model 'type1' is not in the results" in res.output
     res = runner.invoke(app, ["adapt", str(fronts_file), "--model", "sa_force"])
-    assert res.exit_code == 2 and "is not in the results" in res.output
+    assert res.exit_code == 2 and "sa_force" in res.output
     res = runner.invoke(app, ["adapt", str(tmp_path / "none.parquet")])
     assert res.exit_code == 2 and "no such results file" in res.output
     fronts, meta = load_results(fronts_file)

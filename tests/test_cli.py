@@ -43,9 +43,10 @@ def test_simulate_config_override(cfg_file):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--model", "type9"], "unknown model kind 'type9'"),
+    (["--model", "type9"], "'type9' is not one of"),
     (["--model", "type2", "--set", "fc=1.0"], "takes no parameter 'fc'"),
-    (["--set", "simulation.dt=0.2"], "simulation.dt = 0.2 s is too large"),
+    (["--set", "simulation.dt=0.05"], "simulation.dt = 0.05 s is too large"),
+    (["--set", "simulation.dt=0.2"], "simulation.dt: must be less than or equal to 0.1"),
     (["--set", "simulation.dtt=0.2"], "simulation.dtt: unknown key; did you mean 'dt'?"),
     (["--set", "fc=abc", "--model", "standard"], "expected a number"),
 ])

@@ -124,7 +124,7 @@ def test_compare_cli_on_a_short_road(tmp_path):
     assert res.exit_code == 0, res.output
     for text in ("v_veh = 50 km/h", "| rms zc''_iso (m/s²) |", "benefit vs passive", "inside band", "type2", "sa_force"):
         assert text in res.output
-    long = pd.read_csv(prefix.with_name("t1.csv"))
+    long = pd.read_csv(prefix.with_name("t1.csv"), comment="#")
     assert set(long["controller"]) == {"passive", "standard", "type1", "type2", "sa_force"}
     assert (long["status"] == "ok").all()
     assert "### v_veh = 50 km/h" in prefix.with_name("t1.md").read_text()

@@ -57,7 +57,7 @@ def test_plot_carpet(quick_results, tmp_path, model):
 
 def test_plot_carpet_unknown_model(quick_results, tmp_path):
     res = runner.invoke(app, ["plot", "carpet", str(quick_results), "--model", "sa_force", "--out", str(tmp_path / "x.png")])
-    assert res.exit_code == 2 and "no ok points of model 'sa_force'" in res.output
+    assert res.exit_code == 2 and "'sa_force' is not one of" in res.output
 
 
 def test_plot_fronts_of_two_files(quick_results, tmp_path):

@@ -203,12 +203,9 @@ class AdaptationMaps:
                 "provenance": self.provenance}
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=2, default=float))
-        tmp.replace(path)
-        return path
+        from .storage import write_text_atomic
+
+        return write_text_atomic(path, json.dumps(self.to_dict(), indent=2, default=float))
 
     @classmethod
     def load(cls, path: str | Path) -> "AdaptationMaps":

@@ -1,34 +1,118 @@
 """Command-line interface (thin: parse, call the library, print).
 
-Exit codes: 0 ok, 2 bad input (one line naming the file, key or value), 1 internal error.
+Exit codes: 0 ok, 1 environment or internal error, 2 bad input (one line naming the file, key or
+value), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 """
 from __future__ import annotations
 
 import math
+import os
+import signal
 import sys
+import time
+from enum import Enum
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
-from .config import ConfigError, load_config
-from .models import MODEL_KINDS, ModelError
-from .storage import StorageError
+from . import __version__
+from .config import ConfigError, load_config, one_line
+from .models import LINEAR_KINDS, MODEL_KINDS, REFERENCE_MODELS, ModelError
+from .storage import StorageError, check_output, check_outputs
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
-                  help="Conflict diagrams for passive, frequency-selective and semi-active quarter cars.")
+HELP = f"suspsweep {__version__}: conflict diagrams for passive, frequency-selective and semi-active quarter cars."
+app = typer.Typer(no_args_is_help=True, help=HELP)
+
+ModelKind = Enum("ModelKind", {k: k for k in MODEL_KINDS}, type=str)
+ReferenceKind = Enum("ReferenceKind", {k: k for k in REFERENCE_MODELS if k != "passive"}, type=str)
+
+
+class Method(str, Enum):
+    rk4 = "rk4"
+    exact = "exact"
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"suspsweep {__version__}")
+        raise typer.Exit()
+
 
 @app.callback()
-def _root() -> None:
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, metavar="",
+                                       help="Print the version and exit.")) -> None:
     """Conflict diagrams for passive, frequency-selective and semi-active quarter cars."""
 
 
 BAD_INPUT = (ConfigError, ModelError, StorageError, ValueError)
 
 
+def _flag(name: str, help: str, *short: str):
+    return typer.Option(False, name, *short, help=help, metavar="")
+
+
+def _force():
+    return _flag("--force", "Replace existing output files.")
+
+
+def _quiet():
+    return _flag("--quiet", "No progress output.", "-q")
+
+
 def _fail(message: str, code: int = 2) -> None:
-    typer.echo(f"suspsweep: error: {message}", err=True)
+    typer.echo(f"suspsweep: error: {one_line(message, 400)}", err=True)
     raise typer.Exit(code)
+
+
+def _say(message: str, quiet: bool = False) -> None:
+    if not quiet:
+        typer.echo(message, err=True)
+
+
+class Progress:
+    """Progress of a long step on stderr: a rich bar on a terminal, a plain line every few seconds
+    otherwise, nothing with ``quiet``."""
+
+    def __init__(self, label: str, quiet: bool = False, every: float = 5.0):
+        self.label, self.quiet, self.every = label, quiet, every
+        self.bar = None
+        self.done = 0
+        self.total = 0
+        self._last = 0.0
+        self._t0 = time.monotonic()
+
+    def __enter__(self):
+        if not self.quiet and sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress as Bar, TextColumn, TimeRemainingColumn
+
+            self.bar = Bar(TextColumn(self.label), BarColumn(), MofNCompleteColumn(), TextColumn("ETA"),
+                           TimeRemainingColumn(), console=Console(stderr=True))
+            self.bar.__enter__()
+            self.task = self.bar.add_task(self.label, total=None)
+        return self
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+        return False
+
+    def __call__(self, done: int, total: int) -> None:
+        first = self.total == 0
+        self.done, self.total = done, total
+        if self.quiet:
+            return
+        if self.bar is not None:
+            self.bar.update(self.task, completed=done, total=total)
+            return
+        now = time.monotonic()
+        if first or done >= total or now - self._last >= self.every:
+            self._last = now
+            elapsed = now - self._t0
+            rate = done / elapsed if elapsed > 0 and done else 0.0
+            eta = f", ETA {(total - done) / rate:.0f} s" if rate and done < total else ""
+            typer.echo(f"{self.label}: {done}/{total} ({done / max(total, 1):.0%}){eta}", err=True)
 
 
 def _split_sets(sets: list[str]) -> tuple[list[str], dict[str, float]]:
@@ -61,82 +145,92 @@ def _print_metrics(title: str, metrics: dict, params: dict) -> None:
             typer.echo(f"  {k:<{width}}  {v}")
 
 
+def _written(paths: dict) -> None:
+    for what, p in paths.items():
+        typer.echo(f"{what}: {p}")
+
+
 @app.command()
 def simulate(
-    config: Path = typer.Argument(..., help="YAML config (vehicle, road, simulation)."),
-    model: str = typer.Option("passive", "--model", help=f"Model kind: {', '.join(MODEL_KINDS)}."),
+    config: Path = typer.Argument(..., help="YAML config (vehicle, road, simulation); - reads standard input."),
+    model: ModelKind = typer.Option("passive", "--model", help="Model kind."),
     set_: List[str] = typer.Option([], "--set", help="fc_low=0.8 (model parameter) or simulation.dt=0.0005 (config key)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the time series to this Parquet file."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Plot the time series (PNG/SVG/PDF)."),
+    force: bool = _force(),
 ) -> None:
     """Simulate one point and print its metrics."""
     from .simulate import simulate_one
 
+    kind = model.value
     try:
+        check_outputs([out, plot], force)
         overrides, params = _split_sets(set_)
         cfg = load_config(config, overrides)
-        result = simulate_one(cfg, model, params, record=out is not None or plot is not None)
+        result = simulate_one(cfg, kind, params, record=out is not None or plot is not None)
     except BAD_INPUT as exc:
         _fail(str(exc))
-    _print_metrics(f"{model} on {cfg.road.kind} road, {cfg.simulation.duration:g} s (after {cfg.simulation.t_settle:g} s settling):",
+    _print_metrics(f"{kind} on {cfg.road.kind} road, {cfg.simulation.duration:g} s (after {cfg.simulation.t_settle:g} s settling):",
                    result.metrics, result.params)
     if out is not None:
-        from .storage import write_parquet_atomic
-        from . import __version__
+        from .simulate import write_timeseries
 
-        meta = {"config": cfg.to_dict(), "version": __version__, "model": model, "params": result.params,
-                "metrics": result.metrics, "seed": getattr(cfg.road, "seed", None)}
-        write_parquet_atomic(result.timeseries, out, meta)
+        write_timeseries(cfg, result, out)
         typer.echo(f"time series: {out}")
     if plot is not None:
         from .plots import plot_timeseries
 
-        plot_timeseries(result.timeseries, plot, title=f"{model}: " + ", ".join(f"{k}={v:g}" for k, v in result.params.items()))
+        plot_timeseries(result.timeseries, plot, title=f"{kind}: " + ", ".join(f"{k}={v:g}" for k, v in result.params.items()))
         typer.echo(f"plot: {plot}")
 
 
-def _progress_bar():
-    """A rich progress bar on stderr (points done, points/s, ETA); silent when not a terminal."""
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+def _resume_command(config: Path, out: Optional[Path], sets: list[str]) -> str:
+    parts = ["suspsweep", "run", str(config), "--resume"]
+    if out is not None:
+        parts += ["--out", str(out)]
+    for s in sets:
+        parts += ["--set", s]
+    import shlex
 
-    console = Console(stderr=True)
-
-    class Rate(TextColumn):
-        def render(self, task):
-            speed = task.finished_speed or task.speed
-            return TextColumn.render(self, task) if speed is None else f"{speed:,.0f} points/s"
-
-    bar = Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), Rate(""), TextColumn("ETA"),
-                   TimeRemainingColumn(), console=console, disable=not console.is_terminal)
-    return bar
+    return " ".join(shlex.quote(p) for p in parts)
 
 
 @app.command()
 def run(
-    config: Path = typer.Argument(..., help="YAML sweep config."),
+    config: Path = typer.Argument(..., help="YAML sweep config; - reads standard input."),
     out: Optional[Path] = typer.Option(None, "--out", help="Results Parquet (default: the config's output)."),
     jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Worker processes (default: execution.jobs or all cores)."),
-    resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run: compute only the missing points."),
-    force: bool = typer.Option(False, "--force", help="Replace an existing output."),
+    resume: bool = _flag("--resume", "Continue an interrupted run: compute only the missing points."),
+    force: bool = _force(),
     set_: List[str] = typer.Option([], "--set", help="Override any config key: simulation.dt=0.0005."),
-    method: Optional[str] = typer.Option(None, "--method", help="rk4 or exact (overrides simulation.method)."),
+    method: Optional[Method] = typer.Option(None, "--method", help="Overrides simulation.method."),
+    quiet: bool = _quiet(),
 ) -> None:
     """Run every point of a sweep and write one results Parquet file."""
-    from .sweep import run_sweep_detailed, sweep_size
+    from .sweep import parts_dir, run_sweep_detailed, sweep_size
 
-    overrides = list(set_) + ([f"simulation.method={method}"] if method else [])
+    overrides = list(set_) + ([f"simulation.method={method.value}"] if method else [])
     try:
         cfg = load_config(config, overrides)
         target = out if out is not None else (cfg.resolve_path(cfg.output) if cfg.output else None)
         if target is None:
             _fail(f"{config}: output: no output path; give --out or set output in the config")
+        check_output(target, force or resume)
         size = sweep_size(cfg)
-        bar = _progress_bar()
-        with bar:
-            task = bar.add_task("sweep", total=size["total"])
-            res = run_sweep_detailed(cfg, out=target, jobs=jobs, resume=resume, force=force,
-                                     progress=lambda done, total: bar.update(task, completed=done))
+        n_jobs = jobs or cfg.execution.jobs or os.cpu_count()
+        _say(f"sweep: {size['total']} points (" + ", ".join(f"{k} {v}" for k, v in size.items() if k != "total")
+             + f"), {cfg.simulation.method}, {n_jobs} job{'s' if n_jobs != 1 else ''} -> {target}", quiet)
+        progress = Progress("sweep", quiet)
+        try:
+            with progress:
+                res = run_sweep_detailed(cfg, out=target, jobs=jobs, resume=resume, force=force, progress=progress)
+        except KeyboardInterrupt as exc:
+            code = 143 if isinstance(exc, Terminated) else 130
+            pdir = parts_dir(Path(target))
+            kept = progress.done if pdir.exists() else 0
+            typer.echo(f"suspsweep: {'terminated' if code == 143 else 'interrupted'}: {kept} of {size['total']} points "
+                       f"are kept in {pdir}; continue with: {_resume_command(config, out, overrides)}", err=True)
+            raise typer.Exit(code)
     except BAD_INPUT as exc:  # SweepError is a ValueError
         _fail(str(exc))
     counts = res.frame["status"].value_counts().to_dict()
@@ -147,7 +241,7 @@ def run(
 
 
 @app.command()
-def validate(config: Path = typer.Argument(..., help="YAML sweep config."),
+def validate(config: Path = typer.Argument(..., help="YAML sweep config; - reads standard input."),
              set_: List[str] = typer.Option([], "--set", help="Override any config key.")) -> None:
     """Check a config without running it; print the size of the sweep."""
     from .sweep import sweep_size
@@ -175,14 +269,16 @@ def pareto(
     y: str = typer.Option("zc_iso_rms", "--y", help="Second objective (minimised)."),
     by: str = typer.Option("model", "--by", help="One front per value of this column."),
     objective: List[str] = typer.Option([], "--objective", help="Further objectives, e.g. zcw_rms."),
-    feasible_only: bool = typer.Option(False, "--feasible-only", help="Drop points failing safety_ok or travel_ok."),
+    feasible_only: bool = _flag("--feasible-only", "Drop points failing safety_ok or travel_ok."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the front points to this Parquet file."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Plot the fronts (PNG/SVG/PDF)."),
+    force: bool = _force(),
 ) -> None:
     """Pareto fronts per model; prints comfort- and safety-optimal points and gains vs standard."""
     from .postprocess import format_summary, load_results, make_fronts, optimal_settings, summary_table, write_fronts
 
     try:
+        check_outputs([out, plot], force)
         df, meta = load_results(results)
         fronts, fmeta = make_fronts(df, meta, results, x=x, y=y, extra=objective, by=by, feasible_only=feasible_only)
     except BAD_INPUT as exc:
@@ -196,11 +292,11 @@ def pareto(
         write_fronts(fronts, fmeta, out)
         typer.echo(f"fronts: {out}")
     if plot is not None:
-        from .plots import plot_fronts
+        from .plots import plot_fronts, road_caption
 
         groups = dict(tuple(fronts.groupby(by, sort=False)))
         pts = dict(tuple(df.groupby(by, sort=False))) if by == "model" else None
-        plot_fronts(groups, plot, pts, x=x, y=y)
+        plot_fronts(groups, plot, pts, x=x, y=y, caption=road_caption(meta))
         typer.echo(f"plot: {plot}")
 
 
@@ -211,18 +307,24 @@ app.add_typer(plot_app, name="plot")
 @plot_app.command("carpet")
 def plot_carpet_cmd(
     results: Path = typer.Argument(..., help="Results Parquet of a sweep."),
-    model: str = typer.Option("type1", "--model", help="Model whose conflict diagram to draw."),
+    model: ReferenceKind = typer.Option("type1", "--model", help="Model whose conflict diagram to draw."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file (default: next to the results)."),
+    force: bool = _force(),
 ) -> None:
     """Conflict diagram of one model (first paper, Fig. 4 upper)."""
     from .pareto import pareto_fronts
-    from .plots import plot_carpet
-    from .postprocess import load_results
+    from .plots import plot_carpet, road_caption
+    from .postprocess import load_results, require_columns
 
+    kind = model.value
+    target = out or _default_png(results, f"carpet_{kind}")
     try:
-        df, _ = load_results(results)
-        front = pareto_fronts(df[df["model"] == model])
-        path = plot_carpet(df, model, out or _default_png(results, f"carpet_{model}"), front)
+        check_output(target, force)
+        df, meta = load_results(results)
+        require_columns(df, results, ["fc", "Dc"] if kind == "standard" else ["fc_low", "Dc_low", "Dc_high"],
+                        numeric=True, rows=df["model"] == kind)
+        front = pareto_fronts(df[df["model"] == kind])
+        path = plot_carpet(df, kind, target, front, caption=road_caption(meta))
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"plot: {path}")
@@ -233,16 +335,21 @@ def plot_fronts_cmd(
     results: List[Path] = typer.Argument(..., help="One or more results Parquet files."),
     model: List[str] = typer.Option([], "--model", help="Models to show (default: all)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file (default: next to the first results)."),
+    force: bool = _force(),
 ) -> None:
     """Fronts of several models or files overlaid (first paper, Fig. 4 lower)."""
     from .pareto import pareto_fronts
-    from .plots import plot_fronts
+    from .plots import plot_fronts, road_caption
     from .postprocess import load_results
 
     fronts, points = {}, {}
+    target = out or _default_png(results[0], "fronts")
+    caption = ""
     try:
+        check_output(target, force)
         for r in results:
-            df, _ = load_results(r)
+            df, meta = load_results(r)
+            caption = caption or road_caption(meta)
             for kind, g in df.groupby("model", sort=False):
                 if model and kind not in model:
                     continue
@@ -251,7 +358,7 @@ def plot_fronts_cmd(
                 points[label] = g
         if not fronts:
             _fail(f"{results[0]}: none of the models {', '.join(model)} in the results")
-        path = plot_fronts(fronts, out or _default_png(results[0], "fronts"), points)
+        path = plot_fronts(fronts, target, points, caption=caption)
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"plot: {path}")
@@ -264,14 +371,17 @@ def plot_freqresp_cmd(
     set_: List[str] = typer.Option([], "--set", help="MODEL.PARAM=VALUE, e.g. type2.fc_low=0.8 (one setting per model)."),
     f_max: float = typer.Option(30.0, "--f-max", help="Upper frequency [Hz]."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file."),
+    force: bool = _force(),
 ) -> None:
     """|H zg->zc''| and |H zg->Fdyn| (first paper, Fig. 5)."""
-    from .models import LINEAR_KINDS, resolve_params
+    from .models import resolve_params
     from .pareto import pareto_fronts
     from .plots import plot_freqresp
     from .postprocess import freqresp_curves, load_results, optimal_settings
 
+    target = out or _default_png(config, "freqresp")
     try:
+        check_output(target, force)
         cfg = load_config(config)
         vehicle = cfg.vehicle_obj
         settings: dict[str, dict] = {}
@@ -294,7 +404,7 @@ def plot_freqresp_cmd(
         if not settings:
             settings = {m.kind: {"comfort": resolve_params(vehicle, m.kind, {})}
                         for m in cfg.models if m.kind in LINEAR_KINDS}
-        path = plot_freqresp(freqresp_curves(vehicle, settings, f_max), out or _default_png(config, "freqresp"), f_max,
+        path = plot_freqresp(freqresp_curves(vehicle, settings, f_max), target, f_max,
                              None if results is not None else "Frequency responses")
     except BAD_INPUT as exc:
         _fail(str(exc))
@@ -306,24 +416,20 @@ def plot_timeseries_cmd(
     timeseries: Path = typer.Argument(..., help="Time-series Parquet from `suspsweep simulate --out`."),
     window: float = typer.Option(10.0, "--window", help="Show the last WINDOW seconds."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file."),
+    force: bool = _force(),
 ) -> None:
     """zc'' (raw and Wk), Fdyn and zcw over time of a simulated point."""
-    import pandas as pd
-
     from .plots import plot_timeseries
-    from .storage import read_metadata
+    from .postprocess import load_timeseries
 
+    target = out or _default_png(timeseries, "plot")
     try:
-        ts = pd.read_parquet(timeseries)
-        meta = read_metadata(timeseries)
-    except FileNotFoundError:
-        _fail(f"{timeseries}: no such time-series file")
-    except Exception as exc:
-        _fail(f"{timeseries}: not a readable Parquet file ({exc.__class__.__name__})")
-    if "t" not in ts.columns or "zc_acc" not in ts.columns:
-        _fail(f"{timeseries}: not a suspsweep time series (columns t, zc_acc, ... expected)")
+        check_output(target, force)
+        ts, meta = load_timeseries(timeseries)
+    except BAD_INPUT as exc:
+        _fail(str(exc))
     title = f"{meta.get('model', '')}: " + ", ".join(f"{k}={v:g}" for k, v in meta.get("params", {}).items())
-    path = plot_timeseries(ts, out or _default_png(timeseries, "plot"), title=title, window=window)
+    path = plot_timeseries(ts, target, title=title, window=window)
     typer.echo(f"plot: {path}")
 
 
@@ -333,17 +439,22 @@ def report(
     out: Path = typer.Option(Path("docs/reproduction.md"), "--out", help="Markdown report to write."),
     figures: Optional[Path] = typer.Option(None, "--figures", help="Folder for the figures (default: <out dir>/figures)."),
     jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Worker processes for the sweep."),
-    no_sensitivity: bool = typer.Option(False, "--no-sensitivity", help="Skip the sensitivity study."),
+    no_sensitivity: bool = _flag("--no-sensitivity", "Skip the sensitivity study."),
     closed_loop: Optional[Path] = typer.Option(None, "--closed-loop", help="Closed-loop config for the Table 1 section."),
+    force: bool = _force(),
+    quiet: bool = _quiet(),
 ) -> None:
     """Reproduction report: the paper's claims next to this tool's numbers, figures, sensitivity."""
     from .report import build_report
 
     try:
+        check_output(out, force)
         cfg = load_config(config)
         cl_cfg = load_config(closed_loop) if closed_loop is not None else None
+        t0 = time.monotonic()
         path = build_report(cfg, out, figures or out.parent / "figures", jobs=jobs, sensitivity=not no_sensitivity,
-                            closed_loop=cl_cfg)
+                            closed_loop=cl_cfg,
+                            progress=lambda msg: _say(f"report: {msg} ({time.monotonic() - t0:.0f} s)", quiet))
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"report: {path}")
@@ -352,21 +463,25 @@ def report(
 @app.command()
 def adapt(
     fronts: Path = typer.Argument(..., help="Fronts Parquet from `suspsweep pareto --out`."),
-    model: str = typer.Option("type2", "--model", help="Reference model to schedule (standard, type1, type2)."),
+    model: ReferenceKind = typer.Option("type2", "--model", help="Reference model to schedule."),
     results: Optional[Path] = typer.Option(None, "--results", help="The sweep results (default: the fronts' source)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Maps as JSON (with provenance)."),
     table: Optional[Path] = typer.Option(None, "--table", help="Maps on a q grid as CSV."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Plot of the parameters against q."),
+    force: bool = _force(),
 ) -> None:
     """Fit the qfdyn / qsusp adaptation maps of a model from its Pareto front."""
     from .adapt import qfdyn_map
     from .postprocess import adaptation_maps, load_results
+    from .storage import write_csv_atomic
 
+    kind = model.value
     try:
-        maps, losses, method = adaptation_maps(fronts, model, results)
+        check_outputs([out, table, plot], force)
+        maps, losses, method = adaptation_maps(fronts, kind, results)
     except BAD_INPUT as exc:  # AdaptError is a ValueError
         _fail(str(exc))
-    typer.echo(f"{model}: comfort-optimal (q=0) {maps.comfort}, safety-optimal (q=2) {maps.safety}")
+    typer.echo(f"{kind}: comfort-optimal (q=0) {maps.comfort}, safety-optimal (q=2) {maps.safety}")
     tab = maps.table(9)
     typer.echo(tab.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
     typer.echo(f"schedule vs front (re-simulated by {method} at 11 q): distance to the front max "
@@ -376,14 +491,13 @@ def adapt(
         maps.save(out)
         typer.echo(f"maps: {out}")
     if table is not None:
-        table.parent.mkdir(parents=True, exist_ok=True)
-        maps.table(41).to_csv(table, index=False)
+        write_csv_atomic(maps.table(41), table, {"kind": "maps_table", **maps.provenance})
         typer.echo(f"table: {table}")
     if plot is not None:
         from .plots import plot_maps
 
         fr, _ = load_results(fronts)
-        plot_maps(maps, plot, qfdyn_map(fr, model)[1])
+        plot_maps(maps, plot, qfdyn_map(fr, kind)[1])
         typer.echo(f"plot: {plot}")
 
 
@@ -392,34 +506,128 @@ def compare_cmd(
     config: Path = typer.Argument(..., help="Closed-loop config (e.g. configs/table1_country_road.yaml)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output prefix for .md, .csv and _fig6.png (default: compare.output)."),
     set_: List[str] = typer.Option([], "--set", help="Override any config key: hybrid.damper.band_scale=2."),
+    force: bool = _force(),
+    quiet: bool = _quiet(),
 ) -> None:
     """Passive, standard, Type 1, Type 2 (and semi-active laws) in the closed loop: the paper's Table 1."""
-    from .compare import compare, format_markdown, table1, write_outputs
+    from .compare import compare, format_markdown, output_paths, table1, write_outputs
 
     try:
         cfg = load_config(config, set_)
         prefix = out if out is not None else (cfg.resolve_path(cfg.compare.output) if cfg.compare.output else None)
         if prefix is None:
             _fail(f"{config}: compare.output: no output prefix; give --out or set compare.output")
-        long, runs = compare(cfg)
+        check_outputs(output_paths(prefix).values(), force)
+        progress = Progress("closed loop", quiet)
+        with progress:
+            long, runs = compare(cfg, progress=progress, log=lambda m: _say(f"compare: {m}", quiet))
     except BAD_INPUT as exc:
         _fail(str(exc))
     for v in sorted(long["speed_kmh"].unique()):
         typer.echo(format_markdown(table1(long, v), f"v_veh = {v:g} km/h"))
-    files = write_outputs(cfg, long, runs, prefix)
-    typer.echo(", ".join(f"{k}: {p}" for k, p in files.items()))
+    _written(write_outputs(cfg, long, runs, prefix))
+
+
+@app.command()
+def info(
+    file: Path = typer.Argument(..., help="A file suspsweep wrote: results, fronts, time series (Parquet), maps (JSON)."),
+    as_json: bool = _flag("--json", "Print the summary and provenance as JSON."),
+    config: bool = _flag("--config", "Print the YAML config that reproduces the file."),
+) -> None:
+    """What a file is, how many points of which model and status it holds, and where it came from."""
+    import json
+
+    from .postprocess import describe_file, reproducing_config
+
+    try:
+        summary = describe_file(file)
+        if config:
+            import yaml
+
+            typer.echo(yaml.safe_dump(reproducing_config(summary), sort_keys=False), nl=False)
+            return
+    except BAD_INPUT as exc:
+        _fail(str(exc))
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2, default=str))
+        return
+    prov = summary.get("provenance", {})
+    typer.echo(f"{file}: {summary['kind'].replace('_', ' ')}, {summary.get('rows', '-')} rows")
+    for model, counts in summary.get("models", {}).items():
+        typer.echo(f"  {model}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    for key in ("version", "fingerprint", "seed", "source"):
+        if prov.get(key) is not None:
+            typer.echo(f"  {key}: {prov[key]}")
+    if prov.get("versions"):
+        typer.echo("  versions: " + ", ".join(f"{k} {v}" for k, v in prov["versions"].items()))
+    if prov.get("road"):
+        road = {k: v for k, v in prov["road"].items() if k != "units"}
+        units = prov["road"].get("units", {})
+        typer.echo("  road: " + ", ".join(f"{k} {v:.6g}{' ' + units[k] if k in units else ''}" if isinstance(v, float)
+                                           else f"{k} {v}" for k, v in road.items()))
+    cfg = prov.get("config") or {}
+    if cfg.get("simulation"):
+        sim = cfg["simulation"]
+        typer.echo(f"  simulation: {sim.get('method')}, dt {sim.get('dt')} s, {sim.get('duration')} s "
+                   f"(t_settle {sim.get('t_settle')} s)")
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C (finished parts are kept) but with exit code 143."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
 
 
 def main() -> None:
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    debug = "--debug" in sys.argv
+    if debug:
+        sys.argv.remove("--debug")
+    def kind_of(exc, name: str) -> bool:
+        # click's exception classes, whether typer uses click itself or a copy of it
+        return any(c.__name__ == name for c in type(exc).__mro__)
+
     try:
-        app()
+        code = app(standalone_mode=False)
     except SystemExit:
         raise
-    except KeyboardInterrupt:
-        typer.echo("suspsweep: interrupted", err=True)
-        sys.exit(130)
+    except (KeyboardInterrupt, Exception) as exc:
+        if kind_of(exc, "NoArgsIsHelpError"):
+            exc.show()
+            sys.exit(exc.exit_code)
+        if kind_of(exc, "UsageError"):
+            ctx = getattr(exc, "ctx", None)
+            where = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+            typer.echo(f"suspsweep: error: {one_line(exc.format_message())}{where}", err=True)
+            sys.exit(2)
+        if kind_of(exc, "ClickException"):
+            typer.echo(f"suspsweep: error: {one_line(exc.format_message())}", err=True)
+            sys.exit(exc.exit_code)
+        if isinstance(exc, KeyboardInterrupt) or kind_of(exc, "Abort"):
+            terminated = isinstance(exc, Terminated) or isinstance(exc.__cause__ or exc.__context__, Terminated)
+            typer.echo(f"suspsweep: {'terminated' if terminated else 'interrupted'}", err=True)
+            sys.exit(143 if terminated else 130)
+        _internal(exc, debug)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+def _internal(exc: BaseException, debug: bool) -> None:
+    """Environment failures (exit 1, the OS's reason and the file) and internal errors (exit 1)."""
+    try:
+        raise exc
+    except OSError as exc:  # the environment: disk full, permissions, ...
+        if debug:
+            raise
+        where = f" while writing {exc.filename}" if getattr(exc, "filename", None) else ""
+        typer.echo(f"suspsweep: error: {one_line(exc.strerror or str(exc))}{where}", err=True)
+        sys.exit(1)
     except Exception as exc:  # internal error: short line, code 1
-        typer.echo(f"suspsweep: internal error: {exc.__class__.__name__}: {exc}", err=True)
+        if debug:
+            raise
+        typer.echo(f"suspsweep: internal error: {exc.__class__.__name__}: {one_line(exc)} (rerun with --debug "
+                   "for the traceback)", err=True)
         sys.exit(1)
 
 

@@ -152,19 +152,25 @@ def _controllers(cfg: SweepConfig) -> list[tuple[str, dict]]:
     return out
 
 
-def compare(cfg: SweepConfig, record_every: int = 5,
-            maps: dict[str, AdaptationMaps] | None = None) -> tuple[pd.DataFrame, list[ClosedLoopResult]]:
+def compare(cfg: SweepConfig, record_every: int = 5, maps: dict[str, AdaptationMaps] | None = None,
+            progress=None, log=None) -> tuple[pd.DataFrame, list[ClosedLoopResult]]:
     """Every controller of ``cfg`` at every ``compare.speeds_kmh`` (or the road's own speed).
 
     Returns the long table (one row per speed and controller) and the per-run results (with
     records of the desired damper force for Fig. 6). ``maps`` (per reference model) skips
-    building them from ``hybrid.adaptation.sweep``.
+    building them from ``hybrid.adaptation.sweep``. ``progress(done, total)`` is called after each
+    run and ``log(message)`` before the adaptation sweep.
     """
     ctrls = _controllers(cfg)
     if maps is None:
+        if log and any(k in SCHEDULED for k, _ in ctrls):
+            log(f"adaptation maps from {cfg.hybrid.adaptation.sweep} ({cfg.hybrid.adaptation.method})")
         maps = maps_from_sweep(cfg, [k for k, _ in ctrls])
     speeds = cfg.compare.speeds_kmh or [getattr(cfg.road, "speed_kmh", math.nan)]
     runs, rows = [], []
+    total = len(speeds) * len(ctrls)
+    if progress:
+        progress(0, total)
     for v in speeds:
         c = cfg if math.isnan(v) else _with_speed(cfg, v)
         road = build_road(c)
@@ -173,6 +179,8 @@ def compare(cfg: SweepConfig, record_every: int = 5,
                                  params=fixed, record_every=record_every, speed_kmh=v)
             runs.append(res)
             rows.append({"speed_kmh": v, "controller": kind, **res.metrics})
+            if progress:
+                progress(len(runs), total)
     return pd.DataFrame(rows), runs
 
 
@@ -199,16 +207,16 @@ def table1(long: pd.DataFrame, speed_kmh: float) -> pd.DataFrame:
 
 
 def format_markdown(t: pd.DataFrame, title: str) -> str:
+    """One speed's Table 1 as Markdown (cells escaped, small values with 3 significant digits)."""
+    from . import markdown as md
+
     cols = [c for c in t.columns if c != "quantity"]
-    lines = [f"### {title}", "", "| quantity | " + " | ".join(cols) + " |", "|---|" + "---:|" * len(cols)]
+    rows = []
     for _, r in t.iterrows():
         benefit = r["quantity"] == "benefit vs passive"
-        cells = []
-        for c in cols:
-            v = r[c]
-            cells.append("-" if pd.isna(v) else (f"{v:+.1%}" if benefit else f"{v:.4g}"))
-        lines.append(f"| {r['quantity']} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+        rows.append([r["quantity"]] + ["-" if pd.isna(r[c]) else (f"{r[c]:+.1%}" if benefit else md.number(r[c]))
+                                       for c in cols])
+    return f"### {title}\n\n" + md.table(["quantity"] + cols, rows) + "\n"
 
 
 def fig6_panels(runs: list[ClosedLoopResult], kinds=("standard", "type2")) -> list[dict]:
@@ -228,21 +236,37 @@ def fig6_panels(runs: list[ClosedLoopResult], kinds=("standard", "type2")) -> li
     return panels
 
 
-def write_outputs(cfg: SweepConfig, long: pd.DataFrame, runs: list[ClosedLoopResult], prefix) -> dict:
-    """``PREFIX.md`` (Table 1 per speed), ``PREFIX.csv`` (long table) and ``PREFIX_fig6.png``."""
+def output_paths(prefix) -> dict:
+    """The files :func:`write_outputs` writes for ``prefix``."""
     from pathlib import Path
 
-    from .plots import plot_damper_forces
-
     prefix = Path(prefix)
-    prefix.parent.mkdir(parents=True, exist_ok=True)
-    md = prefix.with_name(prefix.name + ".md")
-    csv = prefix.with_name(prefix.name + ".csv")
-    png = prefix.with_name(prefix.name + "_fig6.png")
-    text = [f"# Closed-loop comparison: {cfg.name}", ""]
+    return {"markdown": prefix.with_name(prefix.name + ".md"), "csv": prefix.with_name(prefix.name + ".csv"),
+            "plot": prefix.with_name(prefix.name + "_fig6.png")}
+
+
+def provenance(cfg: SweepConfig) -> dict:
+    from . import __version__
+    from .storage import display_path, package_versions
+
+    return {"kind": "closed_loop_table", "version": __version__, "versions": package_versions(),
+            "source": display_path(cfg.source), "seed": getattr(cfg.road, "seed", None), "config": cfg.to_dict()}
+
+
+def write_outputs(cfg: SweepConfig, long: pd.DataFrame, runs: list[ClosedLoopResult], prefix) -> dict:
+    """``PREFIX.md`` (Table 1 per speed), ``PREFIX.csv`` (long table) and ``PREFIX_fig6.png``, each
+    written atomically; the Markdown and CSV files start with a provenance comment line."""
+    import json
+
+    from .plots import plot_damper_forces
+    from .storage import write_csv_atomic, write_text_atomic
+
+    paths = output_paths(prefix)
+    prov = provenance(cfg)
+    text = [f"<!-- suspsweep: {json.dumps(prov)} -->", "", f"# Closed-loop comparison: {cfg.name}", ""]
     for v in sorted(long["speed_kmh"].unique()):
         text.append(format_markdown(table1(long, v), f"v_veh = {v:g} km/h"))
-    md.write_text("\n".join(text))
-    long.to_csv(csv, index=False)
-    plot_damper_forces(fig6_panels(runs), damper_band(cfg), png)
-    return {"markdown": md, "csv": csv, "plot": png}
+    write_text_atomic(paths["markdown"], "\n".join(text))
+    write_csv_atomic(long, paths["csv"], prov)
+    plot_damper_forces(fig6_panels(runs), damper_band(cfg), paths["plot"])
+    return paths

@@ -30,18 +30,19 @@ class _Frozen(BaseModel):
 
 
 class VehicleConfig(_Frozen):
-    mc: float = Field(500.0, gt=0)
-    mw: float = Field(70.0, gt=0)
-    cw: float = Field(250_000.0, gt=0)
-    dw: float = Field(0.0, ge=0)
-    fc_phys: float = Field(1.1, gt=0)
-    Dc_phys: float = Field(0.21, ge=0)
-    f_cut: float = Field(5.0, gt=0)
-    f_scale: float | None = Field(None, gt=0)
-    c_phys: float | None = Field(None, gt=0)
-    d_phys: float | None = Field(None, ge=0)
-    zcw_min: float = Field(-0.10, lt=0)
-    zcw_max: float = Field(0.10, gt=0)
+    # the ranges refuse physically absurd cars (that overflow or run for ever), not unusual ones
+    mc: float = Field(500.0, ge=1.0, le=1e5, description="chassis (sprung) mass [kg]")
+    mw: float = Field(70.0, ge=0.1, le=1e4, description="wheel (unsprung) mass [kg]")
+    cw: float = Field(250_000.0, ge=100.0, le=1e9, description="tire stiffness [N/m]")
+    dw: float = Field(0.0, ge=0, le=1e6, description="tire damping [N s/m]")
+    fc_phys: float = Field(1.1, ge=0.05, le=20.0, description="natural frequency of the coil spring [Hz]")
+    Dc_phys: float = Field(0.21, ge=0, le=20.0, description="damping ratio of the passive damper [-]")
+    f_cut: float = Field(5.0, ge=0.01, le=1000.0, description="low/high-pass cut-off of Type 1/2 [Hz]")
+    f_scale: float | None = Field(None, ge=0.01, le=100.0, description="Type 2 design frequency [Hz]")
+    c_phys: float | None = Field(None, ge=1.0, le=1e9, description="coil-spring rate [N/m]")
+    d_phys: float | None = Field(None, ge=0, le=1e7, description="passive damping coefficient [N s/m]")
+    zcw_min: float = Field(-0.10, lt=0, ge=-10.0, description="travel limit in compression [m]")
+    zcw_max: float = Field(0.10, gt=0, le=10.0, description="travel limit in rebound [m]")
     d_high_ref: Literal["c_low", "c_phys"] = "c_low"
 
     def to_vehicle(self) -> Vehicle:
@@ -53,8 +54,8 @@ class VehicleConfig(_Frozen):
 
 class _StochasticRoad(_Frozen):
     iso_class: str | None = None
-    gd_n0: float | None = Field(None, gt=0)
-    speed_kmh: float = Field(..., gt=0)
+    gd_n0: float | None = Field(None, gt=0, le=1.0, description="displacement PSD at n0 = 0.1 1/m [m^3]")
+    speed_kmh: float = Field(..., gt=0, le=1000.0, description="vehicle speed [km/h]")
     seed: int = 1
 
     @property
@@ -92,8 +93,8 @@ class ProfileRoad(_Frozen):
 
 class SineRoad(_Frozen):
     kind: Literal["sine"]
-    amplitude: float
-    frequency: float = Field(..., gt=0)
+    amplitude: float = Field(..., ge=-10.0, le=10.0, description="road height amplitude [m]")
+    frequency: float = Field(..., gt=0, le=1000.0, description="excitation frequency [Hz]")
     seed: int = 0
 
 
@@ -103,9 +104,9 @@ RoadConfig = Annotated[Union[WhiteVelocityRoad, Iso8608Road, RedfieldKarnoppRoad
 
 class SimulationConfig(_Frozen):
     method: Literal["rk4", "exact"] = "rk4"
-    dt: float = Field(0.001, gt=0)
-    duration: float = Field(200.0, gt=0)
-    t_settle: float = Field(5.0, ge=0)
+    dt: float = Field(0.001, ge=1e-6, le=0.1, description="RK4 step [s]")
+    duration: float = Field(200.0, gt=0, le=1e6, description="simulated time, settling included [s]")
+    t_settle: float = Field(5.0, ge=0, description="time before metrics accumulate [s]")
 
 
 class RangeStep(_Frozen):
@@ -133,6 +134,7 @@ class ExecutionConfig(_Frozen):
     backend: Literal["loky", "dask"] = "loky"
     chunk_size: int = Field(64, ge=1)
     scheduler: str | None = None
+    max_points: int = Field(10_000_000, ge=1, description="largest sweep accepted (refused before allocating)")
 
 
 # default CVD band for the first paper's car (d_phys = 1451 N s/m): hardest about 4 d_phys and
@@ -222,6 +224,20 @@ class SweepConfig(_Frozen):
 
 # --- grid axes ------------------------------------------------------------------------------
 
+def axis_size(axis: AxisConfig) -> int:
+    """Number of values of one grid axis, computed without building them."""
+    if isinstance(axis, (int, float)):
+        return 1
+    if isinstance(axis, list):
+        return len(axis)
+    if isinstance(axis, RangeNum):
+        return axis.num
+    span = (axis.stop - axis.start) / axis.step
+    if not math.isfinite(span):
+        return 0 if span < 0 else 2 ** 63
+    return max(int(math.floor(span + 1e-9)) + 1, 0)
+
+
 def axis_values(axis: AxisConfig) -> np.ndarray:
     """Values of one grid axis; ranges include ``stop`` up to rounding."""
     if isinstance(axis, (int, float)):
@@ -230,7 +246,7 @@ def axis_values(axis: AxisConfig) -> np.ndarray:
         return np.array(axis, dtype=float)
     if isinstance(axis, RangeNum):
         return np.linspace(axis.start, axis.stop, axis.num)
-    n = int(math.floor((axis.stop - axis.start) / axis.step + 1e-9)) + 1
+    n = axis_size(axis)
     # round away the last-bit noise of start + i*step so that 0.3 stays 0.3
     return np.round(axis.start + axis.step * np.arange(max(n, 0)), 12)
 
@@ -242,6 +258,32 @@ _PARAM_BOUNDS = {
     "Dc_high": (">=", 0.0), "Ba": (">=", 0.0), "Ba_ratio": (">=", 0.0), "Bp": (">=", 0.0),
     "B_min": (">=", 0.0), "B_max": (">", 0.0), "F_max": (">", 0.0),
 }
+#: largest sensible value of each parameter (physically absurd beyond; inf = no limit allowed)
+_PARAM_MAX = {"fc": 50.0, "fc_low": 50.0, "Dc": 20.0, "Dc_low": 20.0, "Dc_high": 20.0, "Ba": 1e7,
+              "Ba_ratio": 1e3, "Bp": 1e7, "B_min": 1e7, "B_max": math.inf, "F_max": math.inf}
+#: config keys where .inf is a meaningful value ("no limit", "ideal")
+_INF_ALLOWED = ("B_max", "F_max", "bandwidth_hz")
+
+
+def _non_finite(raw, path: str = ""):
+    """Key path and value of the first NaN or infinite number in a raw config (``None`` if none);
+    infinity is allowed where it means "no limit"."""
+    if isinstance(raw, dict):
+        items = raw.items()
+    elif isinstance(raw, list):
+        items = ((f"[{i}]", v) for i, v in enumerate(raw))
+    else:
+        if isinstance(raw, float) and not math.isfinite(raw):
+            last = re.split(r"[.\[]", path)[-1]
+            if math.isnan(raw) or last not in _INF_ALLOWED or raw < 0:
+                return path, raw
+        return None
+    for k, v in items:
+        sub = f"{path}{k}" if str(k).startswith("[") else (f"{path}.{k}" if path else str(k))
+        found = _non_finite(v, sub)
+        if found:
+            return found
+    return None
 
 
 def _key_path(loc: tuple) -> str:
@@ -316,8 +358,17 @@ def _check_semantics(cfg: SweepConfig) -> None:
         raise ConfigError(f"{src}: simulation.t_settle: must be < duration = {sim.duration}, got {sim.t_settle}")
     if sim.duration / sim.dt > 2e8:
         raise ConfigError(f"{src}: simulation.dt: {sim.duration / sim.dt:.3g} steps is more than 2e8")
+    samples = (sim.duration - sim.t_settle) / sim.dt
+    if sim.method == "rk4" and samples < 100:
+        raise ConfigError(f"{src}: simulation.dt: {sim.dt:g} s leaves {samples:.3g} samples after settling "
+                          f"(duration {sim.duration:g} s - t_settle {sim.t_settle:g} s); need at least 100")
+    if isinstance(road, SineRoad) and road.frequency * sim.dt > 0.1:
+        raise ConfigError(f"{src}: road.frequency: {road.frequency:g} Hz needs dt <= {0.1 / road.frequency:.3g} s "
+                          f"(10 steps a period), got dt = {sim.dt:g} s")
+    total = 0
     for i, m in enumerate(cfg.models):
         allowed = MODEL_PARAMS[m.kind]
+        n_model = 1
         for name, axis in m.grid.items():
             where = f"models[{i}].grid.{name}"
             if name not in allowed:
@@ -325,15 +376,28 @@ def _check_semantics(cfg: SweepConfig) -> None:
                 hint = f"; did you mean {close[0]!r}?" if close else ""
                 raise ConfigError(f"{src}: {where}: model {m.kind!r} takes no parameter {name!r} "
                                   f"(it takes: {', '.join(allowed) or 'none'}){hint}")
-            values = axis_values(axis)
-            if values.size == 0:
+            size = axis_size(axis)
+            if size == 0:
                 raise ConfigError(f"{src}: {where}: empty grid axis")
+            n_model *= size
+            if n_model > cfg.execution.max_points:
+                raise ConfigError(f"{src}: {where}: the grid has more than execution.max_points = "
+                                  f"{cfg.execution.max_points:,} points; raise the limit or coarsen the grid")
+            values = axis_values(axis)
             if not np.all(np.isfinite(values)) and name not in ("B_max", "F_max"):
                 raise ConfigError(f"{src}: {where}: values must be finite")
             op, bound = _PARAM_BOUNDS.get(name, (">=", -math.inf))
             bad = values[values <= bound] if op == ">" else values[values < bound]
             if bad.size:
                 raise ConfigError(f"{src}: {where}: must be {op} {bound:g}, got {bad[0]:g}")
+            top = _PARAM_MAX.get(name, math.inf)
+            bad = values[values > top]
+            if bad.size:
+                raise ConfigError(f"{src}: {where}: must be <= {top:g}, got {bad[0]:g}")
+        total += n_model
+        if total > cfg.execution.max_points:
+            raise ConfigError(f"{src}: models[{i}]: the sweep has more than execution.max_points = "
+                              f"{cfg.execution.max_points:,} points; raise the limit or coarsen the grids")
         if "Ba" in m.grid and "Ba_ratio" in m.grid:
             raise ConfigError(f"{src}: models[{i}].grid: give either Ba or Ba_ratio, not both")
     d = cfg.hybrid.damper
@@ -404,37 +468,117 @@ def apply_override(raw: dict, assignment: str, source: str = "--set") -> None:
         node[last] = value
 
 
-def read_yaml(path: str | Path) -> dict:
-    """Safe-load a YAML mapping; syntax errors name ``file:line:column``."""
-    path = Path(path)
+#: the largest config file read [bytes] and the most nodes its YAML may expand to (aliases
+#: included): both far above any real sweep, far below what exhausts memory ("billion laughs")
+MAX_CONFIG_BYTES = 1 << 20
+MAX_YAML_NODES = 100_000
+MAX_YAML_DEPTH = 64
+
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")
+
+
+def one_line(text: str, limit: int = 200) -> str:
+    """``text`` as one printable line: control bytes escaped, cut at ``limit`` characters."""
+    text = _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", str(text)).replace("\n", " ").replace("\r", " ")
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _check_yaml_tree(root, where: str) -> None:
+    """Refuse duplicate mapping keys, deep nesting and alias expansion beyond the limits (iterative)."""
+    expanded: dict[int, int] = {}
+    stack = [(root, 0, False)]
+    while stack:
+        node, depth, done = stack.pop()
+        if depth > MAX_YAML_DEPTH:
+            raise ConfigError(f"{where}:{node.start_mark.line + 1}: YAML error: nested deeper than {MAX_YAML_DEPTH} levels")
+        children = []
+        if isinstance(node, yaml.MappingNode):
+            if not done:
+                seen: dict = {}
+                for k, _ in node.value:
+                    if isinstance(k, yaml.ScalarNode):
+                        if k.value in seen:
+                            raise ConfigError(f"{where}:{k.start_mark.line + 1}:{k.start_mark.column + 1}: duplicate key "
+                                              f"{one_line(k.value, 60)!r} (first at line {seen[k.value] + 1})")
+                        seen[k.value] = k.start_mark.line
+            children = [c for pair in node.value for c in pair]
+        elif isinstance(node, yaml.SequenceNode):
+            children = list(node.value)
+        if done:
+            expanded[id(node)] = 1 + sum(expanded[id(c)] for c in children)
+            if expanded[id(node)] > MAX_YAML_NODES:
+                raise ConfigError(f"{where}: YAML error: the document expands to more than {MAX_YAML_NODES:,} "
+                                  "nodes (aliases?)")
+            continue
+        if id(node) in expanded:
+            continue
+        stack.append((node, depth, True))
+        stack += [(c, depth + 1, False) for c in children if id(c) not in expanded]
+
+
+def parse_yaml(text: str, where: str) -> dict:
+    """Safe-load a YAML mapping from ``text``; errors name ``where:line:column`` in one line."""
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such config file") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        if node is None:
+            raise ConfigError(f"{where}: empty config")
+        _check_yaml_tree(node, where)
+        data = yaml.SafeLoader("").construct_document(node)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
-        where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark else str(path)
-        raise ConfigError(f"{where}: YAML error: {exc.problem or exc.context}") from None
+        loc = f"{where}:{mark.line + 1}:{mark.column + 1}" if mark else where
+        raise ConfigError(f"{loc}: YAML error: {one_line(exc.problem or exc.context)}") from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: YAML error: {exc}") from None
+        raise ConfigError(f"{where}: YAML error: {one_line(exc)}") from None
+    except RecursionError:
+        raise ConfigError(f"{where}: YAML error: nested deeper than {MAX_YAML_DEPTH} levels") from None
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: top level must be a mapping, got {type(data).__name__}")
+        raise ConfigError(f"{where}: top level must be a mapping, got {type(data).__name__}")
     return data
+
+
+def read_yaml(path: str | Path) -> dict:
+    """Safe-load a YAML mapping (``-``: standard input); errors name ``file:line:column``."""
+    import sys
+
+    path = Path(path)
+    try:
+        if str(path) == "-":
+            blob = sys.stdin.buffer.read(MAX_CONFIG_BYTES + 1)
+        else:
+            with open(path, "rb") as fh:
+                blob = fh.read(MAX_CONFIG_BYTES + 1)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such config file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a directory, not a config file") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+    if len(blob) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: larger than {MAX_CONFIG_BYTES >> 10} KiB; not a sweep config")
+    try:
+        text = blob.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a UTF-8 text file (byte 0x{blob[exc.start]:02x} at offset {exc.start}); "
+                          "is it a YAML config?") from None
+    if "\x00" in text:
+        raise ConfigError(f"{path}: holds a NUL byte at offset {text.index(chr(0))}; not a YAML config")
+    return parse_yaml(text, str(path))
 
 
 def config_from_dict(raw: dict, *, base_dir: str | Path = ".", source: str = "<config>") -> SweepConfig:
     """Validate a raw mapping into a :class:`SweepConfig`."""
     data = dict(raw)
+    bad = _non_finite(data)
+    if bad:
+        raise ConfigError(f"{source}: {bad[0]}: must be a finite number, got {bad[1]}")
     data["base_dir"] = str(base_dir)
     data["source"] = source
     try:
         cfg = SweepConfig.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(_format_validation_error(err, source)) from None
+        raise ConfigError(one_line(_format_validation_error(err, source), 300)) from None
     _check_semantics(cfg)
     return cfg
 
@@ -451,4 +595,5 @@ def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -
     raw = read_yaml(path)
     for assignment in overrides:
         apply_override(raw, assignment, source=f"{path}: --set")
-    return config_from_dict(raw, base_dir=path.resolve().parent, source=str(path))
+    base = Path.cwd() if str(path) == "-" else path.resolve().parent
+    return config_from_dict(raw, base_dir=base, source="<stdin>" if str(path) == "-" else str(path))

@@ -96,8 +96,12 @@ def resolve_params(vehicle: Vehicle, kind: str, given: dict | None = None) -> di
     elif kind in SEMI_ACTIVE_LAWS:
         bp = float(given.get("Bp", vehicle.d_phys))
         if "Ba" in given and "Ba_ratio" in given:
-            # a resolved set carries both; accept it back when the two agree
-            if not math.isclose(float(given["Ba"]), float(given["Ba_ratio"]) * bp, rel_tol=1e-9, abs_tol=1e-9):
+            # a resolved set carries both; accept it back when the two agree (with Bp = 0 the
+            # ratio is NaN and Ba alone counts)
+            ratio = float(given["Ba_ratio"])
+            if math.isnan(ratio) and bp == 0:
+                given.pop("Ba_ratio")
+            elif not math.isclose(float(given["Ba"]), ratio * bp, rel_tol=1e-9, abs_tol=1e-9):
                 raise ModelError(f"model {kind!r}: give either Ba or Ba_ratio, not both")
         if "Ba_ratio" in given:
             ba = float(given["Ba_ratio"]) * bp
@@ -199,13 +203,14 @@ def kernel_coefficients(vehicle: Vehicle, kind: str, params: dict[str, float]) -
 def damper_extremes(vehicle: Vehicle, kind: str, params: dict[str, float]) -> list[LinearGains]:
     """Linear systems that bound a switching law's dynamics, for the RK4 step-size check.
 
-    A semi-active law switches between its passive part, the full controlled law and (for the
-    resistance law) its hardest setting; the stiffest of these sets the stable step.
+    A semi-active law switches between its passive part and the full controlled law (skyhook
+    ``Bp vcw + Ba vc``); the stiffest of these sets the stable step. The resistance law with a
+    finite ``B_max`` never realises the skyhook law: its force is ``b vcw`` with ``b`` clipped to
+    ``[B_min, B_max]``, so it moves between the dampers ``Bp``, ``B_min`` and ``B_max`` only.
     """
     p = resolve_params(vehicle, kind, params)
     c = vehicle.c_phys
-    out = [LinearGains(c, p["Bp"], 0.0, 0.0, 0.0, 0.0, False),
-           LinearGains(c, p["Bp"], 0.0, p["Ba"], 0.0, 0.0, False)]
+    passive = LinearGains(c, p["Bp"], 0.0, 0.0, 0.0, 0.0, False)
     if kind == "sa_resistance" and math.isfinite(p["B_max"]):
-        out.append(LinearGains(c, p["B_max"], 0.0, 0.0, 0.0, 0.0, False))
-    return out
+        return [passive] + [LinearGains(c, b, 0.0, 0.0, 0.0, 0.0, False) for b in (p["B_min"], p["B_max"])]
+    return [passive, LinearGains(c, p["Bp"], 0.0, p["Ba"], 0.0, 0.0, False)]

@@ -12,8 +12,6 @@ import pandas as pd  # noqa: E402
 
 def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window: float | None = 10.0) -> Path:
     """``zc''`` (raw and Wk-weighted), ``Fdyn`` and ``zcw`` over time; the last ``window`` [s] only."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     if window is not None and len(ts):
         ts = ts[ts["t"] >= ts["t"].iloc[-1] - window]
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
@@ -29,10 +27,7 @@ def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window:
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(title or "time series")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 LABELS = {
@@ -51,74 +46,158 @@ def _axis_label(col: str) -> str:
 
 
 def _save(fig, path: Path, rect=None) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    from .storage import save_figure_atomic
+
     fig.tight_layout(rect=rect)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    try:
+        drop_overlapping_texts(fig)
+        save_figure_atomic(fig, path, dpi=130)
+    finally:
+        plt.close(fig)
+    return Path(path)
+
+
+def _text_boxes(fig, texts=None):
+    renderer = fig.canvas.get_renderer()
+    out = []
+    for t in texts if texts is not None else fig.findobj(matplotlib.text.Text):
+        if t.get_visible() and t.get_text().strip() and t.figure is fig:
+            out.append((t, t.get_window_extent(renderer)))
+    return out
+
+
+def drop_overlapping_texts(fig) -> int:
+    """Hide annotation labels (texts with ``gid == "label"``) that overlap an earlier label or any
+    other text; returns how many were hidden. Titles, ticks and legends are never hidden."""
+    boxes = _text_boxes(fig)
+    fixed = [b for t, b in boxes if t.get_gid() != "label"]
+    kept, hidden = [], 0
+    for t, b in boxes:
+        if t.get_gid() != "label":
+            continue
+        if any(b.overlaps(o) for o in kept + fixed):
+            t.set_visible(False)
+            hidden += 1
+        else:
+            kept.append(b)
+    return hidden
+
+
+def overlapping_texts(fig) -> list[tuple[str, str]]:
+    """Pairs of visible texts of ``fig`` whose boxes overlap (for tests: a readable figure has none).
+    Texts in the same legend or the same axis's tick labels are compared too."""
+    fig.canvas.draw()
+    boxes = _text_boxes(fig)
+    out = []
+    for i, (t1, b1) in enumerate(boxes):
+        for t2, b2 in boxes[i + 1:]:
+            if b1.overlaps(b2) and b1.width > 0 and b2.width > 0:
+                out.append((t1.get_text(), t2.get_text()))
+    return out
+
+
+def road_caption(meta: dict) -> str:
+    """One line naming the road, speed, car and method of a results file (for titles)."""
+    cfg = (meta or {}).get("config") or {}
+    road, veh, sim = cfg.get("road", {}), cfg.get("vehicle", {}), cfg.get("simulation", {})
+    if not road:
+        return ""
+    parts = [road.get("kind", "").replace("_", " ") + " road"]
+    if road.get("iso_class"):
+        parts[0] += f", ISO 8608 class {road['iso_class']}"
+    if road.get("speed_kmh"):
+        parts[0] += f", {road['speed_kmh']:g} km/h"
+    if veh:
+        parts.append(f"car mc {veh.get('mc', 0):g} kg, mw {veh.get('mw', 0):g} kg, cw {veh.get('cw', 0) / 1000:g} kN/m")
+    if sim:
+        how = "exact (Lyapunov)" if sim.get("method") == "exact" else f"RK4 {sim.get('duration', 0) - sim.get('t_settle', 0):g} s"
+        parts.append(how)
+    return "; ".join(parts)
+
+
+def _label(ax, text, xy, color="k", offset=(3, 0), fontsize=7.5, ha="left"):
+    """An annotation that :func:`drop_overlapping_texts` may hide where it would collide."""
+    return ax.annotate(text, xy, fontsize=fontsize, color=color, xytext=offset, textcoords="offset points",
+                       va="center", ha=ha, gid="label")
 
 
 def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.DataFrame | None = None,
-                x: str = "fdyn_rms", y: str = "zc_iso_rms") -> Path:
+                x: str = "fdyn_rms", y: str = "zc_iso_rms", caption: str = "") -> Path:
     """First paper, Fig. 4 (upper): one line per fixed natural frequency and fixed high-frequency
-    damping while the low-frequency damping varies; lines coloured by ``Dc_high``. The
-    comfort- and safety-optimal front points are marked with their ``Dc_high`` (COHD, SOHD).
-    For ``standard`` each line is a fixed ``fc`` with ``Dc`` varying."""
+    damping while the low-frequency damping varies; lines coloured by ``Dc_high`` and labelled with
+    their ``fc_low`` at the end. The comfort- and safety-optimal front points are marked with their
+    ``Dc_high`` (COHD, SOHD). For ``standard`` each line is a fixed ``fc`` with ``Dc`` varying."""
     from matplotlib import cm, colors
+    from matplotlib.lines import Line2D
 
     df = results[(results["model"] == model) & (results["status"] == "ok")]
     if df.empty:
         raise ValueError(f"no ok points of model {model!r} in the results")
     selective = model in ("type1", "type2")
     freq, along = ("fc_low", "Dc_low") if selective else ("fc", "Dc")
-    fig, ax = plt.subplots(figsize=(9, 6))
+    fig, ax = plt.subplots(figsize=(9, 6.3))
+    handles = []
     if selective:
         norm = colors.Normalize(df["Dc_high"].min(), max(df["Dc_high"].max(), df["Dc_high"].min() + 1e-9))
         cmap = plt.get_cmap("viridis")
+        highs = sorted(df["Dc_high"].unique())
+        labelled = highs[len(highs) // 2]
         for (f, dh), g in df.groupby([freq, "Dc_high"]):
             g = g.sort_values(along)
             ax.plot(g[x], g[y], color=cmap(norm(dh)), lw=0.8, alpha=0.85)
+            if dh == labelled:
+                _label(ax, f"{f:g} Hz", (g[x].iloc[-1], g[y].iloc[-1]), color="0.25")
         sm = cm.ScalarMappable(norm=norm, cmap=cmap)
         fig.colorbar(sm, ax=ax, label="$D_{c,high}$ (-)")
+        handles.append(Line2D([], [], color="0.4", lw=0.8,
+                              label=f"fixed $f_{{c,low}}$ (labelled at $D_{{c,high}}$ = {labelled:g}) and "
+                                    f"$D_{{c,high}}$, $D_{{c,low}}$ rising"))
     else:
         for f, g in df.groupby(freq):
             g = g.sort_values(along)
-            ax.plot(g[x], g[y], lw=0.9, label=f"$f_c$ = {f:g} Hz")
-        ax.legend(fontsize=8, ncol=2)
+            line, = ax.plot(g[x], g[y], lw=0.9, label=f"$f_c$ = {f:g} Hz")
+            _label(ax, f"{f:g} Hz", (g[x].iloc[-1], g[y].iloc[-1]), color=line.get_color())
+            handles.append(line)
     if front is not None and not front.empty:
         fr = front.sort_values(x)
-        ax.plot(fr[x], fr[y], "k--", lw=1.2, label="Pareto front")
+        handles += ax.plot(fr[x], fr[y], "k--", lw=1.2, label="Pareto front")
         c = fr.loc[fr[y].idxmin()]
         s = fr.loc[fr[x].idxmin()]
         x_lo, x_hi = df[x].min(), df[x].max()
-        for pt, tag in ((c, "COHD" if selective else "comfort-optimal"), (s, "SOHD" if selective else "safety-optimal")):
+        tags = (("COHD" if selective else "comfort-optimal", "comfort-optimal front end" + (
+                    ", COHD: its high-frequency damping" if selective else "")),
+                ("SOHD" if selective else "safety-optimal", "safety-optimal front end" + (
+                    ", SOHD: its high-frequency damping" if selective else "")))
+        for pt, (tag, long), marker in zip((c, s), tags, ("o", "s")):
             # keep the label inside the axes: to the left of points in the right part of the plot
             off = (-230, 35) if (pt[x] - x_lo) > 0.6 * (x_hi - x_lo) else (25, 35)
             value = f"$D_{{c,high}}$ = {pt['Dc_high']:g}" if selective else f"$f_c$ = {pt['fc']:g} Hz, $D_c$ = {pt['Dc']:g}"
-            ax.plot(pt[x], pt[y], "o", ms=8, mfc="none", mec="k", mew=1.5)
+            handles += ax.plot(pt[x], pt[y], marker, ms=9, mfc="none", mec="k", mew=1.5, ls="none", label=long)
             ax.annotate(f"{tag}: {value}", (pt[x], pt[y]), xytext=off, textcoords="offset points",
                         fontsize=9, arrowprops={"arrowstyle": "->", "lw": 0.8})
+    ax.legend(handles=handles, fontsize=8, loc="upper right", ncol=2 if not selective else 1)
     ax.set_xlabel(_axis_label(x))
     ax.set_ylabel(_axis_label(y))
     ax.grid(alpha=0.3)
     what = ("each line: fixed $f_{c,low}$ and $D_{c,high}$, $D_{c,low}$ varying" if selective
             else "each line: fixed $f_c$, $D_c$ varying")
-    ax.set_title(f"Conflict diagram, {MODEL_NAMES.get(model, model)}\n{what}", fontsize=11)
+    ax.set_title(f"Conflict diagram, {MODEL_NAMES.get(model, model)}\n{what}"
+                 + (f"\n{caption}" if caption else ""), fontsize=10)
     return _save(fig, path)
 
 
 def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict[str, pd.DataFrame] | None = None,
-                x: str = "fdyn_rms", y: str = "zc_iso_rms", title: str | None = None) -> Path:
+                x: str = "fdyn_rms", y: str = "zc_iso_rms", title: str | None = None, caption: str = "") -> Path:
     """First paper, Fig. 4 (lower): Pareto fronts of several models (or results files) overlaid.
 
     ``fronts`` maps a label to a front (rows of :func:`suspsweep.pareto.pareto_fronts` for one
     model); with ``results`` (same labels, all points of that model), thin lines show the front of
-    each constant natural frequency (``fc`` or ``fc_low``), labelled at their comfort end.
+    each constant natural frequency (``fc`` or ``fc_low``), labelled at their comfort end (labels
+    that would overlap another text are left out).
     """
     from .pareto import front_mask_2d
 
-    fig, ax = plt.subplots(figsize=(9, 6))
+    fig, ax = plt.subplots(figsize=(9, 6.3))
     for i, (label, fr) in enumerate(fronts.items()):
         model = fr["model"].iloc[0] if "model" in fr and len(fr) else label
         color, ls = MODEL_STYLE.get(model, (f"C{i + 4}", "-"))
@@ -130,63 +209,85 @@ def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict
                 sub = g[front_mask_2d(g[x].to_numpy(), g[y].to_numpy())].sort_values(x)
                 ax.plot(sub[x], sub[y], color=color, lw=0.5, alpha=0.6)
                 end = sub.loc[sub[y].idxmin()]
-                ax.annotate(f"{f:g} Hz", (end[x], end[y]), fontsize=7, color=color,
-                            xytext=(2, -8), textcoords="offset points")
+                _label(ax, f"{f:g} Hz", (end[x], end[y]), color=color, offset=(2, -8), fontsize=7)
         fr = fr.sort_values(x)
         ax.plot(fr[x], fr[y], color=color, ls=ls, lw=2.2, label=MODEL_NAMES.get(label, label))
     ax.set_xlabel(_axis_label(x))
     ax.set_ylabel(_axis_label(y))
     ax.grid(alpha=0.3)
-    ax.legend()
-    ax.set_title(title or "Pareto-optimal fronts (thin lines: constant natural frequency)", fontsize=11)
+    ax.legend(loc="upper right")
+    ax.set_title((title or "Pareto-optimal fronts (thin lines: constant natural frequency)")
+                 + (f"\n{caption}" if caption else ""), fontsize=10)
     return _save(fig, path)
 
 
-def plot_freqresp(curves: list[dict], path: str | Path, f_max: float = 30.0, title: str | None = None) -> Path:
-    """First paper, Fig. 5: ``|H zg->zc''|`` and ``|H zg->Fdyn|`` over 0..f_max Hz.
+def _coincide(a, b) -> bool:
+    import numpy as np
 
-    Each curve: ``{"label", "freq" [Hz], "acc" [(m/s^2)/m], "fdyn" [N/m], "color", "ls"}``.
+    return a.shape == b.shape and bool(np.allclose(a, b, rtol=1e-6, atol=0.0))
+
+
+def plot_freqresp(curves: list[dict], path: str | Path, f_max: float = 30.0, title: str | None = None,
+                  f_min: float = 0.1) -> Path:
+    """First paper, Fig. 5: ``|H zg->zc''|`` and ``|H zg->Fdyn|`` on a log frequency axis.
+
+    Each curve: ``{"label", "freq" [Hz], "acc" [(m/s^2)/m], "fdyn" [N/m], "color", "ls"}``. A curve
+    equal to an earlier one is drawn dotted with markers and says so in its label.
     """
-    fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7.5), sharex=True)
+    drawn = []
     for c in curves:
-        axes[0].plot(c["freq"], c["acc"], color=c.get("color"), ls=c.get("ls", "-"), label=c["label"])
-        axes[1].plot(c["freq"], c["fdyn"], color=c.get("color"), ls=c.get("ls", "-"), label=c["label"])
+        label, ls, marker = c["label"], c.get("ls", "-"), None
+        same = next((d for d in drawn if _coincide(d["acc"], c["acc"]) and _coincide(d["fdyn"], c["fdyn"])), None)
+        if same is not None:
+            label += f" [same curve as {same['label'].split(' (')[0]}]"
+            ls, marker = ":", "o"
+        kw = dict(color=c.get("color"), ls=ls, marker=marker, markevery=0.08, ms=4, mfc="none", label=label)
+        axes[0].plot(c["freq"], c["acc"], **kw)
+        axes[1].plot(c["freq"], c["fdyn"] / 1000.0, **kw)
+        drawn.append(c)
     axes[0].set_ylabel("$|H_{z_g\\to\\ddot z_c}(j\\omega)|$ ((m/s²)/m)")
-    axes[1].set_ylabel("$|H_{z_g\\to F_{dyn}}(j\\omega)|$ (N/m)")
-    axes[1].set_xlabel("frequency (Hz)")
+    axes[1].set_ylabel("$|H_{z_g\\to F_{dyn}}(j\\omega)|$ (kN/m)")
+    axes[1].set_xlabel("frequency (Hz, log scale)")
     for ax in axes:
-        ax.set_xlim(0, f_max)
-        ax.grid(alpha=0.3)
+        ax.set_xscale("log")
+        ax.set_xlim(f_min, f_max)
+        ax.grid(alpha=0.3, which="both")
     handles, labels = axes[0].get_legend_handles_labels()
     n_rows = (len(labels) + 1) // 2
-    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=7.5, frameon=False)
+    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=7, frameon=False)
     fig.suptitle(title or "Frequency responses (solid: comfort setting q = 0, dashed: safety setting q = 2)", fontsize=11)
-    return _save(fig, path, rect=(0, 0.035 * n_rows + 0.02, 1, 1))
+    return _save(fig, path, rect=(0, 0.04 * n_rows + 0.02, 1, 1))
 
 
 def plot_maps(maps, path: str | Path, front=None) -> Path:
-    """Scheduled parameters against ``qfdyn`` (with the raw front points) and the ``qsusp`` floors."""
+    """Scheduled parameters against ``qfdyn`` (with the raw front points) and the ``qsusp`` floors;
+    natural frequencies [Hz] and damping ratios [-] on separate axes."""
     import numpy as np
 
     q = np.linspace(0, 2, 201)
     a, b = maps.qfdyn(q), maps.qsusp(q)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     for i, p in enumerate(maps.params):
-        unit = " (Hz)" if p.startswith("fc") else " (-)"
-        axes[0].plot(q, a[p], color=f"C{i}", lw=2, label=f"{p}{unit}")
-        axes[1].plot(q, b[p], color=f"C{i}", lw=2, label=f"{p}{unit}")
+        row = 0 if p.startswith("fc") else 1
+        unit = "Hz" if row == 0 else "-"
+        axes[row, 0].plot(q, a[p], color=f"C{i}", lw=2, label=f"{p} ({unit})")
+        axes[row, 1].plot(q, b[p], color=f"C{i}", lw=2, label=f"{p} ({unit})")
         if front is not None and "q" in front:
-            axes[0].plot(front["q"], front[p], "o", color=f"C{i}", ms=3, alpha=0.5)
-    axes[0].set_xlabel("$q_{fdyn}$ (-)  [0: comfort-optimal, 2: safety-optimal]")
-    axes[1].set_xlabel("$q_{susp}$ (-)  [2: travel limit]")
-    axes[0].set_ylabel("parameter value")
-    axes[0].set_title("$q_{fdyn}$ map (dots: front points)", fontsize=10)
-    axes[1].set_title("$q_{susp}$ floors", fontsize=10)
-    for ax in axes:
+            axes[row, 0].plot(front["q"], front[p], "o", color=f"C{i}", ms=3, alpha=0.5)
+    axes[0, 0].set_ylabel("natural frequency (Hz)")
+    axes[1, 0].set_ylabel("damping ratio (-)")
+    axes[1, 0].set_xlabel("$q_{fdyn}$ (-)  [0: comfort-optimal, 2: safety-optimal]")
+    axes[1, 1].set_xlabel("$q_{susp}$ (-)  [2: at the travel limit]")
+    axes[0, 0].set_title("$q_{fdyn}$ map: setting along the front (dots: front points)", fontsize=10)
+    axes[0, 1].set_title("$q_{susp}$ floors: the least value each parameter may take\n"
+                         "so that the suspension travel stays inside its limit", fontsize=10)
+    for ax in axes.flat:
         ax.grid(alpha=0.3)
         ax.set_xlim(0, 2)
-        ax.legend(fontsize=8)
-    fig.suptitle(f"Adaptation maps, {MODEL_NAMES.get(maps.model, maps.model)}")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    fig.suptitle(f"Adaptation maps, {MODEL_NAMES.get(maps.model, maps.model)} (applied: the larger of both maps)")
     return _save(fig, path)
 
 

@@ -15,23 +15,122 @@ from . import __version__, linear
 from .config import VehicleConfig
 from .models import params_of_row
 from .pareto import DEFAULT_X, DEFAULT_Y, compare_to_reference, front_extremes, pareto_fronts
-from .storage import StorageError, read_metadata, write_parquet_atomic
+from .nomenclature import units_of
+from .storage import StorageError, display_path, package_versions, read_metadata, write_parquet_atomic
 from .vehicle import Vehicle
 
 
-def load_results(path: str | Path) -> tuple[pd.DataFrame, dict]:
-    """A results (or fronts) Parquet file and its ``suspsweep`` provenance."""
-    path = Path(path)
+def _read_parquet(path: Path, what: str) -> tuple[pd.DataFrame, dict]:
     if not path.is_file():
-        raise StorageError(f"{path}: no such results file")
+        raise StorageError(f"{path}: no such {what} file")
     try:
-        df = pd.read_parquet(path)
+        return pd.read_parquet(path), read_metadata(path)
     except Exception as exc:
         raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None
+
+
+def require_columns(df: pd.DataFrame, path, columns, numeric: bool = False, rows=None) -> None:
+    """Refuse a table without ``columns`` (or, with ``numeric``, with non-numeric ones), naming the
+    file, the column and the columns that are there."""
+    for col in columns:
+        if col not in df.columns:
+            raise StorageError(f"{path}: no column {col!r} (columns: {', '.join(map(str, df.columns))})")
+        if numeric:
+            values = df[col] if rows is None else df.loc[rows, col]
+            if not pd.api.types.is_numeric_dtype(values) or pd.api.types.is_bool_dtype(values):
+                raise StorageError(f"{path}: column {col!r} must be numeric, holds {values.dtype}")
+
+
+def load_results(path: str | Path) -> tuple[pd.DataFrame, dict]:
+    """A results (or fronts) Parquet file and its ``suspsweep`` provenance; the columns that the
+    post-processors read are checked (present, numeric where they are numbers)."""
+    path = Path(path)
+    df, meta = _read_parquet(path, "results")
     for col in ("model", "status"):
         if col not in df.columns:
             raise StorageError(f"{path}: not a suspsweep results file (no column {col!r})")
-    return df, read_metadata(path)
+    from .models import ALL_PARAMS
+    from .simulate import METRICS
+
+    numeric = [c for c in METRICS + ALL_PARAMS if c in df.columns and c not in ("safety_ok", "travel_ok", "status")]
+    require_columns(df, path, numeric, numeric=True)
+    return df, meta
+
+
+def load_timeseries(path: str | Path) -> tuple[pd.DataFrame, dict]:
+    """A time-series Parquet file (``suspsweep simulate --out``) and its provenance."""
+    path = Path(path)
+    ts, meta = _read_parquet(path, "time-series")
+    if "t" not in ts.columns or "zc_acc" not in ts.columns:
+        raise StorageError(f"{path}: not a suspsweep time series (columns t, zc_acc, ... expected)")
+    require_columns(ts, path, [c for c in ("t", "zc_acc", "zc_iso", "fdyn", "zcw") if c in ts.columns], numeric=True)
+    return ts, meta
+
+
+def describe_file(path: str | Path) -> dict:
+    """What a file written by suspsweep is: ``kind`` (sweep_results, fronts, timeseries, maps,
+    table), rows, points per model and status, and its provenance."""
+    import json
+
+    path = Path(path)
+    if not path.is_file():
+        raise StorageError(f"{path}: no such file")
+    if path.suffix.lower() == ".json":
+        try:
+            d = json.loads(path.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise StorageError(f"{path}: not a JSON file ({exc.__class__.__name__})") from None
+        if not isinstance(d, dict) or "qfdyn" not in d:
+            raise StorageError(f"{path}: not a suspsweep maps file")
+        return {"kind": "maps", "model": d.get("model"), "provenance": d.get("provenance", {})}
+    if path.suffix.lower() in (".csv", ".md"):
+        first = path.read_text(encoding="utf-8", errors="replace").split("\n", 1)[0]
+        for tag in ("# suspsweep: ", "<!-- suspsweep: "):
+            if first.startswith(tag):
+                try:
+                    prov = json.loads(first[len(tag):].removesuffix(" -->"))
+                except ValueError:
+                    break
+                return {"kind": prov.get("kind", "table"), "provenance": prov}
+        raise StorageError(f"{path}: no suspsweep provenance line")
+    df, meta = _read_parquet(path, "suspsweep")
+    if "t" in df.columns and "zc_acc" in df.columns:
+        kind = "timeseries"
+    elif "front_index" in df.columns:
+        kind = "fronts"
+    elif "point_id" in df.columns and "model" in df.columns:
+        kind = "sweep_results"
+    else:
+        raise StorageError(f"{path}: not a file suspsweep wrote (columns: {', '.join(map(str, df.columns[:12]))})")
+    out = {"kind": kind, "rows": int(len(df)), "provenance": meta}
+    if "model" in df.columns and "status" in df.columns:
+        out["models"] = {str(m): {str(k): int(v) for k, v in g["status"].value_counts().items()}
+                         for m, g in df.groupby("model", sort=False)}
+    return out
+
+
+def reproducing_config(summary: dict) -> dict:
+    """The plain config (YAML-able) that recomputes a file described by :func:`describe_file`:
+    the stored config with input paths made relative to the working directory."""
+    import os
+
+    prov = summary.get("provenance", {})
+    cfg = prov.get("config")
+    if not isinstance(cfg, dict):
+        raise StorageError(f"the file carries no config in its provenance ({summary.get('kind')})")
+    cfg = json_copy(cfg)
+    base = Path(prov.get("source", ".")).parent if not str(prov.get("source", "")).startswith("<") else Path(".")
+    road = cfg.get("road", {})
+    if road.get("kind") == "profile" and road.get("file") and not Path(road["file"]).is_absolute():
+        road["file"] = os.path.normpath(base / road["file"])
+    cfg.pop("output", None)
+    return cfg
+
+
+def json_copy(d):
+    import json
+
+    return json.loads(json.dumps(d))
 
 
 def vehicle_of(meta: dict) -> Vehicle:
@@ -55,15 +154,20 @@ def make_fronts(results: pd.DataFrame, meta: dict, source: str | Path, *, x: str
                 feasible_only: bool = False) -> tuple[pd.DataFrame, dict]:
     """Fronts of a results table and the provenance to store with them."""
     objectives = [x, y] + [c for c in (extra or []) if c not in (x, y)]
+    missing = [c for c in objectives + [by] if c not in results.columns]
+    if missing:
+        raise StorageError(f"{source}: no column {missing[0]!r} (columns: {', '.join(map(str, results.columns))})")
+    require_columns(results, source, objectives, numeric=True)
     fronts = pareto_fronts(results, objectives, by=by, feasible_only=feasible_only)
-    fmeta = {"source": str(Path(source).resolve()), "objectives": objectives, "by": by,
-             "feasible_only": feasible_only, "version": __version__,
-             "config": meta.get("config"), "seed": meta.get("seed")}
+    fmeta = {"kind": "fronts", "source": display_path(source), "objectives": objectives, "by": by,
+             "feasible_only": feasible_only, "version": __version__, "versions": package_versions(),
+             "config": meta.get("config"), "fingerprint": meta.get("fingerprint"), "seed": meta.get("seed"),
+             "road": meta.get("road")}
     return fronts, fmeta
 
 
 def write_fronts(fronts: pd.DataFrame, meta: dict, path: str | Path) -> Path:
-    return write_parquet_atomic(fronts, path, meta)
+    return write_parquet_atomic(fronts, path, meta, units_of(fronts.columns))
 
 
 def summary_table(fronts: pd.DataFrame, x: str = DEFAULT_X, y: str = DEFAULT_Y) -> pd.DataFrame:
@@ -75,7 +179,7 @@ def freqresp_curves(vehicle: Vehicle, settings: dict[str, dict], f_max: float = 
     """|H zg->zc''| and |H zg->Fdyn| for each model's comfort and safety settings (linear models only)."""
     from .plots import MODEL_NAMES, MODEL_STYLE
 
-    freq = np.linspace(0.05, f_max, n)
+    freq = np.logspace(-1.0, np.log10(f_max), n)
     curves = []
     for i, (model, s) in enumerate(settings.items()):
         color = MODEL_STYLE.get(model, (f"C{i + 4}", "-"))[0]
@@ -139,7 +243,8 @@ def adaptation_maps(fronts_path: str | Path, model: str, results_path: str | Pat
         raise StorageError(f"{fronts_path}: its sweep results {str(src)!r} are not there; give --results")
     results, rmeta = load_results(src)
     rmeta = {**rmeta, "source": str(src)}
-    prov = {"fronts": str(Path(fronts_path).resolve()), "results": str(src.resolve()),
+    prov = {"kind": "maps", "fronts": display_path(fronts_path), "results": display_path(src),
+            "versions": package_versions(), "fingerprint": rmeta.get("fingerprint"),
             "objectives": fmeta.get("objectives"), "version": __version__, "seed": rmeta.get("seed"),
             "config": rmeta.get("config")}
     maps = build_maps(fronts, results, model, prov)

@@ -58,13 +58,20 @@ def _pct(v: float) -> str:
 
 
 def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: int | None = None,
-                 sensitivity: bool = True, closed_loop: SweepConfig | None = None) -> Path:
-    """Write the Markdown report to ``out`` and its figures into ``figures``; returns ``out``."""
-    from .plots import plot_carpet, plot_fronts, plot_freqresp
+                 sensitivity: bool = True, closed_loop: SweepConfig | None = None, progress=None) -> Path:
+    """Write the Markdown report to ``out`` and its figures into ``figures``; returns ``out``.
 
+    ``progress(message)`` is called at the start of every stage.
+    """
+    from .plots import plot_carpet, plot_fronts, plot_freqresp, road_caption
+
+    say = progress or (lambda message: None)
     out, figures = Path(out), Path(figures)
     figures.mkdir(parents=True, exist_ok=True)
+    say(f"sweep of {Path(cfg.source).name} ({cfg.simulation.method})")
     results = run_sweep(cfg, jobs=jobs)
+    caption = road_caption({"config": cfg.to_dict()})
+    say("fronts and figures")
     fronts = pareto_fronts(results)
     table = summary_table(fronts)
     settings = optimal_settings(fronts)
@@ -74,9 +81,10 @@ def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: i
     figs = {}
     for m in ("type1", "type2", "standard"):
         if m in settings:
-            figs[f"carpet_{m}"] = plot_carpet(results, m, figures / f"carpet_{m}.png", fronts[fronts.model == m])
+            figs[f"carpet_{m}"] = plot_carpet(results, m, figures / f"carpet_{m}.png", fronts[fronts.model == m],
+                                              caption=caption)
     figs["fronts"] = plot_fronts(dict(tuple(fronts.groupby("model", sort=False))), figures / "fronts.png",
-                                 dict(tuple(results.groupby("model", sort=False))))
+                                 dict(tuple(results.groupby("model", sort=False))), caption=caption)
     figs["freqresp"] = plot_freqresp(freqresp_curves(vehicle, {m: {k: s[k] for k in ("comfort", "safety")}
                                                                for m, s in settings.items()}),
                                      figures / "freqresp.png")
@@ -146,13 +154,37 @@ def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: i
                        ("freqresp", "Frequency responses of the comfort and safety settings (cf. Fig. 5)")):
         if key in figs:
             L += [f"### {title}", "", f"![{title}]({rel(figs[key])})", ""]
+    say("adaptation maps")
     L += _adaptation(cfg, fronts, results, figures, rel)
     if sensitivity:
+        say("sensitivity study")
         L += _sensitivity(cfg)
     if closed_loop is not None:
+        say(f"closed loop of {Path(closed_loop.source).name}")
         L += _closed_loop(closed_loop, figures, rel)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text("\n".join(L) + "\n")
+    import json
+
+    from .storage import write_text_atomic
+
+    from .storage import display_path, package_versions
+    from .sweep import fingerprint
+
+    prov = {"kind": "report", "version": __version__, "versions": package_versions(), "fingerprint": fingerprint(cfg),
+            "source": display_path(cfg.source), "seed": getattr(cfg.road, "seed", None)}
+    return write_text_atomic(out, f"<!-- suspsweep: {json.dumps(prov)} -->\n\n" + "\n".join(_escape_tables(L)) + "\n")
+
+
+def _escape_tables(lines: list[str]) -> list[str]:
+    """Escape pipes inside the cells of the report's tables: a cell is what lies between the row's
+    separating `` | `` (the report writes its separators with spaces round them)."""
+    from .markdown import cell
+
+    out = []
+    for line in lines:
+        if line.startswith("| ") and line.endswith(" |"):
+            cells = line[2:-2].split(" | ")
+            line = "| " + " | ".join(cell(c) for c in cells) + " |"
+        out.append(line)
     return out
 
 

@@ -75,7 +75,7 @@ def white_velocity(n_steps: int, dt: float, speed: float, gd_n0: float, seed: in
     q = white_velocity_intensity(gd_n0, speed)
     u = np.random.default_rng(seed).standard_normal(n_steps) * math.sqrt(q / dt)
     stages = np.ascontiguousarray(np.repeat(u[:, None], 3, axis=1))
-    return Road("white_velocity", dt, stages, {"q": q, "speed": speed, "gd_n0": gd_n0, "seed": seed})
+    return Road("white_velocity", dt, stages, {"q": q, "speed_m_s": speed, "gd_n0": gd_n0, "seed": seed})
 
 
 def _harmonic_profile(n_samples: int, dx: float, gd_n0: float, seed: int, n_min: float, n_max: float,
@@ -112,7 +112,7 @@ def iso8608(n_steps: int, dt: float, speed: float, gd_n0: float, seed: int,
     slope, n_harm = _harmonic_profile(2 * n_steps + 1, speed * dt / 2.0, gd_n0, seed, n_min, n_max, True)
     vel = speed * slope
     stages = np.ascontiguousarray(np.stack([vel[0:-1:2], vel[1::2], vel[2::2]], axis=1))
-    return Road("iso8608", dt, stages, {"speed": speed, "gd_n0": gd_n0, "seed": seed,
+    return Road("iso8608", dt, stages, {"speed_m_s": speed, "gd_n0": gd_n0, "seed": seed,
                                         "n_min": n_min, "n_max": n_max, "n_harmonics": n_harm})
 
 
@@ -147,7 +147,7 @@ def redfield_karnopp(n_steps: int, dt: float, speed: float, gd_n0: float, seed: 
     idx = np.floor(x / L).astype(np.int64)
     slopes = np.random.default_rng(seed).standard_normal(int(idx.max()) + 1) * sigma
     stages = np.ascontiguousarray(speed * slopes[idx])
-    return Road("redfield_karnopp", dt, stages, {"speed": speed, "gd_n0": gd_n0, "seed": seed,
+    return Road("redfield_karnopp", dt, stages, {"speed_m_s": speed, "gd_n0": gd_n0, "seed": seed,
                                                  "step_length": L, "slope_std": sigma})
 
 
@@ -187,4 +187,4 @@ def profile(n_steps: int, dt: float, z: np.ndarray, *, x: np.ndarray | None = No
     spline = CubicSpline(axis, z)
     pos = axis[0] + scale * _stage_times(n_steps, dt)
     stages = np.ascontiguousarray(scale * spline(pos, 1))
-    return Road("profile", dt, stages, {"speed": speed, "source": source})
+    return Road("profile", dt, stages, {"speed_m_s": speed, "source": source})

@@ -180,3 +180,15 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
     kernel.simulate_point(law, coef, veh, road.stages, dt, n_settle, iso2631.digital_sos(dt), row, rec)
     ts = pd.DataFrame(rec, columns=list(kernel.REC_CHANNELS))
     return PointResult(kind, params, _finish(vehicle, row), ts)
+
+
+def write_timeseries(cfg: SweepConfig, result: PointResult, path) -> "Path":
+    """Write a recorded point's time series with its provenance (``kind: timeseries``) and units."""
+    from . import __version__
+    from .nomenclature import units_of
+
+    meta = {"kind": "timeseries", "config": cfg.to_dict(), "version": __version__,
+            "versions": storage.package_versions(), "model": result.kind, "params": result.params,
+            "metrics": result.metrics, "seed": getattr(cfg.road, "seed", None),
+            "source": storage.display_path(cfg.source)}
+    return storage.write_parquet_atomic(result.timeseries, path, meta, units_of(result.timeseries.columns))

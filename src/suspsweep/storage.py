@@ -45,8 +45,11 @@ def read_profile(path: str | Path) -> dict[str, np.ndarray]:
     return out
 
 
-def _table_with_metadata(df: pd.DataFrame, metadata: dict | None) -> pa.Table:
+def _table_with_metadata(df: pd.DataFrame, metadata: dict | None, units: dict[str, str] | None = None) -> pa.Table:
     table = pa.Table.from_pandas(df, preserve_index=False)
+    if units:
+        fields = [f.with_metadata({b"unit": units[f.name].encode()}) if f.name in units else f for f in table.schema]
+        table = table.cast(pa.schema(fields, metadata=table.schema.metadata))
     if metadata is not None:
         meta = dict(table.schema.metadata or {})
         meta[METADATA_KEY] = json.dumps(metadata, default=_json_default).encode()
@@ -64,20 +67,112 @@ def _json_default(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-def write_parquet_atomic(df: pd.DataFrame, path: str | Path, metadata: dict | None = None) -> Path:
-    """Write ``df`` to ``path`` through a temporary file and an atomic rename."""
+def display_path(path: str | Path) -> str:
+    """``path`` relative to the working directory when it lies below it, else as given."""
+    p = Path(path)
+    if str(p).startswith("<") or str(p) == "-":
+        return str(p)
+    try:
+        return os.path.relpath(p.resolve(), Path.cwd()) if p.resolve().is_relative_to(Path.cwd()) else str(p)
+    except (OSError, ValueError):
+        return str(p)
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of suspsweep and the libraries its numbers depend on (provenance)."""
+    from importlib.metadata import PackageNotFoundError, version
+    import platform
+
+    out = {"python": platform.python_version()}
+    for name in ("suspsweep", "numpy", "numba", "scipy", "pandas", "pyarrow"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "unknown"
+    return out
+
+
+def _file_mode() -> int:
+    """0666 less the process umask (what ``open()`` would give), not mkstemp's 0600."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def check_output(path: str | Path, force: bool = False) -> Path:
+    """Refuse an output path that cannot or may not be written, before anything is computed.
+
+    Raises :class:`StorageError` (one line naming the path) when the path is a directory, when a
+    regular file stands where one of its folders should be, or when it exists and ``force`` is off.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    table = _table_with_metadata(df, metadata)
+    if path.is_dir():
+        raise StorageError(f"{path}: output is a directory; give a file name")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise StorageError(f"{path}: cannot write: {parent} is a file, not a folder")
+            break
+    if path.exists() and not force:
+        raise StorageError(f"{path}: output exists; use --force to replace it")
+    return path
+
+
+def check_outputs(paths, force: bool = False) -> None:
+    """:func:`check_output` for every path that is not None."""
+    for p in paths:
+        if p is not None:
+            check_output(p, force)
+
+
+def _atomic(path: str | Path, write) -> Path:
+    """Call ``write(tmp_path)``, then rename the temporary file onto ``path`` (mode 0644 by umask)."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise StorageError(f"{path}: cannot write: a file stands where its folder should be") from None
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        pq.write_table(table, tmp)
+        write(tmp)
+        os.chmod(tmp, _file_mode())
         os.replace(tmp, path)
+    except IsADirectoryError:
+        Path(tmp).unlink(missing_ok=True)
+        raise StorageError(f"{path}: output is a directory; give a file name") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_parquet_atomic(df: pd.DataFrame, path: str | Path, metadata: dict | None = None,
+                         units: dict[str, str] | None = None) -> Path:
+    """Write ``df`` to ``path`` through a temporary file and an atomic rename.
+
+    ``units`` (column -> unit string) go into each Arrow field's metadata under ``unit``.
+    """
+    table = _table_with_metadata(df, metadata, units)
+    return _atomic(path, lambda tmp: pq.write_table(table, tmp))
+
+
+def write_text_atomic(path: str | Path, text: str) -> Path:
+    """Write a text file (UTF-8) atomically."""
+    return _atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+
+def save_figure_atomic(fig, path: str | Path, **kwargs) -> Path:
+    """``fig.savefig`` to ``path`` atomically (the format follows the suffix of ``path``)."""
+    fmt = Path(path).suffix.lstrip(".").lower() or "png"
+    return _atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, **kwargs))
+
+
+def write_csv_atomic(df: pd.DataFrame, path: str | Path, provenance: dict | None = None) -> Path:
+    """A CSV file whose first line is ``# suspsweep: {json provenance}`` (``pandas.read_csv(...,
+    comment="#")`` skips it)."""
+    head = "" if provenance is None else "# suspsweep: " + json.dumps(provenance, default=_json_default) + "\n"
+    return write_text_atomic(path, head + df.to_csv(index=False))
 
 
 def read_metadata(path: str | Path) -> dict:
@@ -85,3 +180,12 @@ def read_metadata(path: str | Path) -> dict:
     meta = pq.read_schema(path).metadata or {}
     raw = meta.get(METADATA_KEY)
     return json.loads(raw) if raw else {}
+
+
+def read_units(path: str | Path) -> dict[str, str]:
+    """Column -> unit of a Parquet file written with ``units`` (columns without one are left out)."""
+    out = {}
+    for f in pq.read_schema(path):
+        if f.metadata and b"unit" in f.metadata:
+            out[f.name] = f.metadata[b"unit"].decode()
+    return out

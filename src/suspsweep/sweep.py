@@ -32,7 +32,8 @@ from .config import SweepConfig, axis_values
 from .models import ALL_PARAMS, MODEL_PARAMS, params_of_row, resolve_params
 from .roads import Road, iso8608_gd, white_velocity_intensity
 from .simulate import METRICS, build_road, exact_point, run_points
-from .storage import write_parquet_atomic
+from .nomenclature import units_of
+from .storage import display_path, package_versions, write_parquet_atomic
 
 Progress = Callable[[int, int], None]
 
@@ -98,37 +99,72 @@ def white_velocity_q(cfg: SweepConfig) -> float:
     return white_velocity_intensity(gd, rc.speed)
 
 
+ROAD_INFO_UNITS = {"q": "m^2/s", "speed_m_s": "m/s", "gd_n0": "m^3", "step_length": "m", "n_min": "1/m",
+                   "n_max": "1/m", "f_flat": "Hz"}
+
+
 def provenance(cfg: SweepConfig, road: Road | None) -> dict:
     """What a results file says about where it came from (no timestamps: reruns stay identical)."""
-    info = dict(road.info) if road is not None else {"q": white_velocity_q(cfg)}
-    return {"config": cfg.to_dict(), "version": __version__, "seed": getattr(cfg.road, "seed", None),
-            "road": {"kind": cfg.road.kind, **info}, "source": cfg.source}
+    info = dict(road.info) if road is not None else {"q": white_velocity_q(cfg), "speed_m_s": cfg.road.speed}
+    return {"kind": "sweep_results", "config": cfg.to_dict(), "fingerprint": fingerprint(cfg),
+            "version": __version__, "versions": package_versions(), "seed": getattr(cfg.road, "seed", None),
+            "road": {"kind": cfg.road.kind, **info,
+                     "units": {k: u for k, u in ROAD_INFO_UNITS.items() if k in info}},
+            "source": display_path(cfg.source)}
+
+
+def _numeric_config(cfg: SweepConfig) -> dict:
+    """The part of a config that changes a point's numbers (no execution, output, name, closed loop)."""
+    d = cfg.to_dict()
+    for key in ("execution", "output", "name", "hybrid", "compare"):
+        d.pop(key, None)
+    return d
 
 
 def fingerprint(cfg: SweepConfig) -> str:
     """Hash of everything that changes a point's numbers (config without execution/output, version)."""
-    d = cfg.to_dict()
-    d.pop("execution", None)
-    d.pop("output", None)
-    d.pop("name", None)
-    d.pop("hybrid", None)   # closed-loop settings do not change a sweep's numbers
-    d.pop("compare", None)
-    blob = json.dumps({"config": d, "version": __version__}, sort_keys=True)
+    blob = json.dumps({"config": _numeric_config(cfg), "version": __version__}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _flatten(d, prefix: str = "") -> dict:
+    out = {}
+    if isinstance(d, dict):
+        for k, v in d.items():
+            out.update(_flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+    elif isinstance(d, list) and any(isinstance(v, (dict, list)) for v in d):
+        for i, v in enumerate(d):
+            out.update(_flatten(v, f"{prefix}[{i}]"))
+    else:
+        out[prefix] = d
+    return out
+
+
+def changed_keys(old: dict, new: dict) -> list[str]:
+    """Dotted key paths whose values differ between two plain configs."""
+    a, b = _flatten(old), _flatten(new)
+    return sorted(k for k in set(a) | set(b) if a.get(k, "<absent>") != b.get(k, "<absent>"))
 
 
 def parts_dir(out: Path) -> Path:
     return out.with_name(out.name + ".parts")
 
 
-def _read_parts(pdir: Path, fp: str) -> list[pd.DataFrame]:
+def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None) -> list[pd.DataFrame]:
     manifest = pdir / "manifest.json"
     if not manifest.is_file():
         raise SweepError(f"{pdir}: part directory without manifest.json; remove it or run with --force")
-    found = json.loads(manifest.read_text()).get("fingerprint")
+    man = json.loads(manifest.read_text())
+    found = man.get("fingerprint")
     if found != fp:
-        raise SweepError(f"{pdir}: parts were computed from a different config or version "
-                         f"(fingerprint {found} != {fp}); run with --force to start over")
+        if man.get("version") not in (None, __version__):
+            why = f"suspsweep {man['version']} (this is {__version__})"
+        elif isinstance(man.get("config"), dict) and cfg is not None:
+            keys = changed_keys(man["config"], _numeric_config(cfg))
+            why = "a config that differs in " + ", ".join(keys[:8]) + (f" and {len(keys) - 8} more" if len(keys) > 8 else "")
+        else:
+            why = f"a different config or version (fingerprint {found} != {fp})"
+        raise SweepError(f"{pdir}: parts were computed from {why}; run with --force to start over")
     frames = []
     for f in sorted(pdir.glob("chunk-*.parquet")):
         try:
@@ -236,9 +272,10 @@ def run_sweep_detailed(cfg: SweepConfig, *, out: str | Path | None = None, jobs:
                                  f"it or --force to start over")
             shutil.rmtree(pdir)
         if resume and pdir.exists():
-            done_frames = _read_parts(pdir, fp)
+            done_frames = _read_parts(pdir, fp, cfg)
         pdir.mkdir(parents=True, exist_ok=True)
-        (pdir / "manifest.json").write_text(json.dumps({"fingerprint": fp, "total": total}))
+        (pdir / "manifest.json").write_text(json.dumps({"fingerprint": fp, "total": total, "version": __version__,
+                                                        "config": _numeric_config(cfg)}))
     done_ids = set()
     for f in done_frames:
         done_ids.update(int(i) for i in f["point_id"])
@@ -267,6 +304,6 @@ def run_sweep_detailed(cfg: SweepConfig, *, out: str | Path | None = None, jobs:
     for col in ("safety_ok", "travel_ok"):
         frame[col] = frame[col].astype(bool)
     if path is not None:
-        write_parquet_atomic(frame, path, provenance(cfg, road))
+        write_parquet_atomic(frame, path, provenance(cfg, road), units_of(frame.columns))
         shutil.rmtree(pdir, ignore_errors=True)
     return SweepResult(frame, path, len(todo), reused, time.perf_counter() - t0)
