@@ -11,23 +11,50 @@ REPORT ?= docs/reproduction.md
 REPORT_CONFIG ?= configs/paper_fig4.yaml
 CLOSED_LOOP_CONFIG ?= configs/table1_country_road.yaml
 
+# Everything `make run` writes is named after CONFIG (results/<name>...), and every step is a file
+# rule: a second `make run` redoes only what is older than its inputs (config, sources, install).
+NAME   := $(basename $(notdir $(CONFIG)))
+OUT    := results/$(NAME)
+SRC    := $(wildcard src/suspsweep/*.py)
+# the model kinds of the config (`- kind: NAME` lines); carpets and maps exist for reference models
+KINDS  := $(shell sed -n 's/^[[:space:]]*-[[:space:]]*kind:[[:space:]]*\([a-z0-9_]*\).*/\1/p' $(CONFIG) 2>/dev/null)
+REF_KINDS := $(filter standard type1 type2,$(KINDS))
+CLOSED_LOOP_OUT := results/table1
+RUN_FILES := $(OUT).parquet $(OUT)_fronts.parquet $(OUT)_fronts.png \
+	$(foreach k,$(REF_KINDS),$(OUT)_carpet_$(k).png $(OUT)_maps_$(k).json $(OUT)_maps_$(k).csv $(OUT)_maps_$(k).png) \
+	$(if $(REF_KINDS),$(OUT)_freqresp.png) \
+	$(CLOSED_LOOP_OUT).md $(CLOSED_LOOP_OUT).csv $(CLOSED_LOOP_OUT)_fig6.png
+
 .PHONY: run test bench report clean
 
-$(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test,dask]'
-	touch $(STAMP)
+RUN_START := $(shell date +%s)
 
-run: $(STAMP)
-	mkdir -p results
-	$(BIN)/suspsweep run $(CONFIG) --force
-	$(BIN)/suspsweep pareto results/paper_fig4.parquet --out results/paper_fig4_fronts.parquet --plot results/paper_fig4_fronts.png
-	$(BIN)/suspsweep plot carpet results/paper_fig4.parquet --model type1
-	$(BIN)/suspsweep plot carpet results/paper_fig4.parquet --model type2
-	$(BIN)/suspsweep plot freqresp $(CONFIG) --results results/paper_fig4.parquet --out results/paper_fig4_freqresp.png
-	$(BIN)/suspsweep adapt results/paper_fig4_fronts.parquet --model type2 --out results/maps_type2.json --table results/maps_type2.csv --plot results/maps_type2.png
-	$(BIN)/suspsweep compare configs/table1_country_road.yaml
+run: $(RUN_FILES)
+	@echo "make run: results of $(CONFIG) and $(CLOSED_LOOP_CONFIG):"
+	@for f in $(RUN_FILES); do \
+		if [ $$(stat -c %Y $$f) -ge $(RUN_START) ]; then echo "  written     $$f"; else echo "  up to date  $$f"; fi; \
+	done
+
+# --force below replaces only a file that make found older than its inputs
+$(OUT).parquet: $(CONFIG) $(SRC) $(STAMP)
+	@mkdir -p results
+	$(BIN)/suspsweep run $(CONFIG) --out $@ --force
+
+$(OUT)_fronts.parquet $(OUT)_fronts.png &: $(OUT).parquet
+	$(BIN)/suspsweep pareto $< --out $(OUT)_fronts.parquet --plot $(OUT)_fronts.png --force
+
+$(OUT)_carpet_%.png: $(OUT).parquet
+	$(BIN)/suspsweep plot carpet $< --model $* --out $@ --force
+
+$(OUT)_freqresp.png: $(OUT).parquet
+	$(BIN)/suspsweep plot freqresp $(CONFIG) --results $< --out $@ --force
+
+$(OUT)_maps_%.json $(OUT)_maps_%.csv $(OUT)_maps_%.png: $(OUT)_fronts.parquet
+	$(BIN)/suspsweep adapt $< --model $* --results $(OUT).parquet --out $(OUT)_maps_$*.json \
+		--table $(OUT)_maps_$*.csv --plot $(OUT)_maps_$*.png --force
+
+$(CLOSED_LOOP_OUT).md $(CLOSED_LOOP_OUT).csv $(CLOSED_LOOP_OUT)_fig6.png &: $(CLOSED_LOOP_CONFIG) configs/paper_fig4.yaml configs/roads/country_road_iso_c.csv $(SRC) $(STAMP)
+	$(BIN)/suspsweep compare $(CLOSED_LOOP_CONFIG) --out $(CLOSED_LOOP_OUT) --force
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
@@ -40,7 +67,7 @@ bench: $(STAMP)
 	@echo "wrote results/bench.md"
 
 report: $(STAMP)
-	$(BIN)/suspsweep report $(REPORT_CONFIG) --out $(REPORT) --closed-loop $(CLOSED_LOOP_CONFIG)
+	$(BIN)/suspsweep report $(REPORT_CONFIG) --out $(REPORT) --closed-loop $(CLOSED_LOOP_CONFIG) --force
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build src/*.egg-info

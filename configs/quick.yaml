@@ -1,4 +1,4 @@
-# A small sweep that finishes in seconds (smoke tests, CI): 24 points, 20 s of road each.
+# A small sweep that finishes in seconds (smoke tests, CI): 25 points (9 + 4 + 12), 20 s of road each.
 name: quick
 vehicle: {mc: 500, mw: 70, cw: 250000, dw: 0, fc_phys: 1.1, Dc_phys: 0.21, f_cut: 5.0}
 road: {kind: white_velocity, iso_class: B, speed_kmh: 180, seed: 1}

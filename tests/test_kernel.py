@@ -28,7 +28,7 @@ def long_white_road():
 def test_rk4_rms_matches_lyapunov(long_white_road, kind, params):
     """2000 s of white road velocity (class B, 180 km/h): every RK4 rms within 4 standard errors of
     the exact Lyapunov value. The standard error comes from the run length and the signal's own
-    spectrum (linear.rms_relative_std: 0.2-0.4 %); 0.2 % more covers the held-input and Wk
+    spectrum (linear.rms_relative_std: 0.27-0.77 %, the most for zcw_rms); 0.2 % more covers the held-input and Wk
     discretisation at dt = 1 ms."""
     v = Vehicle()
     road = long_white_road

@@ -243,19 +243,22 @@ def run(
 @app.command()
 def validate(config: Path = typer.Argument(..., help="YAML sweep config; - reads standard input."),
              set_: List[str] = typer.Option([], "--set", help="Override any config key.")) -> None:
-    """Check a config without running it; print the size of the sweep."""
-    from .sweep import sweep_size
+    """Check a config without running it (the checks of `run`: every point's step size, the road
+    file); print the size of the sweep."""
+    from .sweep import preflight, sweep_size
 
     try:
         cfg = load_config(config, set_)
         size = sweep_size(cfg)
+        pre = preflight(cfg)
     except BAD_INPUT as exc:
         _fail(str(exc))
     steps = int(round(cfg.simulation.duration / cfg.simulation.dt))
+    unstable = int((~pre.stable).sum())
     typer.echo(f"{config}: ok: {size['total']} points ("
                + ", ".join(f"{k} {v}" for k, v in size.items() if k != "total")
                + f"); {cfg.simulation.method}, {steps} steps of {cfg.simulation.dt:g} s per point; "
-               f"road {cfg.road.kind}")
+               f"road {cfg.road.kind}" + (f"; {unstable} unstable points (not simulated)" if unstable else ""))
 
 
 def _default_png(src: Path, suffix: str) -> Path:

@@ -140,23 +140,23 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
     if selective:
         norm = colors.Normalize(df["Dc_high"].min(), max(df["Dc_high"].max(), df["Dc_high"].min() + 1e-9))
         cmap = plt.get_cmap("viridis")
-        highs = sorted(df["Dc_high"].unique())
-        labelled = highs[len(highs) // 2]
+        # the softest-damped lines reach furthest out, so their soft ends have room for a label
+        labelled = df["Dc_high"].min()
         for (f, dh), g in df.groupby([freq, "Dc_high"]):
             g = g.sort_values(along)
             ax.plot(g[x], g[y], color=cmap(norm(dh)), lw=0.8, alpha=0.85)
             if dh == labelled:
-                _label(ax, f"{f:g} Hz", (g[x].iloc[-1], g[y].iloc[-1]), color="0.25")
+                _label(ax, f"{f:g} Hz", (g[x].iloc[0], g[y].iloc[0]), color="0.25")
         sm = cm.ScalarMappable(norm=norm, cmap=cmap)
         fig.colorbar(sm, ax=ax, label="$D_{c,high}$ (-)")
         handles.append(Line2D([], [], color="0.4", lw=0.8,
-                              label=f"fixed $f_{{c,low}}$ (labelled at $D_{{c,high}}$ = {labelled:g}) and "
-                                    f"$D_{{c,high}}$, $D_{{c,low}}$ rising"))
+                              label=f"fixed $f_{{c,low}}$ and $D_{{c,high}}$, $D_{{c,low}}$ rising from the "
+                                    f"labelled end ($f_{{c,low}}$ at $D_{{c,high}}$ = {labelled:g})"))
     else:
         for f, g in df.groupby(freq):
             g = g.sort_values(along)
             line, = ax.plot(g[x], g[y], lw=0.9, label=f"$f_c$ = {f:g} Hz")
-            _label(ax, f"{f:g} Hz", (g[x].iloc[-1], g[y].iloc[-1]), color=line.get_color())
+            _label(ax, f"{f:g} Hz", (g[x].iloc[0], g[y].iloc[0]), color=line.get_color())
             handles.append(line)
     if front is not None and not front.empty:
         fr = front.sort_values(x)
@@ -221,10 +221,11 @@ def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict
     return _save(fig, path)
 
 
-def _coincide(a, b) -> bool:
+def _coincide(a, b, tol: float = 0.03) -> bool:
+    """Curves that would hide each other: within ``tol`` of the larger peak everywhere."""
     import numpy as np
 
-    return a.shape == b.shape and bool(np.allclose(a, b, rtol=1e-6, atol=0.0))
+    return a.shape == b.shape and float(np.max(np.abs(a - b))) <= tol * float(max(np.max(a), np.max(b)))
 
 
 def plot_freqresp(curves: list[dict], path: str | Path, f_max: float = 30.0, title: str | None = None,
@@ -234,13 +235,13 @@ def plot_freqresp(curves: list[dict], path: str | Path, f_max: float = 30.0, tit
     Each curve: ``{"label", "freq" [Hz], "acc" [(m/s^2)/m], "fdyn" [N/m], "color", "ls"}``. A curve
     equal to an earlier one is drawn dotted with markers and says so in its label.
     """
-    fig, axes = plt.subplots(2, 1, figsize=(9, 7.5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(9, 8.5), sharex=True)
     drawn = []
     for c in curves:
         label, ls, marker = c["label"], c.get("ls", "-"), None
         same = next((d for d in drawn if _coincide(d["acc"], c["acc"]) and _coincide(d["fdyn"], c["fdyn"])), None)
         if same is not None:
-            label += f" [same curve as {same['label'].split(' (')[0]}]"
+            label += f" [dotted, o: lies on {same['label'].split(' (fc')[0]}]"
             ls, marker = ":", "o"
         kw = dict(color=c.get("color"), ls=ls, marker=marker, markevery=0.08, ms=4, mfc="none", label=label)
         axes[0].plot(c["freq"], c["acc"], **kw)
@@ -254,10 +255,10 @@ def plot_freqresp(curves: list[dict], path: str | Path, f_max: float = 30.0, tit
         ax.set_xlim(f_min, f_max)
         ax.grid(alpha=0.3, which="both")
     handles, labels = axes[0].get_legend_handles_labels()
-    n_rows = (len(labels) + 1) // 2
-    fig.legend(handles, labels, loc="lower center", ncol=2, fontsize=7, frameon=False)
+    n_rows = len(labels)
+    fig.legend(handles, labels, loc="lower center", ncol=1, fontsize=7, frameon=False)
     fig.suptitle(title or "Frequency responses (solid: comfort setting q = 0, dashed: safety setting q = 2)", fontsize=11)
-    return _save(fig, path, rect=(0, 0.04 * n_rows + 0.02, 1, 1))
+    return _save(fig, path, rect=(0, 0.021 * n_rows + 0.01, 1, 1))
 
 
 def plot_maps(maps, path: str | Path, front=None) -> Path:

@@ -91,13 +91,22 @@ def _linear_stable(vehicle: Vehicle, kind: str, params: dict) -> bool:
     return True
 
 
+def check_points(vehicle: Vehicle, points: list[tuple[str, dict]], dt: float) -> np.ndarray:
+    """Stability of every point (bool array); raises :class:`StepSizeError` for the first point
+    whose ``dt`` [s] lies outside RK4's stability region."""
+    return np.array([check_step(vehicle, kind, params, dt) for kind, params in points], dtype=bool)
+
+
 def run_points(vehicle: Vehicle, road: roads.Road, t_settle: float,
-               points: list[tuple[str, dict]]) -> list[dict]:
+               points: list[tuple[str, dict]], stable: np.ndarray | None = None) -> list[dict]:
     """Simulate ``points`` (model kind, parameters) over ``road`` with RK4; one metrics dict each.
 
     Linear reference models go through the vectorised lane kernel, switching laws through the
     scalar kernel; both give the same numbers for a point whatever else is in the batch.
+    ``stable`` (from :func:`check_points`, computed before) skips the per-point step check.
     """
+    if stable is None:
+        stable = check_points(vehicle, points, road.dt)
     dt = road.dt
     n_settle = int(round(t_settle / dt))
     sos = iso2631.digital_sos(dt)
@@ -108,7 +117,7 @@ def run_points(vehicle: Vehicle, road: roads.Road, t_settle: float,
     out = np.zeros((n, kernel.N_METRICS))
     for i, (kind, params) in enumerate(points):
         laws[i], coefs[i] = kernel_coefficients(vehicle, kind, params)
-        if not check_step(vehicle, kind, params, dt):
+        if not stable[i]:
             out[i, kernel.M_STATUS] = kernel.STATUS_UNSTABLE
     lin = np.nonzero(laws == LAW_LINEAR)[0]
     other = np.nonzero(laws != LAW_LINEAR)[0]

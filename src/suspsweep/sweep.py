@@ -31,9 +31,9 @@ from . import __version__
 from .config import SweepConfig, axis_values
 from .models import ALL_PARAMS, MODEL_PARAMS, params_of_row, resolve_params
 from .roads import Road, iso8608_gd, white_velocity_intensity
-from .simulate import METRICS, build_road, exact_point, run_points
+from .simulate import METRICS, StepSizeError, build_road, check_points, exact_point, run_points
 from .nomenclature import units_of
-from .storage import display_path, package_versions, write_parquet_atomic
+from .storage import check_output, display_path, package_versions, write_parquet_atomic
 
 Progress = Callable[[int, int], None]
 
@@ -79,15 +79,52 @@ def sweep_size(cfg: SweepConfig) -> dict[str, int]:
 
 # --- workers (run in joblib processes) -----------------------------------------------------------
 
+_STABLE = "_stable"  # preflight's stability flag, carried with a chunk, never written
+
+
 def _run_chunk(cfg: SweepConfig, road: Road | None, chunk: pd.DataFrame) -> pd.DataFrame:
     vehicle = cfg.vehicle_obj
+    stable = chunk[_STABLE].to_numpy() if _STABLE in chunk.columns else None
+    chunk = chunk.drop(columns=[_STABLE], errors="ignore")
     pts = [(row["model"], params_of_row(row)) for _, row in chunk.iterrows()]
     if cfg.simulation.method == "exact":
         q = white_velocity_q(cfg)
         metrics = [exact_point(vehicle, k, p, q) for k, p in pts]
     else:
-        metrics = run_points(vehicle, road, cfg.simulation.t_settle, pts)
+        metrics = run_points(vehicle, road, cfg.simulation.t_settle, pts, stable)
     return pd.concat([chunk.reset_index(drop=True), pd.DataFrame(metrics, columns=list(METRICS))], axis=1)
+
+
+@dataclass
+class Preflight:
+    """Everything a sweep checks before it creates a file: its points, its road, each point's
+    stability (RK4: the step-size check has passed for every point)."""
+
+    points: pd.DataFrame
+    road: Road | None
+    stable: np.ndarray
+
+
+def preflight(cfg: SweepConfig) -> Preflight:
+    """Expand the points, build the road (reading its file) and check every point's RK4 step.
+
+    Raises
+    ------
+    SweepError
+        One line naming the config and the key (``simulation.dt`` for a step too large for a
+        point, ``road.file`` for a profile that cannot be used).
+    """
+    points = expand_points(cfg)
+    if cfg.simulation.method == "exact":
+        return Preflight(points, None, np.ones(len(points), dtype=bool))
+    road = build_road(cfg)
+    vehicle = cfg.vehicle_obj
+    pts = [(row["model"], params_of_row(row)) for _, row in points.iterrows()]
+    try:
+        stable = check_points(vehicle, pts, road.dt)
+    except StepSizeError as exc:
+        raise SweepError(f"{cfg.source}: {exc}") from None
+    return Preflight(points, road, stable)
 
 
 # --- provenance and parts ----------------------------------------------------------------------
@@ -189,42 +226,63 @@ def _chunks(points: pd.DataFrame, size: int) -> list[pd.DataFrame]:
     return [points.iloc[i:i + size] for i in range(0, len(points), size)]
 
 
-def _execute(cfg: SweepConfig, road: Road | None, chunks: list[pd.DataFrame], jobs: int | None,
-             on_chunk: Callable[[pd.DataFrame], None]) -> None:
-    n_jobs = jobs or cfg.execution.jobs or -1
-    backend, scheduler = cfg.execution.backend, cfg.execution.scheduler
-    if not chunks:
-        return
-    if backend == "loky" and (n_jobs == 1 or len(chunks) == 1):
-        for c in chunks:  # in-process: no worker start-up for small or single-job sweeps
-            on_chunk(_run_chunk(cfg, road, c))
-        return
-    tasks = (joblib.delayed(_run_chunk)(cfg, road, c) for c in chunks)
-    if backend == "loky":
-        par = joblib.Parallel(n_jobs=n_jobs, backend="loky", return_as="generator_unordered")
-        for res in par(tasks):
-            on_chunk(res)
-        return
-    try:
-        from dask.distributed import Client, LocalCluster
-    except ImportError:  # pragma: no cover - depends on the installation
-        raise SweepError("execution.backend 'dask' needs dask.distributed (pip install 'suspsweep[dask]')") from None
-    cluster = None
-    if scheduler:
-        client = Client(scheduler)
-    else:
-        n = os.cpu_count() if n_jobs in (None, -1) else n_jobs
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
-    try:
+class _Executor:
+    """Where chunks run: in this process, on loky workers, or on a dask cluster (connected when the
+    executor is opened, before the sweep creates any file)."""
+
+    def __init__(self, cfg: SweepConfig, jobs: int | None, n_chunks: int):
+        self.cfg = cfg
+        self.n_jobs = jobs or cfg.execution.jobs or -1
+        self.backend = cfg.execution.backend
+        self.in_process = self.backend == "loky" and (self.n_jobs == 1 or n_chunks <= 1)
+        self.client = self.cluster = None
+
+    def __enter__(self):
+        if self.backend != "dask":
+            return self
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:  # depends on the installation
+            raise SweepError(f"{self.cfg.source}: execution.backend: 'dask' needs dask.distributed "
+                             "(pip install 'suspsweep[dask]')") from None
+        scheduler = self.cfg.execution.scheduler
+        if scheduler:
+            try:
+                self.client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise SweepError(f"{self.cfg.source}: execution.scheduler: cannot reach the dask scheduler "
+                                 f"{scheduler!r} ({exc.__class__.__name__}: {exc})") from None
+        else:
+            n = os.cpu_count() if self.n_jobs in (None, -1) else self.n_jobs
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+            self.client = Client(self.cluster)
+        return self
+
+    def __exit__(self, *exc):
+        if self.client is not None:
+            self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+        return False
+
+    def run(self, road: Road | None, chunks: list[pd.DataFrame], on_chunk: Callable[[pd.DataFrame], None]) -> None:
+        cfg = self.cfg
+        if not chunks:
+            return
+        if self.in_process:  # no worker start-up for small or single-job sweeps
+            for c in chunks:
+                on_chunk(_run_chunk(cfg, road, c))
+            return
+        tasks = (joblib.delayed(_run_chunk)(cfg, road, c) for c in chunks)
+        if self.backend == "loky":
+            par = joblib.Parallel(n_jobs=self.n_jobs, backend="loky", return_as="generator_unordered")
+            for res in par(tasks):
+                on_chunk(res)
+            return
         with joblib.parallel_config(backend="dask", n_jobs=-1):
             par = joblib.Parallel(return_as="generator_unordered")
             for res in par(tasks):
                 on_chunk(res)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 def run_sweep(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | None = None,
@@ -255,27 +313,38 @@ def run_sweep_detailed(cfg: SweepConfig, *, out: str | Path | None = None, jobs:
                        progress: Progress | None = None) -> SweepResult:
     """:func:`run_sweep` with counts of computed and reused points and the wall time."""
     t0 = time.perf_counter()
-    points = expand_points(cfg)
-    road = build_road(cfg) if cfg.simulation.method == "rk4" else None  # exact needs no samples
-    total = len(points)
     path = Path(out) if out is not None else None
+    if path is not None:
+        check_output(path, force=True)  # a directory or a file in the way: before any work
+        if path.exists() and not force:
+            raise SweepError(f"{path}: output exists; use --force to replace it")
+        pdir = parts_dir(path)
+        if pdir.exists() and not (force or resume):
+            raise SweepError(f"{pdir}: an interrupted run left parts here; use --resume to continue "
+                             f"it or --force to start over")
+    pre = preflight(cfg)  # everything that can be checked, before anything is created
+    points, road = pre.points, pre.road
+    points[_STABLE] = pre.stable
+    total = len(points)
     fp = fingerprint(cfg)
     done_frames: list[pd.DataFrame] = []
     pdir = None
-    if path is not None:
-        pdir = parts_dir(path)
-        if path.exists() and not force:
-            raise SweepError(f"{path}: output exists; use --force to replace it")
-        if pdir.exists() and (force or not resume):
-            if not force:
-                raise SweepError(f"{pdir}: an interrupted run left parts here; use --resume to continue "
-                                 f"it or --force to start over")
-            shutil.rmtree(pdir)
-        if resume and pdir.exists():
-            done_frames = _read_parts(pdir, fp, cfg)
-        pdir.mkdir(parents=True, exist_ok=True)
-        (pdir / "manifest.json").write_text(json.dumps({"fingerprint": fp, "total": total, "version": __version__,
-                                                        "config": _numeric_config(cfg)}))
+    executor = _Executor(cfg, jobs, -(-total // cfg.execution.chunk_size))
+    with executor:
+        if path is not None:
+            pdir = parts_dir(path)
+            if pdir.exists() and force:
+                shutil.rmtree(pdir)
+            if resume and pdir.exists():
+                done_frames = _read_parts(pdir, fp, cfg)
+            pdir.mkdir(parents=True, exist_ok=True)
+            (pdir / "manifest.json").write_text(json.dumps({"fingerprint": fp, "total": total, "version": __version__,
+                                                            "config": _numeric_config(cfg)}))
+        return _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress)
+
+
+def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress) -> SweepResult:
+    total = len(points)
     done_ids = set()
     for f in done_frames:
         done_ids.update(int(i) for i in f["point_id"])
@@ -295,8 +364,8 @@ def run_sweep_detailed(cfg: SweepConfig, *, out: str | Path | None = None, jobs:
         if progress:
             progress(state["done"], total)
 
-    _execute(cfg, road, _chunks(todo, cfg.execution.chunk_size), jobs, on_chunk)
-    frame = (pd.concat(results, ignore_index=True) if results else points.iloc[0:0])
+    executor.run(road, _chunks(todo, cfg.execution.chunk_size), on_chunk)
+    frame = (pd.concat(results, ignore_index=True) if results else points.iloc[0:0].drop(columns=[_STABLE]))
     frame = frame.drop_duplicates("point_id").sort_values("point_id", kind="stable").reset_index(drop=True)
     if len(frame) != total:  # pragma: no cover - would be a bug
         raise RuntimeError(f"sweep produced {len(frame)} of {total} points")
