@@ -11,7 +11,10 @@ from suspsweep import closedloop as cl
 from suspsweep import load_config, models
 from suspsweep.cli import app
 from suspsweep.compare import damper_band, run_controller, vehicle_vector
+from suspsweep import markdown as md
 from suspsweep.simulate import build_road, run_points
+
+from test_markdown import assert_tables_well_formed
 
 runner = CliRunner()
 CFG = "configs/table1_country_road.yaml"
@@ -127,8 +130,17 @@ def test_compare_cli_on_a_short_road(tmp_path):
     long = pd.read_csv(prefix.with_name("t1.csv"), comment="#")
     assert set(long["controller"]) == {"passive", "standard", "type1", "type2", "sa_force"}
     assert (long["status"] == "ok").all()
-    assert "### v_veh = 50 km/h" in prefix.with_name("t1.md").read_text()
+    text = prefix.with_name("t1.md").read_text()
+    assert "### v_veh = 50 km/h" in text
+    assert assert_tables_well_formed(text, "t1.md") == 1
+    # the row label holds pipes: escaped, so P+ and Type 2's max |zc''| stay in their columns
+    row = next(r for r in md.tables_of(text)[0] if r[0].startswith("max"))
+    assert row[0] == "max \\|zc''\\| (m/s²)" and len(row) == 6 and row[4] != "-"
+    assert text.startswith("<!-- suspsweep: ") and '"kind": "closed_loop_table"' in text.splitlines()[0]
+    assert prefix.with_name("t1.csv").read_text().startswith("# suspsweep: ")
     assert prefix.with_name("t1_fig6.png").stat().st_size > 20_000
+    res = runner.invoke(app, ["compare", CFG, "--out", str(prefix), "--set", "simulation.duration=10"])
+    assert res.exit_code == 2 and "output exists; use --force" in res.output
 
 
 def test_compare_bad_input(tmp_path):

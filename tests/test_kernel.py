@@ -144,3 +144,25 @@ def test_kernel_is_deterministic():
     a = _bare_run(v, "sa_resistance", {"Ba_ratio": 2.0, "B_max": 5000.0}, road)
     b = _bare_run(v, "sa_resistance", {"Ba_ratio": 2.0, "B_max": 5000.0}, road)
     np.testing.assert_array_equal(a, b)
+
+
+def test_resistance_law_step_check_uses_the_clipped_coefficient():
+    """sa_resistance with a finite B_max never realises the skyhook system Bp + Ba: its force is
+    b*vcw with b clipped to [B_min, B_max]. A Ba whose skyhook system needs dt < 1 ms is accepted
+    at 1 ms and 2 ms with B_max = 10 Bp, and the kernel stays bounded there; without B_max it is
+    refused."""
+    from suspsweep.vehicle import whitlock_vehicle
+    from suspsweep.models import LinearGains
+
+    v = whitlock_vehicle()
+    ba = 640 * v.d_phys
+    sky = linear.step_limit_of(linear.state_space_from_gains(v, LinearGains(v.c_phys, v.d_phys, 0, ba, 0, 0, False)))
+    assert sky.dt_max < 1e-3
+    params = {"Ba": ba, "B_max": 10 * v.d_phys}
+    road = roads.redfield_karnopp(int(20 / 2e-3), 2e-3, 17.78, roads.iso8608_gd("C"), 1, None, 30.0)
+    for dt in (1e-3, 2e-3):
+        assert check_step(v, "sa_resistance", params, dt)
+    got = run_points(v, road, 1.0, [("sa_resistance", params)])[0]
+    assert got["status"] == "ok" and got["zcw_rms"] < 0.05
+    with pytest.raises(StepSizeError):
+        check_step(v, "sa_resistance", {"Ba": ba}, 1e-3)

@@ -126,3 +126,26 @@ def test_whitlock_vehicle_explicit_constants():
     v = whitlock_vehicle()
     assert v.c_phys == 18400.0 and v.d_phys == 1398.0
     assert v.fc_passive == pytest.approx(math.sqrt(18400 / 267) / (2 * math.pi))
+
+
+def test_semi_active_law_with_zero_passive_damping_resolves_twice(vehicle):
+    """Bp = 0 makes Ba_ratio NaN; a resolved set must resolve again (simulate resolves twice)."""
+    from suspsweep.models import resolve_params
+
+    p = resolve_params(vehicle, "sa_nominal", {"Bp": 0.0, "Ba": 3000.0})
+    assert math.isnan(p["Ba_ratio"])
+    again = resolve_params(vehicle, "sa_nominal", p)
+    assert again["Ba"] == 3000.0 and again["Bp"] == 0.0
+
+
+def test_simulate_cli_semi_active_with_zero_passive_damping():
+    """The issue's reproduction: `simulate ... --model sa_nominal --set Bp=0 --set Ba=3000`."""
+    from typer.testing import CliRunner
+
+    from suspsweep.cli import app
+
+    res = CliRunner().invoke(app, ["simulate", "configs/whitlock_semiactive.yaml", "--model", "sa_nominal",
+                                   "--set", "Bp=0", "--set", "Ba=3000", "--set", "simulation.duration=3",
+                                   "--set", "simulation.t_settle=1"])
+    assert res.exit_code == 0, res.output
+    assert "status" in res.output and "ok" in res.output

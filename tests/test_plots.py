@@ -90,3 +90,84 @@ def test_plot_timeseries(tmp_path):
     res = runner.invoke(app, ["plot", "timeseries", str(ts), "--out", str(png)])
     assert res.exit_code == 0, res.output
     _png_ok(png)
+
+
+@pytest.fixture
+def figures(monkeypatch):
+    """Every figure the plot functions save, kept open for inspection (texts, axes)."""
+    import suspsweep.storage as storage
+
+    saved = []
+    original = storage.save_figure_atomic
+
+    def keep(fig, path, **kw):
+        saved.append(fig)
+        fig.canvas.draw()
+        return original(fig, path, **kw)
+
+    monkeypatch.setattr(storage, "save_figure_atomic", keep)
+    return saved
+
+
+def _texts(fig):
+    import matplotlib.text
+
+    return [t.get_text() for t in fig.findobj(matplotlib.text.Text) if t.get_visible() and t.get_text()]
+
+
+@pytest.mark.parametrize("args", [
+    ["plot", "carpet", "{r}", "--model", "type2"], ["plot", "carpet", "{r}", "--model", "standard"],
+    ["plot", "fronts", "{r}"], ["plot", "freqresp", "configs/quick.yaml", "--results", "{r}"],
+    ["pareto", "{r}", "--plot", "{out}"],
+])
+def test_plots_have_no_overlapping_text(quick_results, tmp_path, figures, args):
+    from suspsweep.plots import overlapping_texts
+
+    out = tmp_path / "p.png"
+    args = [a.format(r=quick_results, out=out) for a in args]
+    if "--plot" not in args:
+        args += ["--out", str(out)]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert len(figures) == 1
+    assert overlapping_texts(figures[0]) == []
+
+
+def test_carpet_labels_lines_and_spells_out_cohd(quick_results, tmp_path, figures):
+    assert runner.invoke(app, ["plot", "carpet", str(quick_results), "--model", "type2", "--out",
+                               str(tmp_path / "c.png")]).exit_code == 0
+    texts = _texts(figures[0])
+    assert "0.8 Hz" in texts and "1.2 Hz" in texts  # fc_low at the lines' ends
+    assert any("COHD: its high-frequency damping" in t for t in texts)
+    assert "Pareto front" in texts
+    assert any("white velocity road" in t and "180 km/h" in t for t in texts)  # caption names road and car
+
+
+def test_freqresp_log_axis_kn_and_coinciding_curves(quick_results, tmp_path, figures):
+    """Log frequency axis, Fdyn in kN/m without an offset, and a curve that another hides says so."""
+    sets = [f"{m}.{k}" for m in ("type1", "type2") for k in ("fc_low=1.0", "Dc_low=0.7", "Dc_high=0.35")]
+    res = runner.invoke(app, ["plot", "freqresp", "configs/quick.yaml", "--out", str(tmp_path / "f.png")]
+                        + [a for s in sets for a in ("--set", s)])
+    assert res.exit_code == 0, res.output
+    fig = figures[0]
+    top, bottom = fig.axes[:2]
+    assert top.get_xscale() == "log" and "kN/m" in bottom.get_ylabel()
+    assert bottom.yaxis.get_major_formatter().get_offset() == ""
+    # the Fig. 4 safety setting of Type 1 and Type 2 (fc_low 1.0 Hz, Dc_low 0.7, Dc_high 0.35) nearly coincide
+    labels = [line.get_label() for line in top.get_lines()]
+    assert any("lies on" in lab for lab in labels), labels
+
+
+def test_maps_put_hertz_and_ratios_on_separate_axes(tmp_path, figures):
+    from suspsweep.adapt import AdaptationMaps, Map1D
+    from suspsweep.plots import plot_maps
+    import numpy as np
+
+    q = np.array([0.0, 2.0])
+    knots = {"fc_low": (q, np.array([0.8, 1.2])), "Dc_low": (q, np.array([0.2, 0.7])), "Dc_high": (q, np.array([0.0, 0.4]))}
+    m = AdaptationMaps("type2", Map1D(knots), Map1D(knots), {}, {}, {k: (0, 1) for k in knots}, {})
+    plot_maps(m, tmp_path / "m.png")
+    fig = figures[0]
+    assert fig.axes[0].get_ylabel() == "natural frequency (Hz)" and fig.axes[2].get_ylabel() == "damping ratio (-)"
+    assert [line.get_label() for line in fig.axes[0].get_lines()] == ["fc_low (Hz)"]
+    assert any("floors: the least value" in t for t in _texts(fig))

@@ -3,6 +3,8 @@ import os
 import subprocess
 from pathlib import Path
 
+from test_markdown import assert_tables_well_formed
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -12,6 +14,8 @@ def test_make_report_on_quick_config(tmp_path):
                          cwd=ROOT, capture_output=True, text=True, env={**os.environ, "MAKEFLAGS": ""})
     assert res.returncode == 0, res.stdout + res.stderr
     text = out.read_text()
+    assert assert_tables_well_formed(text, str(out)) >= 4
+    assert text.startswith("<!-- suspsweep: {")
     for heading in ("## Claims and numbers", "## Figures", "## Sensitivity to what the paper does not state"):
         assert heading in text
     assert "| Type 2 comfort-optimal `zc_iso_rms` vs standard | about -25% |" in text

@@ -494,7 +494,7 @@ def adapt(
         maps.save(out)
         typer.echo(f"maps: {out}")
     if table is not None:
-        write_csv_atomic(maps.table(41), table, {"kind": "maps_table", **maps.provenance})
+        write_csv_atomic(maps.table(41), table, {**maps.provenance, "kind": "maps_table"})
         typer.echo(f"table: {table}")
     if plot is not None:
         from .plots import plot_maps

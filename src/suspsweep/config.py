@@ -322,7 +322,10 @@ def _format_validation_error(err: ValidationError, source: str) -> str:
     e = err.errors()[0]
     loc = tuple(e["loc"])
     # drop the discriminator tag pydantic inserts for the road union
-    shown = tuple(p for i, p in enumerate(loc) if not (i == 1 and loc[0] == "road" and p in ROAD_KINDS))
+    # pydantic names union branches in the location ("float", "list[float]", "RangeStep"): drop them
+    branches = {"float", "int", "list[float]", "RangeStep", "RangeNum", "str"}
+    shown = tuple(p for i, p in enumerate(loc) if not (i == 1 and loc[0] == "road" and p in ROAD_KINDS)
+                  and not (isinstance(p, str) and p in branches))
     key = _key_path(shown) or "<top>"
     if e["type"] == "extra_forbidden":
         known = [k for k in _known_keys(SweepConfig, loc) if k not in ("base_dir", "source")]

@@ -58,10 +58,23 @@ def _save(fig, path: Path, rect=None) -> Path:
 
 
 def _text_boxes(fig, texts=None):
+    if not hasattr(fig.canvas, "get_renderer"):  # a closed figure: give it an Agg canvas again
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        FigureCanvasAgg(fig)
+        fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
+    hidden = set()  # tick labels of ticks outside the view are Text objects but are not drawn
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            span = (hi - lo) * 1e-9
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                if not lo - span <= tick.get_loc() <= hi + span:
+                    hidden.update((id(tick.label1), id(tick.label2)))
     out = []
     for t in texts if texts is not None else fig.findobj(matplotlib.text.Text):
-        if t.get_visible() and t.get_text().strip() and t.figure is fig:
+        if t.get_visible() and t.get_text().strip() and id(t) not in hidden:
             out.append((t, t.get_window_extent(renderer)))
     return out
 

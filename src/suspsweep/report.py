@@ -182,7 +182,10 @@ def _escape_tables(lines: list[str]) -> list[str]:
     out = []
     for line in lines:
         if line.startswith("| ") and line.endswith(" |"):
-            cells = line[2:-2].split(" | ")
+            body = line[1:-1]
+            while "| |" in body:  # an empty cell: give it the spaces the split needs
+                body = body.replace("| |", "|  |")
+            cells = [c.strip() for c in body[1:-1].split(" | ")]
             line = "| " + " | ".join(cell(c) for c in cells) + " |"
         out.append(line)
     return out

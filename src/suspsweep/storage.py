@@ -68,13 +68,14 @@ def _json_default(obj):
 
 
 def display_path(path: str | Path) -> str:
-    """``path`` relative to the working directory when it lies below it, else as given."""
+    """``path`` relative to the working directory (provenance that does not name this machine's
+    folders); ``<stdin>`` and the like unchanged."""
     p = Path(path)
     if str(p).startswith("<") or str(p) == "-":
         return str(p)
     try:
-        return os.path.relpath(p.resolve(), Path.cwd()) if p.resolve().is_relative_to(Path.cwd()) else str(p)
-    except (OSError, ValueError):
+        return os.path.relpath(p.resolve(), Path.cwd().resolve())
+    except (OSError, ValueError):  # another drive
         return str(p)
 
 
