@@ -22,3 +22,19 @@ def test_make_report_on_quick_config(tmp_path):
     for fig in ("carpet_type1.png", "fronts.png", "freqresp.png"):
         assert (tmp_path / "figures" / fig).stat().st_size > 15_000
         assert f"figures/{fig}" in text
+
+
+def test_make_run_names_every_output_after_the_config():
+    """`make run CONFIG=configs/quick.yaml` post-processes results/quick*, never the Fig. 4 files,
+    and replaces a file only through a rule that make found out of date."""
+    res = subprocess.run(["make", "-n", "-B", "run", "CONFIG=configs/quick.yaml"], cwd=ROOT, capture_output=True,
+                         text=True, env={**os.environ, "MAKEFLAGS": ""})
+    assert res.returncode == 0, res.stderr
+    cmds = [line for line in res.stdout.splitlines() if "bin/suspsweep" in line]
+    assert any("run configs/quick.yaml --out results/quick.parquet" in c for c in cmds)
+    for c in cmds:
+        if "compare" not in c:
+            assert "paper_fig4" not in c, c
+    for name in ("results/quick_fronts.parquet", "results/quick_carpet_type2.png", "results/quick_freqresp.png",
+                 "results/quick_maps_type2.json"):
+        assert any(name in c for c in cmds), name

@@ -14,6 +14,7 @@ import pandas as pd
 
 from . import __version__
 from .config import SweepConfig
+from .markdown import number
 from .pareto import pareto_fronts
 from .postprocess import freqresp_curves, optimal_settings, summary_table
 from .sweep import run_sweep
@@ -309,7 +310,7 @@ def _closed_loop(cl_cfg: SweepConfig, figures: Path, rel) -> list[str]:
             ours = [sub.loc[n, col] * scale.get(col, 1.0) for n in names]
             ob = " / ".join(f"{1 - abs(v) / abs(ours[0]):+.1%}" for v in ours[1:])
             L.append(f"| {col} | {vals[0]:g} | {pb} | {ours[0]:.4g} | {ob} |")
-        L.append("| p_plus (W) | 0 | 55 / 44 / 62 | 0 | " + " / ".join(f"{sub.loc[n, 'p_plus']:.2g}" for n in names[1:]) + " |")
+        L.append("| p_plus (W) | 0 | 55 / 44 / 62 | 0 | " + " / ".join(number(sub.loc[n, 'p_plus'], 3) for n in names[1:]) + " |")
     for v in (50, 75):
         s = long[long["speed_kmh"] == v].set_index("controller")
         if {"standard", "type2"} <= set(s.index):
