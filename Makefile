@@ -25,7 +25,7 @@ RUN_FILES := $(OUT).parquet $(OUT)_fronts.parquet $(OUT)_fronts.png \
 	$(if $(REF_KINDS),$(OUT)_freqresp.png) \
 	$(CLOSED_LOOP_OUT).md $(CLOSED_LOOP_OUT).csv $(CLOSED_LOOP_OUT)_fig6.png
 
-.PHONY: run test bench report clean
+.PHONY: run test torture bench report clean
 
 RUN_START := $(shell date +%s)
 
@@ -57,7 +57,11 @@ $(CLOSED_LOOP_OUT).md $(CLOSED_LOOP_OUT).csv $(CLOSED_LOOP_OUT)_fig6.png &: $(CL
 	$(BIN)/suspsweep compare $(CLOSED_LOOP_CONFIG) --out $(CLOSED_LOOP_OUT) --force
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not torture"
+
+# every case of tests/test_torture.py: kills at random moments, random damage, concurrent writers
+torture: $(STAMP)
+	$(BIN)/python -m pytest -q tests/test_torture.py
 
 bench: $(STAMP)
 	mkdir -p results

@@ -72,3 +72,61 @@ def test_ranges_include_stop():
     assert len(np_vals) == 9 and np_vals[-1] == 1.6 and np_vals[3] == 1.1
     assert len(axis_values(RangeNum(start=0.18, stop=0.7, num=14))) == 14
     assert list(axis_values(RangeStep(start=0.0, stop=0.7, step=0.05)))[-1] == 0.7
+
+
+def test_duplicate_keys_are_refused_with_the_line_of_the_second(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("name: a\nroad: {kind: white_velocity, iso_class: B, speed_kmh: 180}\n"
+                 "simulation: {duration: 10}\nmodels: [{kind: passive}]\nsimulation: {dt: 0.002}\n")
+    with pytest.raises(ConfigError, match=r"c.yaml:5:1: duplicate key 'simulation' \(first at line 3\)"):
+        load_config(p)
+    p.write_text("road: {kind: white_velocity, iso_class: B, speed_kmh: 180, speed_kmh: 50}\nmodels: [{kind: passive}]\n")
+    with pytest.raises(ConfigError, match="duplicate key 'speed_kmh'"):
+        load_config(p)
+
+
+@pytest.mark.parametrize("road", [
+    {"kind": "sine", "amplitude": float("nan"), "frequency": 2.0},
+    {"kind": "sine", "amplitude": float("inf"), "frequency": 2.0},
+    {"kind": "white_velocity", "gd_n0": float("nan"), "speed_kmh": 100},
+])
+def test_non_finite_numbers_are_refused_everywhere(tmp_path, base_raw, road):
+    base_raw["road"] = road
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(base_raw))
+    with pytest.raises(ConfigError, match=r"road\.\w+: must be a finite number"):
+        load_config(p)
+
+
+def test_infinity_where_it_means_no_limit_is_kept(tmp_path, base_raw):
+    base_raw["models"] = [{"kind": "sa_resistance", "grid": {"B_max": [float("inf"), 5000.0], "F_max": float("inf")}}]
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(base_raw))
+    assert load_config(p).models[0].kind == "sa_resistance"
+
+
+def test_a_binary_file_is_named_without_echoing_its_bytes(tmp_path):
+    p = tmp_path / "bin.yaml"
+    p.write_bytes(b"\x1b[31mred\x07 \xe9\xff")
+    with pytest.raises(ConfigError) as exc:
+        load_config(p)
+    msg = str(exc.value)
+    assert msg.startswith(f"{p}: not a UTF-8 text file (byte 0xe9 at offset 10)") and msg.isprintable()
+    p.write_text("name: \x1b[31mred\x07\nroad: 1\n")
+    with pytest.raises(ConfigError) as exc:
+        load_config(p)
+    assert str(exc.value).isprintable()
+
+
+def test_a_profile_with_text_names_the_file_row_and_column(tmp_path, base_raw):
+    from typer.testing import CliRunner
+
+    from suspsweep.cli import app
+
+    (tmp_path / "road.csv").write_text("x,z\n0,0\n1,0.001\n2,abc\n")
+    base_raw["road"] = {"kind": "profile", "file": "road.csv", "speed_kmh": 72}
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(base_raw))
+    res = CliRunner().invoke(app, ["validate", str(p)])
+    assert res.exit_code == 2
+    assert "road.csv: column 'z' row 3: not a number ('abc')" in res.output

@@ -171,3 +171,20 @@ def test_maps_put_hertz_and_ratios_on_separate_axes(tmp_path, figures):
     assert fig.axes[0].get_ylabel() == "natural frequency (Hz)" and fig.axes[2].get_ylabel() == "damping ratio (-)"
     assert [line.get_label() for line in fig.axes[0].get_lines()] == ["fc_low (Hz)"]
     assert any("floors: the least value" in t for t in _texts(fig))
+
+
+def test_post_processors_check_the_schema_of_what_they_read(quick_results, tmp_path):
+    df = pd.read_parquet(quick_results)
+    no_params = tmp_path / "noparams.parquet"
+    df.drop(columns=["fc_low", "fc"]).to_parquet(no_params)
+    res = runner.invoke(app, ["plot", "carpet", str(no_params), "--model", "type2", "--out", str(tmp_path / "c.png")])
+    assert res.exit_code == 2 and f"{no_params}: no column 'fc_low' (columns: point_id, model," in res.output
+    strings = tmp_path / "strings.parquet"
+    df.assign(fdyn_rms=df["fdyn_rms"].astype(str)).to_parquet(strings)
+    res = runner.invoke(app, ["pareto", str(strings)])
+    assert res.exit_code == 2 and f"{strings}: column 'fdyn_rms' must be numeric" in res.output
+    res = runner.invoke(app, ["adapt", str(quick_results)])
+    assert res.exit_code == 2 and "not a fronts file" in res.output
+    res = runner.invoke(app, ["plot", "timeseries", str(quick_results)])
+    assert res.exit_code == 2 and "not a suspsweep time series" in res.output
+    assert not list(tmp_path.glob("*.png"))

@@ -230,7 +230,8 @@ def test_kill_and_resume_a_real_run(tmp_path, base_raw):
     res = runner.invoke(app, ["run", str(p), "--out", str(out), "--resume"])
     assert res.exit_code == 0, res.output
     reused = int(res.output.split("reused ")[1].split(";")[0])
-    assert reused == 2 * len(kept) and f"computed {60 - reused}," in res.output
+    # a chunk renamed into place just before the kill, before its checksum line, is recomputed
+    assert reused in (2 * len(kept), 2 * len(kept) - 2) and f"computed {60 - reused}," in res.output
     full = tmp_path / "full.parquet"
     assert runner.invoke(app, ["run", str(p), "--out", str(full)]).exit_code == 0
     pd.testing.assert_frame_equal(pd.read_parquet(out), pd.read_parquet(full), check_exact=True)

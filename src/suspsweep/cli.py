@@ -19,7 +19,7 @@ import typer
 from . import __version__
 from .config import ConfigError, load_config, one_line
 from .models import LINEAR_KINDS, MODEL_KINDS, REFERENCE_MODELS, ModelError
-from .storage import StorageError, check_output, check_outputs
+from .storage import EnvironmentFailure, StorageError, check_output, check_outputs
 
 HELP = f"suspsweep {__version__}: conflict diagrams for passive, frequency-selective and semi-active quarter cars."
 app = typer.Typer(no_args_is_help=True, help=HELP)
@@ -74,8 +74,8 @@ class Progress:
     """Progress of a long step on stderr: a rich bar on a terminal, a plain line every few seconds
     otherwise, nothing with ``quiet``."""
 
-    def __init__(self, label: str, quiet: bool = False, every: float = 5.0):
-        self.label, self.quiet, self.every = label, quiet, every
+    def __init__(self, label: str, quiet: bool = False, every: float = 5.0, header: str | None = None):
+        self.label, self.quiet, self.every, self.header = label, quiet, every, header
         self.bar = None
         self.done = 0
         self.total = 0
@@ -103,6 +103,8 @@ class Progress:
         self.done, self.total = done, total
         if self.quiet:
             return
+        if first and self.header:
+            (self.bar.console.print if self.bar is not None else lambda m: typer.echo(m, err=True))(self.header)
         if self.bar is not None:
             self.bar.update(self.task, completed=done, total=total)
             return
@@ -218,12 +220,14 @@ def run(
         check_output(target, force or resume)
         size = sweep_size(cfg)
         n_jobs = jobs or cfg.execution.jobs or os.cpu_count()
-        _say(f"sweep: {size['total']} points (" + ", ".join(f"{k} {v}" for k, v in size.items() if k != "total")
-             + f"), {cfg.simulation.method}, {n_jobs} job{'s' if n_jobs != 1 else ''} -> {target}", quiet)
-        progress = Progress("sweep", quiet)
+        # said once the sweep is set up (checked, output locked), before the first chunk
+        header = (f"sweep: {size['total']} points (" + ", ".join(f"{k} {v}" for k, v in size.items() if k != "total")
+                  + f"), {cfg.simulation.method}, {n_jobs} job{'s' if n_jobs != 1 else ''} -> {target}")
+        progress = Progress("sweep", quiet, header=header)
         try:
             with progress:
-                res = run_sweep_detailed(cfg, out=target, jobs=jobs, resume=resume, force=force, progress=progress)
+                res = run_sweep_detailed(cfg, out=target, jobs=jobs, resume=resume, force=force, progress=progress,
+                                         log=lambda message: _say(f"suspsweep: {message}", quiet))
         except KeyboardInterrupt as exc:
             code = 143 if isinstance(exc, Terminated) else 130
             pdir = parts_dir(Path(target))
@@ -233,6 +237,8 @@ def run(
             raise typer.Exit(code)
     except BAD_INPUT as exc:  # SweepError is a ValueError
         _fail(str(exc))
+    except EnvironmentFailure as exc:
+        _fail(str(exc), code=1)
     counts = res.frame["status"].value_counts().to_dict()
     typer.echo(f"{size['total']} points ({', '.join(f'{k}: {v}' for k, v in size.items() if k != 'total')}) "
                f"in {res.seconds:.1f} s; computed {res.computed}, reused {res.reused}; "
@@ -620,6 +626,9 @@ def _internal(exc: BaseException, debug: bool) -> None:
     """Environment failures (exit 1, the OS's reason and the file) and internal errors (exit 1)."""
     try:
         raise exc
+    except EnvironmentFailure as exc:
+        typer.echo(f"suspsweep: error: {one_line(exc)}", err=True)
+        sys.exit(1)
     except OSError as exc:  # the environment: disk full, permissions, ...
         if debug:
             raise

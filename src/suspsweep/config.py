@@ -274,7 +274,7 @@ def _non_finite(raw, path: str = ""):
         items = ((f"[{i}]", v) for i, v in enumerate(raw))
     else:
         if isinstance(raw, float) and not math.isfinite(raw):
-            last = re.split(r"[.\[]", path)[-1]
+            last = re.sub(r"(\[\d+\])+$", "", path).split(".")[-1]
             if math.isnan(raw) or last not in _INF_ALLOWED or raw < 0:
                 return path, raw
         return None

@@ -78,8 +78,21 @@ def eigenvalues(vehicle: Vehicle, model: str, params: dict | None = None) -> np.
     return ev[np.argsort(-np.abs(ev), kind="stable")]
 
 
+#: an eigenvalue counts as decaying only when ``Re ev < -STABILITY_RTOL |ev|``: an undamped mode's
+#: real part is rounding noise of either sign (+-4e-15 1/s), and must not decide the status
+STABILITY_RTOL = 1e-9
+
+
+def eigenvalues_stable(ev) -> bool:
+    """Asymptotic stability of a set of eigenvalues [1/s]; marginal ones (undamped modes, to within
+    :data:`STABILITY_RTOL` of their size) count as not stable."""
+    ev = np.asarray(ev)
+    return bool(np.all(ev.real < -STABILITY_RTOL * np.abs(ev)))
+
+
 def is_stable(ss: StateSpace) -> bool:
-    return bool(np.max(np.linalg.eigvals(ss.A).real) < 0.0)
+    """Whether every mode of ``ss`` decays (marginal modes do not: no stationary rms exists)."""
+    return eigenvalues_stable(np.linalg.eigvals(ss.A))
 
 
 def modal_frequency_damping(ev: complex) -> tuple[float, float]:
@@ -268,7 +281,7 @@ def check_point(vehicle: Vehicle, model: str, params: dict | None, dt: float) ->
     worst = None
     for ss in systems:
         ev = np.linalg.eigvals(ss.A)
-        if linear_model and np.max(ev.real) >= 0.0:
+        if linear_model and not eigenvalues_stable(ev):
             return False, None
         if np.max(np.abs(ev)) * dt <= RK4_DISK_RADIUS:
             continue

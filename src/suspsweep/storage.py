@@ -5,6 +5,8 @@ config, package version, road seed, ...) and stay readable by plain pandas/pyarr
 """
 from __future__ import annotations
 
+import errno
+import hashlib
 import json
 import os
 import tempfile
@@ -22,6 +24,65 @@ class StorageError(ValueError):
     """A file that cannot be read or written as asked (one-line message naming the file)."""
 
 
+class EnvironmentFailure(RuntimeError):
+    """The machine, not the input, stopped the work (disk full, ...): exit code 1, one line."""
+
+
+def sha256_of(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+class OutputLock:
+    """An exclusive lock on one output (``<out>.lock``, ``fcntl.flock``), held while a run writes.
+
+    The OS releases it when the holder dies, so a lock file left by a dead process is simply taken
+    over. A second writer gets a :class:`StorageError` naming the output and the holder's PID.
+    """
+
+    def __init__(self, out: str | Path):
+        self.out = Path(out)
+        self.path = self.out.with_name(self.out.name + ".lock")
+        self.fd = None
+
+    def __enter__(self):
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, _file_mode())
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.read(fd, 64).decode(errors="replace").strip() or "unknown"
+                os.close(fd)
+                raise StorageError(f"{self.out}: another suspsweep run (pid {holder}) is writing this output; "
+                                   "wait for it to finish or stop it") from None
+            # the holder before us may have removed the file between our open and our lock
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self.fd = fd
+        return self
+
+    def __exit__(self, *exc):
+        if self.fd is not None:
+            self.path.unlink(missing_ok=True)  # while still locked: nobody can hold the old inode
+            os.close(self.fd)
+            self.fd = None
+        return False
+
+
 def read_profile(path: str | Path) -> dict[str, np.ndarray]:
     """Read a road profile from CSV or Parquet: columns ``x`` [m] and ``z`` [m], or ``t`` [s] and ``z`` [m]."""
     path = Path(path)
@@ -37,9 +98,16 @@ def read_profile(path: str | Path) -> dict[str, np.ndarray]:
     cols = {c.strip().lower(): c for c in df.columns}
     if "z" not in cols or not ({"x", "t"} & set(cols)):
         raise StorageError(f"{path}: road profile needs columns x,z (m) or t,z (s, m); found {', '.join(map(str, df.columns))}")
-    out = {"z": df[cols["z"]].to_numpy(dtype=float)}
     axis = "x" if "x" in cols else "t"
-    out[axis] = df[cols[axis]].to_numpy(dtype=float)
+    out = {}
+    for name in ("z", axis):
+        values = pd.to_numeric(df[cols[name]], errors="coerce")
+        bad = values.isna() & df[cols[name]].notna()
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise StorageError(f"{path}: column {cols[name]!r} row {row + 1}: not a number "
+                               f"({str(df[cols[name]].iloc[row])[:40]!r})")
+        out[name] = values.to_numpy(dtype=float)
     if not (np.all(np.isfinite(out["z"])) and np.all(np.isfinite(out[axis]))):
         raise StorageError(f"{path}: road profile holds non-numeric or missing values")
     return out
@@ -126,6 +194,12 @@ def check_outputs(paths, force: bool = False) -> None:
             check_output(p, force)
 
 
+def is_disk_full(exc: BaseException) -> bool:
+    """An OSError for a full device (pyarrow reports it without an errno, in its message)."""
+    return isinstance(exc, OSError) and (exc.errno in (errno.ENOSPC, errno.EDQUOT)
+                                         or "No space left on device" in str(exc))
+
+
 def _atomic(path: str | Path, write) -> Path:
     """Call ``write(tmp_path)``, then rename the temporary file onto ``path`` (mode 0644 by umask)."""
     path = Path(path)
@@ -133,7 +207,12 @@ def _atomic(path: str | Path, write) -> Path:
         path.parent.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError):
         raise StorageError(f"{path}: cannot write: a file stands where its folder should be") from None
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        if is_disk_full(exc):
+            raise EnvironmentFailure(f"no space left on device while writing {path}") from None
+        raise
     os.close(fd)
     try:
         write(tmp)
@@ -142,6 +221,11 @@ def _atomic(path: str | Path, write) -> Path:
     except IsADirectoryError:
         Path(tmp).unlink(missing_ok=True)
         raise StorageError(f"{path}: output is a directory; give a file name") from None
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        if is_disk_full(exc):
+            raise EnvironmentFailure(f"no space left on device while writing {path}") from None
+        raise
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

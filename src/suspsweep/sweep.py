@@ -33,7 +33,8 @@ from .models import ALL_PARAMS, MODEL_PARAMS, params_of_row, resolve_params
 from .roads import Road, iso8608_gd, white_velocity_intensity
 from .simulate import METRICS, StepSizeError, build_road, check_points, exact_point, run_points
 from .nomenclature import units_of
-from .storage import check_output, display_path, package_versions, write_parquet_atomic
+from .storage import (EnvironmentFailure, OutputLock, check_output, display_path, package_versions, sha256_of,
+                      write_parquet_atomic, write_text_atomic)
 
 Progress = Callable[[int, int], None]
 
@@ -143,7 +144,9 @@ ROAD_INFO_UNITS = {"q": "m^2/s", "speed_m_s": "m/s", "gd_n0": "m^3", "step_lengt
 def provenance(cfg: SweepConfig, road: Road | None) -> dict:
     """What a results file says about where it came from (no timestamps: reruns stay identical)."""
     info = dict(road.info) if road is not None else {"q": white_velocity_q(cfg), "speed_m_s": cfg.road.speed}
-    return {"kind": "sweep_results", "config": cfg.to_dict(), "fingerprint": fingerprint(cfg),
+    digests = input_digests(cfg)
+    return {"kind": "sweep_results", "config": cfg.to_dict(), "fingerprint": fingerprint(cfg, digests),
+            "inputs": digests,
             "version": __version__, "versions": package_versions(), "seed": getattr(cfg.road, "seed", None),
             "road": {"kind": cfg.road.kind, **info,
                      "units": {k: u for k, u in ROAD_INFO_UNITS.items() if k in info}},
@@ -158,9 +161,32 @@ def _numeric_config(cfg: SweepConfig) -> dict:
     return d
 
 
-def fingerprint(cfg: SweepConfig) -> str:
-    """Hash of everything that changes a point's numbers (config without execution/output, version)."""
-    blob = json.dumps({"config": _numeric_config(cfg), "version": __version__}, sort_keys=True)
+def input_files(cfg: SweepConfig) -> dict[str, Path]:
+    """The files a sweep config reads, by config key (their bytes change the numbers)."""
+    out = {}
+    if getattr(cfg.road, "file", None):
+        out["road.file"] = cfg.resolve_path(cfg.road.file)
+    return out
+
+
+def input_digests(cfg: SweepConfig) -> dict[str, dict]:
+    """``key -> {"path", "sha256"}`` of every input file (a missing one is a config error)."""
+    out = {}
+    for key, path in input_files(cfg).items():
+        try:
+            out[key] = {"path": display_path(path), "sha256": sha256_of(path)}
+        except OSError as exc:
+            raise SweepError(f"{cfg.source}: {key}: cannot read {path} ({exc.strerror})") from None
+    return out
+
+
+def fingerprint(cfg: SweepConfig, digests: dict | None = None) -> str:
+    """Hash of everything that changes a point's numbers: the config without execution/output,
+    the package version and the bytes of every input file."""
+    digests = input_digests(cfg) if digests is None else digests
+    inputs = {k: v["sha256"] for k, v in digests.items()}
+    blob = json.dumps({"config": _numeric_config(cfg), "version": __version__, **({"inputs": inputs} if inputs else {})},
+                      sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -187,28 +213,108 @@ def parts_dir(out: Path) -> Path:
     return out.with_name(out.name + ".parts")
 
 
-def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None) -> list[pd.DataFrame]:
-    manifest = pdir / "manifest.json"
+MANIFEST = "manifest.json"
+CHUNK_LOG = "chunks.jsonl"  # one line per finished chunk: file, sha256, point ids (append-only)
+
+
+def _load_manifest(pdir: Path) -> dict:
+    manifest = pdir / MANIFEST
     if not manifest.is_file():
-        raise SweepError(f"{pdir}: part directory without manifest.json; remove it or run with --force")
-    man = json.loads(manifest.read_text())
+        raise SweepError(f"{pdir}: part directory without {MANIFEST}; remove it or run with --force")
+    try:
+        man = json.loads(manifest.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise SweepError(f"{manifest}: not a suspsweep manifest ({exc.__class__.__name__}); "
+                         "run with --force to start over") from None
+    if not isinstance(man, dict) or "fingerprint" not in man:
+        raise SweepError(f"{manifest}: not a suspsweep manifest (no fingerprint); run with --force to start over")
+    return man
+
+
+def _chunk_records(pdir: Path) -> dict[str, dict]:
+    """The chunk log; a torn or garbled line (a kill while appending) is skipped."""
+    out = {}
+    log = pdir / CHUNK_LOG
+    if not log.is_file():
+        return out
+    for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
+        try:
+            rec = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(rec, dict) and isinstance(rec.get("file"), str) and isinstance(rec.get("point_ids"), list):
+            out[rec["file"]] = rec
+    return out
+
+
+def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: pd.DataFrame | None = None,
+                digests: dict | None = None, log: Callable[[str], None] | None = None) -> list[pd.DataFrame]:
+    """The finished chunks of an interrupted run that can be trusted.
+
+    A chunk is reused only when its bytes match the checksum recorded when it was written, its
+    columns are the sweep's, and its point ids are the recorded ones and points of this sweep;
+    any other chunk is deleted (its points are recomputed) and ``log`` is told why.
+    """
+    man = _load_manifest(pdir)
     found = man.get("fingerprint")
     if found != fp:
+        old_inputs = man.get("inputs") or {}
+        for key, new in (digests or {}).items():
+            if key in old_inputs and old_inputs[key].get("sha256") != new["sha256"]:
+                raise SweepError(f"{pdir}: {key} {new['path']} changed since the parts were computed; "
+                                 "run with --force to start over")
         if man.get("version") not in (None, __version__):
             why = f"suspsweep {man['version']} (this is {__version__})"
         elif isinstance(man.get("config"), dict) and cfg is not None:
             keys = changed_keys(man["config"], _numeric_config(cfg))
-            why = "a config that differs in " + ", ".join(keys[:8]) + (f" and {len(keys) - 8} more" if len(keys) > 8 else "")
+            why = ("a config that differs in " + ", ".join(keys[:8]) + (f" and {len(keys) - 8} more" if len(keys) > 8 else "")
+                   if keys else "different input files")
         else:
             why = f"a different config or version (fingerprint {found} != {fp})"
         raise SweepError(f"{pdir}: parts were computed from {why}; run with --force to start over")
-    frames = []
+    say = log or (lambda message: None)
+    records = _chunk_records(pdir)
+    expected_cols = None if points is None else [c for c in points.columns if c != _STABLE] + list(METRICS)
+    valid_ids = None if points is None else set(points["point_id"].tolist())
+    frames, kept, unrecorded = [], [], 0
     for f in sorted(pdir.glob("chunk-*.parquet")):
-        try:
-            frames.append(pd.read_parquet(f))
-        except Exception:  # a torn file cannot exist (atomic rename), but be safe: recompute it
-            f.unlink(missing_ok=True)
+        rec = records.get(f.name)
+        why = None
+        if rec is None:
+            unrecorded += 1  # written just before a kill, before its log line: not verifiable
+        elif sha256_of(f) != rec.get("sha256"):
+            why = "its bytes do not match the checksum recorded when it was written"
+        else:
+            try:
+                frame = pd.read_parquet(f)
+            except Exception as exc:
+                why = f"unreadable ({exc.__class__.__name__})"
+            else:
+                ids = frame["point_id"].tolist() if "point_id" in frame.columns else None
+                if expected_cols is not None and list(frame.columns) != expected_cols:
+                    missing = sorted(set(expected_cols) - set(frame.columns)) or sorted(set(frame.columns) - set(expected_cols))
+                    why = f"its columns are not the sweep's ({', '.join(map(str, missing[:3])) or 'order'})"
+                elif ids is None or ids != rec["point_ids"]:
+                    why = "its point ids are not the recorded ones"
+                elif valid_ids is not None and not set(ids) <= valid_ids:
+                    why = "it holds point ids that are not in this sweep"
+                else:
+                    frames.append(frame)
+                    kept.append(rec)
+                    continue
+        if why:
+            say(f"{f}: damaged chunk: {why}; its {len(rec.get('point_ids', [])) if rec else 0} points are recomputed")
+        f.unlink(missing_ok=True)
+    if unrecorded:
+        say(f"{pdir}: {unrecorded} chunk(s) written just before the interruption were not recorded; recomputed")
+    # the log now lists exactly the chunks that are kept
+    write_text_atomic(pdir / CHUNK_LOG, "".join(json.dumps(r) + "\n" for r in kept))
     return frames
+
+
+def _append_record(pdir: Path, record: dict) -> None:
+    with open(pdir / CHUNK_LOG, "a", encoding="utf-8") as fh:
+        fh.write(json.dumps(record) + "\n")
 
 
 # --- the sweep -----------------------------------------------------------------------------------
@@ -224,6 +330,20 @@ class SweepResult:
 
 def _chunks(points: pd.DataFrame, size: int) -> list[pd.DataFrame]:
     return [points.iloc[i:i + size] for i in range(0, len(points), size)]
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """Worker initializer: exit when the parent process dies (SIGKILL gives it no chance to stop
+    its workers, which would otherwise idle for minutes and hold the terminal's pipes open)."""
+    import threading
+
+    def watch():
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="suspsweep-parent-watch", daemon=True).start()
 
 
 class _Executor:
@@ -275,7 +395,8 @@ class _Executor:
             return
         tasks = (joblib.delayed(_run_chunk)(cfg, road, c) for c in chunks)
         if self.backend == "loky":
-            par = joblib.Parallel(n_jobs=self.n_jobs, backend="loky", return_as="generator_unordered")
+            par = joblib.Parallel(n_jobs=self.n_jobs, backend="loky", return_as="generator_unordered",
+                                  initializer=_watch_parent, initargs=(os.getpid(),))
             for res in par(tasks):
                 on_chunk(res)
             return
@@ -309,13 +430,21 @@ def run_sweep(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | No
 
 
 def run_sweep_detailed(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | None = None,
-                       resume: bool = False, force: bool = False,
-                       progress: Progress | None = None) -> SweepResult:
-    """:func:`run_sweep` with counts of computed and reused points and the wall time."""
+                       resume: bool = False, force: bool = False, progress: Progress | None = None,
+                       log: Callable[[str], None] | None = None) -> SweepResult:
+    """:func:`run_sweep` with counts of computed and reused points and the wall time; ``log``
+    receives one line per notable event (a damaged chunk that is recomputed)."""
     t0 = time.perf_counter()
     path = Path(out) if out is not None else None
+    if path is None:
+        return _run(cfg, None, jobs, resume, force, progress, log, t0)
+    check_output(path, force=True)  # a directory or a file in the way: before any work
+    with OutputLock(path):  # a second writer of the same output stops here
+        return _run(cfg, path, jobs, resume, force, progress, log, t0)
+
+
+def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
     if path is not None:
-        check_output(path, force=True)  # a directory or a file in the way: before any work
         if path.exists() and not force:
             raise SweepError(f"{path}: output exists; use --force to replace it")
         pdir = parts_dir(path)
@@ -326,7 +455,8 @@ def run_sweep_detailed(cfg: SweepConfig, *, out: str | Path | None = None, jobs:
     points, road = pre.points, pre.road
     points[_STABLE] = pre.stable
     total = len(points)
-    fp = fingerprint(cfg)
+    digests = input_digests(cfg)
+    fp = fingerprint(cfg, digests)
     done_frames: list[pd.DataFrame] = []
     pdir = None
     executor = _Executor(cfg, jobs, -(-total // cfg.execution.chunk_size))
@@ -336,11 +466,14 @@ def run_sweep_detailed(cfg: SweepConfig, *, out: str | Path | None = None, jobs:
             if pdir.exists() and force:
                 shutil.rmtree(pdir)
             if resume and pdir.exists():
-                done_frames = _read_parts(pdir, fp, cfg)
+                done_frames = _read_parts(pdir, fp, cfg, points, digests, log)
             pdir.mkdir(parents=True, exist_ok=True)
-            (pdir / "manifest.json").write_text(json.dumps({"fingerprint": fp, "total": total, "version": __version__,
-                                                            "config": _numeric_config(cfg)}))
-        return _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress)
+            write_text_atomic(pdir / MANIFEST, json.dumps({"fingerprint": fp, "total": total, "version": __version__,
+                                                           "config": _numeric_config(cfg), "inputs": digests}))
+        try:
+            return _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress)
+        except EnvironmentFailure as exc:
+            raise EnvironmentFailure(f"{exc}; the finished chunks are kept in {pdir}, rerun with --resume") from None
 
 
 def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress) -> SweepResult:
@@ -358,7 +491,9 @@ def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress) -
     def on_chunk(frame: pd.DataFrame) -> None:
         if pdir is not None:
             first = int(frame["point_id"].iloc[0])
-            write_parquet_atomic(frame, pdir / f"chunk-{first:09d}-{uuid.uuid4().hex[:8]}.parquet")
+            chunk = write_parquet_atomic(frame, pdir / f"chunk-{first:09d}-{uuid.uuid4().hex[:8]}.parquet")
+            _append_record(pdir, {"file": chunk.name, "sha256": sha256_of(chunk),
+                                  "point_ids": frame["point_id"].tolist()})
         results.append(frame)
         state["done"] += len(frame)
         if progress:

@@ -1,0 +1,375 @@
+"""Results that cannot be silently mixed or corrupted, and early exits that leave no debris.
+
+`make test` runs one case of each kind; `make torture` also runs the ``torture``-marked loops
+(kills at random moments with every signal, more damaged chunks). Each case says what it does to a
+real `suspsweep run` and what must hold afterwards.
+"""
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from suspsweep import load_config
+from suspsweep.cli import app
+from suspsweep.sweep import CHUNK_LOG, parts_dir, run_sweep, run_sweep_detailed
+
+SUSPSWEEP = str(Path(sys.executable).with_name("suspsweep"))
+runner = CliRunner()
+
+
+def sweep_raw(n: int = 40, duration: float = 400.0, jobs: int = 1, chunk: int = 2, road=None) -> dict:
+    return {
+        "name": "torture",
+        "road": road or {"kind": "white_velocity", "iso_class": "B", "speed_kmh": 180, "seed": 1},
+        "simulation": {"dt": 0.001, "duration": duration, "t_settle": 1},
+        "models": [{"kind": "sa_force", "grid": {"Ba_ratio": {"start": 0.0, "stop": 4.0, "num": n}}}],
+        "execution": {"jobs": jobs, "chunk_size": chunk},
+    }
+
+
+def write(tmp_path: Path, raw: dict, name: str = "c.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return p
+
+
+def start(cfg: Path, out: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([SUSPSWEEP, "run", str(cfg), "--out", str(out), *extra], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def wait_for_chunks(proc: subprocess.Popen, out: Path, n: int, timeout: float = 120.0) -> None:
+    pdir = parts_dir(out)
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if pdir.is_dir() and len(list(pdir.glob("chunk-*.parquet"))) >= n:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.005)
+    raise AssertionError("no chunks appeared")
+
+
+def reference(tmp_path: Path, cfg: Path) -> bytes:
+    full = tmp_path / "reference.parquet"
+    if not full.exists():
+        res = runner.invoke(app, ["run", str(cfg), "--out", str(full), "--quiet"])
+        assert res.exit_code == 0, res.output
+    return full.read_bytes()
+
+
+def interrupted_parts(cfg_obj, out: Path, after_chunks: int = 3) -> None:
+    """Leave the parts of a run stopped (KeyboardInterrupt) after ``after_chunks`` chunks."""
+    seen = {"n": 0}
+
+    def progress(done, total):
+        seen["n"] += 1
+        if seen["n"] > after_chunks:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep_detailed(cfg_obj, out=out, progress=progress)
+    assert parts_dir(out).is_dir()
+
+
+# --- kills ---------------------------------------------------------------------------------------
+
+def kill_and_resume(tmp_path: Path, sig: int, chunks_before: int) -> None:
+    cfg = write(tmp_path, sweep_raw())
+    out = tmp_path / "r.parquet"
+    proc = start(cfg, out)
+    wait_for_chunks(proc, out, chunks_before)
+    proc.send_signal(sig)
+    proc.communicate(timeout=60)
+    assert proc.returncode == {signal.SIGKILL: -9, signal.SIGTERM: 143, signal.SIGINT: 130}[sig]
+    assert not out.exists()
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--resume", "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert out.read_bytes() == reference(tmp_path, cfg)
+    assert not parts_dir(out).exists() and not out.with_name(out.name + ".lock").exists()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT])
+def test_kill_with_each_signal_then_resume_gives_the_same_bytes(tmp_path, sig):
+    kill_and_resume(tmp_path, sig, 3)
+
+
+@pytest.mark.torture
+@pytest.mark.parametrize("case", range(12))
+def test_kill_at_random_moments_then_resume(tmp_path, case):
+    rng = random.Random(case)
+    kill_and_resume(tmp_path, rng.choice([signal.SIGKILL, signal.SIGTERM, signal.SIGINT]), rng.randint(1, 15))
+
+
+def _descendants(pid: int) -> set[int]:
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                kids = (task / "children").read_text().split()
+            except OSError:
+                continue
+            for k in map(int, kids):
+                if k not in out:
+                    out.add(k)
+                    todo.append(k)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc to find the workers")
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_workers_exit_soon_after_their_parent_dies(tmp_path, sig):
+    """2 loky workers (and loky's resource tracker) must be gone within 10 s of the parent's death,
+    so that `suspsweep run ... | tee log` ends."""
+    cfg = write(tmp_path, sweep_raw(n=60, duration=120, jobs=2))
+    out = tmp_path / "r.parquet"
+    proc = start(cfg, out)
+    wait_for_chunks(proc, out, 2)
+    kids = _descendants(proc.pid)
+    assert len(kids) >= 2, kids
+    proc.send_signal(sig)
+    proc.communicate(timeout=60)
+    deadline = time.time() + 10
+    while time.time() < deadline and any(_alive(k) for k in kids):
+        time.sleep(0.1)
+    assert not [k for k in kids if _alive(k)], "workers outlived their parent by 10 s"
+
+
+# --- concurrent writers ------------------------------------------------------------------------------
+
+def test_a_second_writer_of_the_same_output_is_refused(tmp_path):
+    """While a seed-1 run writes, a seed-2 --force run on the same output exits 2 naming the holder;
+    the first run then finishes with only its own rows."""
+    cfg1 = write(tmp_path, sweep_raw(n=120, duration=1000), "c1.yaml")  # runs for several seconds
+    raw2 = sweep_raw(n=120, duration=1000)
+    raw2["road"]["seed"] = 2
+    cfg2 = write(tmp_path, raw2, "c2.yaml")
+    out = tmp_path / "r.parquet"
+    proc = start(cfg1, out)
+    wait_for_chunks(proc, out, 1)
+    res = subprocess.run([SUSPSWEEP, "run", str(cfg2), "--out", str(out), "--force"], capture_output=True, text=True)
+    assert res.returncode == 2, res.stderr
+    assert f"{out}: another suspsweep run (pid {proc.pid}) is writing this output" in res.stderr
+    assert res.stderr.count("\n") == 1
+    res = subprocess.run([SUSPSWEEP, "run", str(cfg2), "--out", str(out), "--resume"], capture_output=True, text=True)
+    assert res.returncode == 2 and "another suspsweep run" in res.stderr
+    proc.communicate(timeout=120)
+    assert proc.returncode == 0
+    assert out.read_bytes() == reference(tmp_path, cfg1)
+
+
+def test_a_stale_lock_of_a_dead_process_is_taken_over(tmp_path):
+    cfg = write(tmp_path, sweep_raw(n=4, duration=5))
+    out = tmp_path / "r.parquet"
+    out.with_name(out.name + ".lock").write_text("999999\n")  # nobody holds it
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert not out.with_name(out.name + ".lock").exists()
+
+
+# --- changed inputs and damaged parts ------------------------------------------------------------------
+
+def test_a_changed_road_file_is_not_resumed(tmp_path):
+    import numpy as np
+
+    x = np.linspace(0, 2000, 20001)
+    z = 0.01 * np.sin(2 * np.pi * 0.05 * x) + 0.003 * np.sin(2 * np.pi * 0.4 * x)
+    road = tmp_path / "road.csv"
+    pd.DataFrame({"x": x, "z": z}).to_csv(road, index=False)
+    cfg = write(tmp_path, sweep_raw(n=12, duration=10, road={"kind": "profile", "file": "road.csv", "speed_kmh": 72}))
+    out = tmp_path / "r.parquet"
+    interrupted_parts(load_config(cfg), out)
+    pd.DataFrame({"x": x, "z": 1.01 * z}).to_csv(road, index=False)  # same shape, other bytes
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--resume"])
+    assert res.exit_code == 2, res.output
+    assert "road.file " in res.output and "road.csv changed since the parts were computed" in res.output
+
+
+def _damage(chunk: Path, how: str) -> None:
+    if how == "flipped byte":
+        data = bytearray(chunk.read_bytes())
+        data[len(data) // 2] ^= 0x01
+        chunk.write_bytes(bytes(data))
+    elif how == "missing column":
+        pd.read_parquet(chunk).drop(columns=["zcw_rms"]).to_parquet(chunk)
+    elif how == "wrong ids":
+        df = pd.read_parquet(chunk)
+        df["point_id"] = df["point_id"] + 1000
+        df.to_parquet(chunk)
+    elif how == "no point_id":
+        pd.read_parquet(chunk).drop(columns=["point_id"]).to_parquet(chunk)
+    elif how == "not parquet":
+        chunk.write_bytes(b"PAR1 garbage")
+
+
+@pytest.mark.parametrize("how", ["flipped byte", "missing column", "wrong ids", "no point_id", "not parquet"])
+def test_a_damaged_chunk_is_recomputed_and_said(tmp_path, how):
+    cfg = write(tmp_path, sweep_raw(n=12, duration=8))
+    out = tmp_path / "r.parquet"
+    interrupted_parts(load_config(cfg), out)
+    chunks = sorted(parts_dir(out).glob("chunk-*.parquet"))
+    _damage(chunks[1], how)
+    # a rewritten chunk whose checksum was re-recorded must still be caught by its columns and ids
+    if how in ("missing column", "wrong ids", "no point_id"):
+        log = parts_dir(out) / CHUNK_LOG
+        recs = [json.loads(line) for line in log.read_text().splitlines()]
+        from suspsweep.storage import sha256_of
+
+        for r in recs:
+            if r["file"] == chunks[1].name:
+                r["sha256"] = sha256_of(chunks[1])
+        log.write_text("".join(json.dumps(r) + "\n" for r in recs))
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--resume"])
+    assert res.exit_code == 0, res.output
+    assert f"{chunks[1]}: damaged chunk:" in res.output and "its 2 points are recomputed" in res.output
+    assert "reused 4;" in res.output or "reused 6;" in res.output  # the 3 chunks less the damaged one
+    assert out.read_bytes() == reference(tmp_path, cfg)
+
+
+@pytest.mark.parametrize("content", ["[]", "{}", "not json", ""])
+def test_a_garbage_manifest_is_one_line_exit_2(tmp_path, content):
+    cfg = write(tmp_path, sweep_raw(n=6, duration=5))
+    out = tmp_path / "r.parquet"
+    interrupted_parts(load_config(cfg), out, 1)
+    (parts_dir(out) / "manifest.json").write_text(content)
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--resume"])
+    assert res.exit_code == 2, res.output
+    assert "manifest.json: not a suspsweep manifest" in res.output and len(res.output.strip().splitlines()) == 1
+
+
+def test_a_torn_chunk_log_line_costs_only_that_chunk(tmp_path):
+    cfg = write(tmp_path, sweep_raw(n=12, duration=8))
+    out = tmp_path / "r.parquet"
+    interrupted_parts(load_config(cfg), out)
+    log = parts_dir(out) / CHUNK_LOG
+    text = log.read_text()
+    log.write_text(text[: len(text) - 20])  # the last line cut mid-way, as a kill while appending
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--resume"])
+    assert res.exit_code == 0, res.output
+    assert "were not recorded; recomputed" in res.output
+    assert out.read_bytes() == reference(tmp_path, cfg)
+
+
+@pytest.mark.torture
+@pytest.mark.parametrize("case", range(20))
+def test_random_damage_never_reaches_the_results(tmp_path, case):
+    rng = random.Random(1000 + case)
+    cfg = write(tmp_path, sweep_raw(n=12, duration=6))
+    out = tmp_path / "r.parquet"
+    interrupted_parts(load_config(cfg), out, rng.randint(1, 5))
+    chunks = sorted(parts_dir(out).glob("chunk-*.parquet"))
+    for c in rng.sample(chunks, rng.randint(1, len(chunks))):
+        _damage(c, rng.choice(["flipped byte", "missing column", "wrong ids", "no point_id", "not parquet"]))
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--resume", "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert out.read_bytes() == reference(tmp_path, cfg)
+
+
+# --- full disk ---------------------------------------------------------------------------------------
+
+@pytest.fixture
+def small_tmpfs(tmp_path):
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    if os.geteuid() != 0 or not sys.platform.startswith("linux"):
+        pytest.skip("mounting a small tmpfs needs root on Linux")
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=160k", "tmpfs", str(mnt)], capture_output=True, text=True)
+    if res.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here ({res.stderr.strip()})")
+    yield mnt
+    subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def test_a_full_disk_keeps_the_chunks_and_resumes(tmp_path, small_tmpfs):
+    cfg = write(tmp_path, sweep_raw(n=120, duration=3, chunk=1))
+    out = small_tmpfs / "r.parquet"
+    res = subprocess.run([SUSPSWEEP, "run", str(cfg), "--out", str(out), "--quiet"], capture_output=True, text=True)
+    assert res.returncode == 1, res.stderr
+    line = res.stderr.strip()
+    assert line.startswith("suspsweep: error: no space left on device while writing ") and len(line.splitlines()) == 1
+    assert f"the finished chunks are kept in {parts_dir(out)}, rerun with --resume" in line
+    kept = list(parts_dir(out).glob("chunk-*.parquet"))
+    assert kept and not out.exists()
+    subprocess.run(["mount", "-o", "remount,size=20m", str(small_tmpfs)], check=True)
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--resume", "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert f"reused {len(kept)};" in res.output
+    assert out.read_bytes() == reference(tmp_path, cfg)
+
+
+def test_disk_full_while_writing_a_plot_is_exit_1_naming_the_file(tmp_path, monkeypatch):
+    import errno
+
+    import suspsweep.storage as storage
+    from suspsweep.cli import main
+
+    cfg = write(tmp_path, sweep_raw(n=2, duration=3))
+    target = tmp_path / "ts.png"
+
+    def full(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(storage.os, "replace", full)
+    monkeypatch.setattr(sys, "argv", ["suspsweep", "simulate", str(cfg), "--plot", str(target)])
+    with pytest.raises(SystemExit) as exc:
+        main()
+    assert exc.value.code == 1
+    assert not target.exists() and not list(tmp_path.glob(".ts.png.*"))
+
+
+# --- nothing created when run refuses -------------------------------------------------------------
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda raw: raw["simulation"].update(dt=0.09, duration=20),
+     "simulation.dt = 0.09 s is too large for sa_force"),
+    (lambda raw: raw["models"].append({"kind": "type2", "grid": {"fc_low": [5.0], "Dc_low": [0.3],
+                                                                 "Dc_high": [0.2, 20.0]}}),
+     "too large for type2"),
+    (lambda raw: raw["execution"].update(backend="dask", scheduler="tcp://127.0.0.1:9"),
+     "execution.scheduler: cannot reach"),
+])
+def test_errors_found_by_run_leave_nothing_behind(tmp_path, edit, message):
+    raw = sweep_raw(n=4, duration=5)
+    edit(raw)
+    if raw["execution"].get("backend") == "dask":
+        pytest.importorskip("dask.distributed")
+    cfg = write(tmp_path, raw)
+    out = tmp_path / "out" / "r.parquet"
+    val = runner.invoke(app, ["validate", str(cfg)])
+    if "dask" not in message and "scheduler" not in message:
+        assert val.exit_code == 2 and message in val.output, val.output
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out)])
+    assert res.exit_code == 2 and message in res.output, res.output
+    assert not (tmp_path / "out").exists() or list((tmp_path / "out").iterdir()) == []
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out)])  # and the next plain run is not told of parts
+    assert "interrupted run left parts" not in res.output
+
+
+def test_determinism_survives_the_new_bookkeeping(tmp_path):
+    """Results still do not depend on jobs or chunking (same bytes through the CLI)."""
+    cfg = write(tmp_path, sweep_raw(n=10, duration=4))
+    a, b = tmp_path / "a.parquet", tmp_path / "b.parquet"
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(a), "--quiet", "--jobs", "1"]).exit_code == 0
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(b), "--quiet", "--jobs", "2",
+                               "--set", "execution.chunk_size=3"]).exit_code == 0
+    pd.testing.assert_frame_equal(pd.read_parquet(a), pd.read_parquet(b), check_exact=True)
+    assert run_sweep(load_config(cfg)).shape[0] == 10
