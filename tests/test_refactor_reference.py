@@ -1,0 +1,46 @@
+"""A refactor keeps numbers: today's sweeps and closed loop against outputs saved before it.
+
+The reference files in ``tests/data`` were written by ``tests/data/make_reference.py`` at commit
+086a01b (before the model registry and the shared damper law); every metric column must be
+bit-identical.
+"""
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from suspsweep import load_config
+from suspsweep.compare import compare
+from suspsweep.sweep import run_sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "tests" / "data"
+
+import importlib.util  # noqa: E402
+
+_spec = importlib.util.spec_from_file_location("make_reference", DATA / "make_reference.py")
+make_reference = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(make_reference)
+
+
+@pytest.mark.parametrize("name", list(make_reference.SWEEPS))
+def test_sweep_metrics_are_bit_identical_to_the_reference(name):
+    cfg, over = make_reference.SWEEPS[name]
+    got = run_sweep(load_config(ROOT / cfg, over), jobs=1)
+    ref = pd.read_parquet(DATA / f"{name}.parquet")
+    pd.testing.assert_frame_equal(got[ref.columns], ref, check_exact=True)
+
+
+def test_closed_loop_table1_is_bit_identical_to_the_reference():
+    ref = json.loads((DATA / "reference_closedloop_table1.json").read_text())
+    long, runs = compare(load_config(ROOT / "configs/table1_country_road.yaml"), record_every=50)
+    got = long.to_dict("records")
+    assert len(got) == len(ref["metrics"])
+    for g, r in zip(got, ref["metrics"]):
+        for k, v in r.items():
+            assert g[k] == v or (isinstance(v, float) and np.isnan(v) and np.isnan(g[k])), (k, g[k], v)
+    for run, r in zip(runs, ref["records"]):
+        assert (run.controller, run.speed_kmh) == (r["controller"], r["speed_kmh"])
+        assert make_reference.record_digest(run.record.to_numpy()) == r["sha256"], run.controller
