@@ -35,10 +35,10 @@ def kernel_ns(vehicle, kind, params, road, batch, repeat):
     law, coef = models.kernel_coefficients(vehicle, kind, params)
     coefs = np.repeat(coef[None, :], batch, axis=0)
     laws = np.full(batch, law, dtype=np.int64)
-    veh = np.array([vehicle.mc, vehicle.mw, vehicle.cw, vehicle.dw, vehicle.T])
+    veh = models.vehicle_vector(vehicle)
     sos = iso2631.digital_sos(road.dt)
     out = np.zeros((batch, kernel.N_METRICS))
-    if law == models.LAW_LINEAR:
+    if law < models.LAW_FIRST_DAMPER:
         run = lambda: kernel.simulate_linear_lanes(coefs, veh, road.stages, road.dt, 100, sos, out)
     else:
         run = lambda: kernel.simulate_batch(laws, coefs, veh, road.stages, road.dt, 100, sos, out)

@@ -10,7 +10,8 @@ from typer.testing import CliRunner
 from suspsweep import closedloop as cl
 from suspsweep import load_config, models
 from suspsweep.cli import app
-from suspsweep.compare import damper_band, run_controller, vehicle_vector
+from suspsweep.compare import damper_band, run_controller
+from suspsweep.models import vehicle_vector
 from suspsweep import markdown as md
 from suspsweep.simulate import build_road, run_points
 

@@ -75,7 +75,7 @@ def test_sine_steady_state_matches_frequency_response(kind, params):
 
 def _bare_run(vehicle, kind, params, road, n_settle=0, lanes=False):
     law, coef = models.kernel_coefficients(vehicle, kind, params)
-    veh = np.array([vehicle.mc, vehicle.mw, vehicle.cw, vehicle.dw, vehicle.T])
+    veh = models.vehicle_vector(vehicle)
     sos = iso2631.digital_sos(road.dt)
     out = np.zeros((1, kernel.N_METRICS))
     if lanes:

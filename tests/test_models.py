@@ -19,7 +19,7 @@ finite = st.floats(-2.0, 2.0, allow_nan=False)
 
 def _damper_force(vehicle, kind, params, zcw, vc, vw):
     law, coef = models.kernel_coefficients(vehicle, kind, params)
-    res = kernel._rhs(law, coef, 1 / vehicle.mc, 1 / vehicle.mw, vehicle.cw, vehicle.dw, 1 / vehicle.T,
+    res = kernel._rhs(law, coef, 0.0, 0.0, 1 / vehicle.mc, 1 / vehicle.mw, vehicle.cw, vehicle.dw, 1 / vehicle.T,
                       zcw, vc, 0.0, vw, 0.0, 0.0)
     return res[6], res[5]
 

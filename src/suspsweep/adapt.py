@@ -35,12 +35,13 @@ import pandas as pd
 from scipy.interpolate import PchipInterpolator
 from scipy.optimize import isotonic_regression
 
-
-SCHEDULED = {"standard": ("fc", "Dc"), "type1": ("fc_low", "Dc_low", "Dc_high"),
-             "type2": ("fc_low", "Dc_low", "Dc_high")}
+from .errors import SuspsweepError
 
 
-class AdaptError(ValueError):
+from .models import SCHEDULED  # noqa: E402  (the registry's: which parameters a map schedules)
+
+
+class AdaptError(SuspsweepError):
     """Maps that cannot be built from the given data (one-line message)."""
 
 

@@ -17,9 +17,10 @@ from typing import List, Optional
 import typer
 
 from . import __version__
-from .config import ConfigError, load_config, one_line
-from .models import LINEAR_KINDS, MODEL_KINDS, REFERENCE_MODELS, ModelError
-from .storage import EnvironmentFailure, StorageError, check_output, check_outputs
+from .config import load_config, one_line
+from .errors import SuspsweepError
+from .models import LINEAR_KINDS, MODEL_KINDS, REFERENCE_MODELS
+from .storage import EnvironmentFailure, check_output, check_outputs
 
 HELP = f"suspsweep {__version__}: conflict diagrams for passive, frequency-selective and semi-active quarter cars."
 app = typer.Typer(no_args_is_help=True, help=HELP)
@@ -45,7 +46,7 @@ def _root(version: bool = typer.Option(False, "--version", callback=_version, is
     """Conflict diagrams for passive, frequency-selective and semi-active quarter cars."""
 
 
-BAD_INPUT = (ConfigError, ModelError, StorageError, ValueError)
+BAD_INPUT = (SuspsweepError,)  # exit 2; anything else is an internal error (exit 1)
 
 
 def _flag(name: str, help: str, *short: str):

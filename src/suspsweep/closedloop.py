@@ -27,17 +27,13 @@ import math
 import numpy as np
 from numba import njit
 
-from .kernel import DIVERGED_BOUND, STATUS_DIVERGED, wk_filter_step
+from .kernel import DIVERGED_BOUND, STATUS_DIVERGED, damper_force, wk_filter_step
+from .models import (LAW_CODES, LAW_FIRST_DAMPER, LAW_PASSIVE, LAW_STANDARD, LAW_TYPE1, V_CPHYS, V_CW, V_DHREF,
+                     V_DPHYS, V_DW, V_FLIM, V_MC, V_MW, V_T, V_WSCALE, V_ZMAX, V_ZMIN)
 
-# controller codes
-C_PASSIVE, C_STANDARD, C_TYPE1, C_TYPE2 = 0, 1, 2, 3
-C_SKYHOOK, C_SA_NOMINAL, C_SA_FORCE, C_SA_RESISTANCE = 11, 12, 13, 14
-CONTROLLER_CODES = {"passive": C_PASSIVE, "standard": C_STANDARD, "type1": C_TYPE1, "type2": C_TYPE2,
-                    "skyhook_active": C_SKYHOOK, "sa_nominal": C_SA_NOMINAL, "sa_force": C_SA_FORCE,
-                    "sa_resistance": C_SA_RESISTANCE}
+#: the law code of each controller: the model registry's, shared with the sweep kernel
+CONTROLLER_CODES = LAW_CODES
 
-# vehicle vector
-V_MC, V_MW, V_CW, V_DW, V_T, V_CPHYS, V_DPHYS, V_WSCALE, V_DHREF, V_FLIM, V_ZMIN, V_ZMAX = range(12)
 # plant/controller vector
 P_ACT_W, P_STROKE, P_CVD_TAU, P_UNLIMITED, P_BUF_GAP, P_BUF_K, P_TAU_RMS, P_QF0, P_QS0, P_TAU_D, P_TAU_I = range(11)
 
@@ -45,6 +41,11 @@ P_ACT_W, P_STROKE, P_CVD_TAU, P_UNLIMITED, P_BUF_GAP, P_BUF_K, P_TAU_RMS, P_QF0,
 (K_ACC_MS, K_ISO_MS, K_ACC_MAX, K_FDYN_MS, K_FDYN_MIN, K_ZCW_MS, K_ZCW_MIN, K_ZCW_MAX, K_PPLUS,
  K_INSIDE, K_QF_MEAN, K_QS_MEAN, K_STATUS) = range(13)
 N_CL_METRICS = 13
+#: metric name -> (index into the metrics row, take the square root)
+METRIC_INDEX = {"zc_acc_rms": (K_ACC_MS, True), "zc_iso_rms": (K_ISO_MS, True), "zc_acc_max": (K_ACC_MAX, False),
+                "fdyn_rms": (K_FDYN_MS, True), "fdyn_min": (K_FDYN_MIN, False), "zcw_rms": (K_ZCW_MS, True),
+                "zcw_min": (K_ZCW_MIN, False), "zcw_max": (K_ZCW_MAX, False), "p_plus": (K_PPLUS, False),
+                "inside_band": (K_INSIDE, False), "qfdyn_mean": (K_QF_MEAN, False), "qsusp_mean": (K_QS_MEAN, False)}
 REC_CHANNELS = ("t", "vcw", "f_des", "f_damper", "qfdyn", "qsusp", "p0", "p1", "p2", "z_act")
 
 
@@ -86,18 +87,20 @@ def interp1(x, xp, fp):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _band(v, bv, bsoft, bhard):
-    return interp1(v, bv, bsoft), interp1(v, bv, bhard)
+def _band(v, band):
+    """Softest and hardest damper force [N] at damper velocity ``v`` (``band`` rows: velocity,
+    soft, hard)."""
+    return interp1(v, band[0], band[1]), interp1(v, band[0], band[2])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _plant(x0, x1, x2, x3, x4, x5, u, z_cmd, target, veh, pl, bv, bsoft, bhard, ideal_act, ideal_cvd):
+def _plant(x0, x1, x2, x3, x4, x5, u, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd):
     """Plant derivative ``[zcw, vc, zwg, vw, z_act, damper state]`` and the damper force."""
     vcw = x1 - x3
     if pl[P_UNLIMITED] > 0.0:
         fd = x5
     else:
-        s, h = _band(vcw, bv, bsoft, bhard)
+        s, h = _band(vcw, band)
         fd = s + x5 * (h - s)
     fcw = -veh[V_CPHYS] * (x0 - x4) + buffer_force(x0, veh[V_ZMIN], veh[V_ZMAX], pl[P_BUF_GAP], pl[P_BUF_K]) - fd
     tire = veh[V_CW] * x2 + veh[V_DW] * (x3 - u)
@@ -107,11 +110,11 @@ def _plant(x0, x1, x2, x3, x4, x5, u, z_cmd, target, veh, pl, bv, bsoft, bhard, 
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def reference_gains(ctrl, p0, p1, p2, veh):
+def reference_gains(law, p0, p1, p2, veh):
     """``(kz, kv, kl, ks_z, ks_l)`` of a reference model at parameters ``p`` (same algebra as
     :func:`suspsweep.models.linear_gains`; tested equal)."""
     mc, c_phys, T = veh[V_MC], veh[V_CPHYS], veh[V_T]
-    if ctrl == C_STANDARD:
+    if law == LAW_STANDARD:
         c = mc * (2.0 * math.pi * p0) ** 2
         return c, 2.0 * p1 * math.sqrt(c * mc), 0.0, c - c_phys, 0.0
     c_low = mc * (2.0 * math.pi * p0) ** 2
@@ -119,7 +122,7 @@ def reference_gains(ctrl, p0, p1, p2, veh):
     d_high = 2.0 * p2 * math.sqrt((c_phys if veh[V_DHREF] > 0.0 else c_low) * mc)
     dc = c_low - c_phys
     dd = d_low - d_high
-    if ctrl == C_TYPE1:
+    if law == LAW_TYPE1:
         k1, k2 = dc, dd
     else:
         w = veh[V_WSCALE]
@@ -127,14 +130,110 @@ def reference_gains(ctrl, p0, p1, p2, veh):
     return c_phys + k2 / T, d_high, k1 - k2 / T, 0.0, k1
 
 
-@njit(cache=True, error_model="numpy")
-def simulate_closed_loop(ctrl, sa, qgrid, qf_tab, qs_tab, veh, pl, bv, bsoft, bhard, road, dt, n_settle,
-                         sos, out, rec, rec_every):
-    """One controller over ``road``; metrics into ``out`` (length 13), every ``rec_every``-th
-    sample into ``rec`` (rows ``n // rec_every``; pass a (0, 10) array for none).
+# --- the controller's phases, one sample each ---------------------------------------------------
 
-    ``sa``: ``[Bp, Ba, B_min, B_max, F_max]`` for the damper laws. ``qf_tab``/``qs_tab``: (nq, 3)
-    parameter tables over ``qgrid`` for the reference models.
+@njit(cache=True, inline="always", error_model="numpy")
+def _estimate(x0, acc_c, acc_w, zl, z_last, vcw_hat, v1, ms_f, ms_z, a_t, a_d, a_r, dt, veh, pl):
+    """Estimators from ``zcw``, ``zc''``, ``zw''``: the low-passed deflection ``zl``, the damper
+    velocity (filtered backward difference), the body velocity (leaky integral) and the running
+    mean squares of the estimated tire load and the deflection."""
+    zl += a_t * (x0 - zl)
+    vcw_hat += a_d * ((x0 - z_last) / dt - vcw_hat)
+    v1 += dt * (acc_c - v1 / pl[P_TAU_I])
+    fdyn_hat = veh[V_MC] * acc_c + veh[V_MW] * acc_w
+    ms_f += a_r * (fdyn_hat * fdyn_hat - ms_f)
+    ms_z += a_r * (x0 * x0 - ms_z)
+    return zl, vcw_hat, v1, ms_f, ms_z
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _criticality(ms_f, ms_z, veh, pl):
+    """``qfdyn`` and ``qsusp`` in [0, 2] from the running mean squares."""
+    rf = math.sqrt(ms_f) / veh[V_FLIM]
+    rs = 3.0 * math.sqrt(ms_z) / min(-veh[V_ZMIN], veh[V_ZMAX])
+    qf = min(max(2.0 * (rf - pl[P_QF0]) / (1.0 - pl[P_QF0]), 0.0), 2.0)
+    qs = min(max(2.0 * (rs - pl[P_QS0]) / (1.0 - pl[P_QS0]), 0.0), 2.0)
+    return qf, qs
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _schedule(qf, qs, sched):
+    """The larger of the ``qfdyn`` map and the ``qsusp`` floors for each of the three parameters
+    (``sched`` columns: q, three qfdyn tables, three qsusp tables)."""
+    q = sched[:, 0]
+    p0 = max(interp1(qf, q, sched[:, 1]), interp1(qs, q, sched[:, 4]))
+    p1 = max(interp1(qf, q, sched[:, 2]), interp1(qs, q, sched[:, 5]))
+    p2 = max(interp1(qf, q, sched[:, 3]), interp1(qs, q, sched[:, 6]))
+    return p0, p1, p2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _allocate(law, p0, p1, p2, x0, zl, vcw_hat, v1, sa, veh, pl):
+    """Actuator command ``z_cmd`` [m] and desired damper force ``f_des`` [N] (eqs. 15-16): the
+    reference spring force beyond coil spring and buffers to the actuator, the damping to the CVD."""
+    c_phys = veh[V_CPHYS]
+    if law == LAW_PASSIVE:
+        return 0.0, veh[V_DPHYS] * vcw_hat
+    if law < LAW_FIRST_DAMPER:
+        kz, kv, kl, ksz, ksl = reference_gains(law, p0, p1, p2, veh)
+        fs_ref = -(c_phys + ksz) * x0 - ksl * zl
+        f_buf = buffer_force(x0, veh[V_ZMIN], veh[V_ZMAX], pl[P_BUF_GAP], pl[P_BUF_K])
+        z_cmd = min(max(x0 + (fs_ref - f_buf) / c_phys, -pl[P_STROKE]), pl[P_STROKE])
+        return z_cmd, kz * x0 + kv * vcw_hat + kl * zl + fs_ref
+    return 0.0, damper_force(law, sa[0], sa[1], sa[2], sa[3], sa[4], vcw_hat, v1)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _valve_target(f_des, vcw_hat, band, unlimited):
+    """The CVD's command: the force itself (ideal damper) or the valve position in [0, 1]."""
+    if unlimited:
+        return f_des
+    s_e, h_e = _band(vcw_hat, band)
+    span = h_e - s_e
+    return min(max((f_des - s_e) / span, 0.0), 1.0) if span != 0.0 else 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _plant_step(x0, x1, x2, x3, x4, x5, u0, um, u1, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd, dt):
+    """One classic RK4 step of the plant with the commands held."""
+    h2 = 0.5 * dt
+    h6 = dt / 6.0
+    d0, d1, d2, d3, d4, d5, _ = _plant(x0, x1, x2, x3, x4, x5, u0, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd)
+    a0, a1, a2, a3, a4, a5, _ = _plant(x0 + h2 * d0, x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4,
+                                       x5 + h2 * d5, um, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd)
+    b0, b1, b2, b3, b4, b5, _ = _plant(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
+                                       x5 + h2 * a5, um, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd)
+    c0, c1, c2, c3, c4, c5, _ = _plant(x0 + dt * b0, x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4,
+                                       x5 + dt * b5, u1, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd)
+    return (x0 + h6 * (d0 + 2.0 * (a0 + b0) + c0), x1 + h6 * (d1 + 2.0 * (a1 + b1) + c1),
+            x2 + h6 * (d2 + 2.0 * (a2 + b2) + c2), x3 + h6 * (d3 + 2.0 * (a3 + b3) + c3),
+            x4 + h6 * (d4 + 2.0 * (a4 + b4) + c4), x5 + h6 * (d5 + 2.0 * (a5 + b5) + c5))
+
+
+@njit(cache=True, error_model="numpy")
+def simulate_closed_loop(law, sa, sched, veh, pl, band, road, dt, n_settle, sos, out, rec, rec_every):
+    """One controller over ``road``: estimate, schedule, allocate, plant step, once per sample.
+
+    Parameters
+    ----------
+    law : int
+        Law code of the controller (:data:`suspsweep.models.LAW_CODES`).
+    sa : float64[5]
+        ``[Bp, Ba, B_min, B_max, F_max]`` [N s/m, N] for the damper laws.
+    sched : float64[nq, 7]
+        Schedule: ``q`` [-], then the three parameters' ``qfdyn`` map and ``qsusp`` floors.
+    veh : float64[14]
+        Vehicle vector (:func:`suspsweep.models.vehicle_vector`).
+    pl : float64[11]
+        Plant and controller constants (``P_*``).
+    band : float64[3, nb]
+        Damper velocity [m/s], softest and hardest force [N].
+    road, dt, n_settle, sos
+        As for :func:`suspsweep.kernel.simulate_point`.
+    out : float64[13]
+        Metrics (``K_*``).
+    rec : float64[m, 10]
+        Every ``rec_every``-th sample (``REC_CHANNELS``); a (0, 10) array for none.
     """
     n = road.shape[0]
     ns = sos.shape[0]
@@ -146,8 +245,7 @@ def simulate_closed_loop(ctrl, sa, qgrid, qf_tab, qs_tab, veh, pl, bv, bsoft, bh
     a_t = 1.0 - math.exp(-dt / veh[V_T])
     a_d = 1.0 - math.exp(-dt / pl[P_TAU_D])
     a_r = 1.0 - math.exp(-dt / pl[P_TAU_RMS])
-    mc, mw, c_phys = veh[V_MC], veh[V_MW], veh[V_CPHYS]
-    stroke = pl[P_STROKE]
+    c_phys = veh[V_CPHYS]
     x0 = x1 = x2 = x3 = x4 = 0.0
     x5 = 0.0 if unlimited else 0.5
     zl = z_last = vcw_hat = v1 = ms_f = ms_z = 0.0
@@ -159,66 +257,23 @@ def simulate_closed_loop(ctrl, sa, qgrid, qf_tab, qs_tab, veh, pl, bv, bsoft, bh
     fdyn_min = zcw_min = np.inf
     zcw_max = -np.inf
     status = 0.0
-    h2 = 0.5 * dt
-    h6 = dt / 6.0
     for k in range(n):
         u0, um, u1 = road[k, 0], road[k, 1], road[k, 2]
         # --- measure (held commands of the previous sample) ---
-        d0, d1, d2, d3, d4, d5, fd = _plant(x0, x1, x2, x3, x4, x5, u0, z_cmd, target, veh, pl, bv, bsoft, bhard,
+        d0, d1, d2, d3, d4, d5, fd = _plant(x0, x1, x2, x3, x4, x5, u0, z_cmd, target, veh, pl, band,
                                             ideal_act, ideal_cvd)
         acc_c, acc_w = d1, d3
-        # --- controller ---
-        zl += a_t * (x0 - zl)
-        # damper velocity: backward difference of the measured deflection, low-passed at f_derivative
-        vcw_hat += a_d * ((x0 - z_last) / dt - vcw_hat)
+        # --- estimate, schedule, allocate ---
+        zl, vcw_hat, v1, ms_f, ms_z = _estimate(x0, acc_c, acc_w, zl, z_last, vcw_hat, v1, ms_f, ms_z,
+                                                a_t, a_d, a_r, dt, veh, pl)
         z_last = x0
-        v1 += dt * (acc_c - v1 / pl[P_TAU_I])
-        fdyn_hat = mc * acc_c + mw * acc_w
-        ms_f += a_r * (fdyn_hat * fdyn_hat - ms_f)
-        ms_z += a_r * (x0 * x0 - ms_z)
-        rf = math.sqrt(ms_f) / veh[V_FLIM]
-        rs = 3.0 * math.sqrt(ms_z) / min(-veh[V_ZMIN], veh[V_ZMAX])
-        qf = min(max(2.0 * (rf - pl[P_QF0]) / (1.0 - pl[P_QF0]), 0.0), 2.0)
-        qs = min(max(2.0 * (rs - pl[P_QS0]) / (1.0 - pl[P_QS0]), 0.0), 2.0)
+        qf, qs = _criticality(ms_f, ms_z, veh, pl)
         p0 = p1 = p2 = 0.0
+        if LAW_PASSIVE < law < LAW_FIRST_DAMPER:
+            p0, p1, p2 = _schedule(qf, qs, sched)
         z_prev = z_cmd
-        if ctrl == C_PASSIVE:
-            z_cmd = 0.0
-            f_des = veh[V_DPHYS] * vcw_hat
-        elif ctrl < 10:
-            p0 = max(interp1(qf, qgrid, qf_tab[:, 0]), interp1(qs, qgrid, qs_tab[:, 0]))
-            p1 = max(interp1(qf, qgrid, qf_tab[:, 1]), interp1(qs, qgrid, qs_tab[:, 1]))
-            p2 = max(interp1(qf, qgrid, qf_tab[:, 2]), interp1(qs, qgrid, qs_tab[:, 2]))
-            kz, kv, kl, ksz, ksl = reference_gains(ctrl, p0, p1, p2, veh)
-            fs_ref = -(c_phys + ksz) * x0 - ksl * zl
-            f_buf = buffer_force(x0, veh[V_ZMIN], veh[V_ZMAX], pl[P_BUF_GAP], pl[P_BUF_K])
-            z_cmd = min(max(x0 + (fs_ref - f_buf) / c_phys, -stroke), stroke)
-            f_des = kz * x0 + kv * vcw_hat + kl * zl + fs_ref
-        else:
-            z_cmd = 0.0
-            bp, ba = sa[0], sa[1]
-            if ctrl == C_SKYHOOK:
-                f_des = bp * vcw_hat + ba * v1
-            elif ctrl == C_SA_NOMINAL:
-                f_des = bp * vcw_hat + ba * v1
-                if f_des * vcw_hat <= 0.0:
-                    f_des = 0.0
-            elif ctrl == C_SA_FORCE:
-                f_des = bp * vcw_hat
-                if v1 * vcw_hat > 0.0:
-                    f_des += ba * v1
-            else:
-                b = bp
-                if v1 * vcw_hat > 0.0:
-                    b = min(max(bp + ba * v1 / vcw_hat, sa[2]), sa[3])
-                f_des = b * vcw_hat
-            f_des = min(max(f_des, -sa[4]), sa[4])
-        if unlimited:
-            target = f_des
-        else:
-            s_e, h_e = _band(vcw_hat, bv, bsoft, bhard)
-            span = h_e - s_e
-            target = min(max((f_des - s_e) / span, 0.0), 1.0) if span != 0.0 else 0.0
+        z_cmd, f_des = _allocate(law, p0, p1, p2, x0, zl, vcw_hat, v1, sa, veh, pl)
+        target = _valve_target(f_des, vcw_hat, band, unlimited)
         if ideal_act:
             x4 = z_cmd
         if ideal_cvd:
@@ -241,7 +296,7 @@ def simulate_closed_loop(ctrl, sa, qgrid, qf_tab, qs_tab, veh, pl, bv, bsoft, bh
             zcw_max = max(zcw_max, x0)
             if p_act > 0.0:
                 p_sum += p_act
-            s_t, h_t = _band(v_true, bv, bsoft, bhard)
+            s_t, h_t = _band(v_true, band)
             if min(s_t, h_t) <= f_des <= max(s_t, h_t):
                 inside += 1
             qf_sum += qf
@@ -258,21 +313,9 @@ def simulate_closed_loop(ctrl, sa, qgrid, qf_tab, qs_tab, veh, pl, bv, bsoft, bh
             rec[r, 7] = p1
             rec[r, 8] = p2
             rec[r, 9] = x4
-        # --- RK4 with the new commands held ---
-        d0, d1, d2, d3, d4, d5, _ = _plant(x0, x1, x2, x3, x4, x5, u0, z_cmd, target, veh, pl, bv, bsoft, bhard,
-                                           ideal_act, ideal_cvd)
-        a0, a1, a2, a3, a4, a5, _ = _plant(x0 + h2 * d0, x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4,
-                                           x5 + h2 * d5, um, z_cmd, target, veh, pl, bv, bsoft, bhard, ideal_act, ideal_cvd)
-        b0, b1, b2, b3, b4, b5, _ = _plant(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
-                                           x5 + h2 * a5, um, z_cmd, target, veh, pl, bv, bsoft, bhard, ideal_act, ideal_cvd)
-        c0, c1, c2, c3, c4, c5, _ = _plant(x0 + dt * b0, x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4,
-                                           x5 + dt * b5, u1, z_cmd, target, veh, pl, bv, bsoft, bhard, ideal_act, ideal_cvd)
-        x0 += h6 * (d0 + 2.0 * (a0 + b0) + c0)
-        x1 += h6 * (d1 + 2.0 * (a1 + b1) + c1)
-        x2 += h6 * (d2 + 2.0 * (a2 + b2) + c2)
-        x3 += h6 * (d3 + 2.0 * (a3 + b3) + c3)
-        x4 += h6 * (d4 + 2.0 * (a4 + b4) + c4)
-        x5 += h6 * (d5 + 2.0 * (a5 + b5) + c5)
+        # --- plant step with the new commands held ---
+        x0, x1, x2, x3, x4, x5 = _plant_step(x0, x1, x2, x3, x4, x5, u0, um, u1, z_cmd, target, veh, pl, band,
+                                             ideal_act, ideal_cvd, dt)
         if not unlimited:
             x5 = min(max(x5, 0.0), 1.0)
         if not (abs(x0) + abs(x2) < DIVERGED_BOUND and abs(x1) + abs(x3) < DIVERGED_BOUND):

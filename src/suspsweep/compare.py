@@ -14,12 +14,12 @@ import pandas as pd
 
 from . import closedloop as cl
 from . import iso2631
-from .adapt import SCHEDULED, AdaptationMaps, build_maps
+from .adapt import AdaptationMaps, build_maps
 from .config import ConfigError, SweepConfig, load_config
-from .models import REFERENCE_MODELS, resolve_params
+from .models import LAW_FIRST_DAMPER, REFERENCE_MODELS, REGISTRY, SCHEDULED, label, resolve_params, style, vehicle_vector
 from .pareto import pareto_fronts
 from .kernel import STATUS_NAMES
-from .simulate import build_road
+from .simulate import build_road, named_metrics
 from .vehicle import Vehicle
 
 Q_GRID = np.linspace(0.0, 2.0, 201)
@@ -33,16 +33,6 @@ TABLE_ROWS = [  # (column, label, unit, scale to the unit)
     ("p_plus", "P+", "W", 1.0),
     ("inside_band", "desired damper force inside band", "%", 100.0),
 ]
-
-
-def vehicle_vector(v: Vehicle) -> np.ndarray:
-    out = np.zeros(12)
-    out[cl.V_MC], out[cl.V_MW], out[cl.V_CW], out[cl.V_DW] = v.mc, v.mw, v.cw, v.dw
-    out[cl.V_T], out[cl.V_CPHYS], out[cl.V_DPHYS] = v.T, v.c_phys, v.d_phys
-    out[cl.V_WSCALE] = 2 * math.pi * v.f_scale_hz
-    out[cl.V_DHREF] = 1.0 if v.d_high_ref == "c_phys" else 0.0
-    out[cl.V_FLIM], out[cl.V_ZMIN], out[cl.V_ZMAX] = v.fdyn_limit, v.zcw_min, v.zcw_max
-    return out
 
 
 def plant_vector(cfg: SweepConfig) -> np.ndarray:
@@ -115,9 +105,9 @@ def run_controller(cfg: SweepConfig, kind: str, road, *, maps: AdaptationMaps | 
     """One controller in the closed loop over ``road``. Reference models use ``maps`` (online
     adaptation) or, without maps, the fixed ``params``; damper laws use ``params``."""
     vehicle = cfg.vehicle_obj
-    code = cl.CONTROLLER_CODES[kind]
+    code = REGISTRY[kind].law
     sa = np.zeros(5)
-    if code >= 10:
+    if code >= LAW_FIRST_DAMPER:
         p = resolve_params(vehicle, kind, params or {})
         sa[:] = (p["Bp"], p["Ba"], p.get("B_min", 0.0), p.get("B_max", math.inf), p["F_max"])
     qf_tab, qs_tab = schedule_tables(kind, maps, params, vehicle)
@@ -126,14 +116,11 @@ def run_controller(cfg: SweepConfig, kind: str, road, *, maps: AdaptationMaps | 
     n_rec = road.n_steps // record_every if record_every else 0
     rec = np.zeros((n_rec, len(cl.REC_CHANNELS)))
     n_settle = int(round(cfg.simulation.t_settle / road.dt))
-    cl.simulate_closed_loop(code, sa, Q_GRID, qf_tab, qs_tab, vehicle_vector(vehicle), plant_vector(cfg), bv, bsoft,
-                            bhard, road.stages, road.dt, n_settle, iso2631.digital_sos(road.dt), out, rec,
-                            max(record_every, 1))
-    m = {"zc_acc_rms": math.sqrt(out[cl.K_ACC_MS]), "zc_iso_rms": math.sqrt(out[cl.K_ISO_MS]),
-         "zc_acc_max": out[cl.K_ACC_MAX], "fdyn_rms": math.sqrt(out[cl.K_FDYN_MS]), "fdyn_min": out[cl.K_FDYN_MIN],
-         "zcw_rms": math.sqrt(out[cl.K_ZCW_MS]), "zcw_min": out[cl.K_ZCW_MIN], "zcw_max": out[cl.K_ZCW_MAX],
-         "p_plus": out[cl.K_PPLUS], "inside_band": out[cl.K_INSIDE], "qfdyn_mean": out[cl.K_QF_MEAN],
-         "qsusp_mean": out[cl.K_QS_MEAN], "status": STATUS_NAMES[int(out[cl.K_STATUS])]}
+    sched = np.ascontiguousarray(np.column_stack([Q_GRID, qf_tab, qs_tab]))
+    band = np.ascontiguousarray(np.vstack([bv, bsoft, bhard]))
+    cl.simulate_closed_loop(code, sa, sched, vehicle_vector(vehicle), plant_vector(cfg), band, road.stages, road.dt,
+                            n_settle, iso2631.digital_sos(road.dt), out, rec, max(record_every, 1))
+    m = {**named_metrics(out, cl.METRIC_INDEX), "status": STATUS_NAMES[int(out[cl.K_STATUS])]}
     record = pd.DataFrame(rec, columns=list(cl.REC_CHANNELS)) if n_rec else None
     return ClosedLoopResult(kind, speed_kmh, m, record, dict(params or {}))
 
@@ -221,17 +208,14 @@ def format_markdown(t: pd.DataFrame, title: str) -> str:
 
 def fig6_panels(runs: list[ClosedLoopResult], kinds=("standard", "type2")) -> list[dict]:
     """Panels for :func:`suspsweep.plots.plot_damper_forces`, one per speed."""
-    from .plots import MODEL_NAMES, MODEL_STYLE
-
     panels = []
     for v in sorted({r.speed_kmh for r in runs}):
         series = []
         for r in runs:
             if r.speed_kmh == v and r.controller in kinds and r.record is not None:
                 share = r.metrics["inside_band"]
-                series.append((f"{MODEL_NAMES.get(r.controller, r.controller)} ({share:.0%} inside)",
-                               r.record["vcw"].to_numpy(), r.record["f_des"].to_numpy(),
-                               MODEL_STYLE.get(r.controller, ("C5", "-"))[0]))
+                series.append((f"{label(r.controller)} ({share:.0%} inside)",
+                               r.record["vcw"].to_numpy(), r.record["f_des"].to_numpy(), style(r.controller)[0]))
         panels.append({"title": f"v_veh = {v:g} km/h", "series": series})
     return panels
 

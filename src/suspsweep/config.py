@@ -16,12 +16,14 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .models import MODEL_KINDS, MODEL_PARAMS, LINEAR_KINDS
+from .errors import SuspsweepError
+
+from .models import LINEAR_KINDS, MODEL_KINDS, MODEL_PARAMS, PARAMS
 from .roads import ISO_CLASSES, ROAD_KINDS
 from .vehicle import Vehicle
 
 
-class ConfigError(ValueError):
+class ConfigError(SuspsweepError):
     """Bad configuration: the message is one line naming the file and the key or position."""
 
 
@@ -43,13 +45,17 @@ class VehicleConfig(_Frozen):
     d_phys: float | None = Field(None, ge=0, le=1e7, description="passive damping coefficient [N s/m]")
     zcw_min: float = Field(-0.10, lt=0, ge=-10.0, description="travel limit in compression [m]")
     zcw_max: float = Field(0.10, gt=0, le=10.0, description="travel limit in rebound [m]")
-    d_high_ref: Literal["c_low", "c_phys"] = "c_low"
+    d_high_ref: Literal["c_low", "c_phys"] = Field(
+        "c_low", description="stiffness that Dc_high refers to in d_high = 2 Dc_high sqrt(c mc)")
+    damper_asymmetry: float = Field(1.0, ge=0.1, le=10.0, description=(
+        "d_tension / d_compression of the reference models' damping part [-]; 1: symmetric (RK4 only otherwise)"))
 
     def to_vehicle(self) -> Vehicle:
         return Vehicle(mc=self.mc, mw=self.mw, cw=self.cw, dw=self.dw, fc_phys=self.fc_phys,
                        Dc_phys=self.Dc_phys, f_cut=self.f_cut, f_scale=self.f_scale,
                        c_phys_override=self.c_phys, d_phys_override=self.d_phys,
-                       zcw_min=self.zcw_min, zcw_max=self.zcw_max, d_high_ref=self.d_high_ref)
+                       zcw_min=self.zcw_min, zcw_max=self.zcw_max, d_high_ref=self.d_high_ref,
+                       damper_asymmetry=self.damper_asymmetry)
 
 
 class _StochasticRoad(_Frozen):
@@ -253,14 +259,6 @@ def axis_values(axis: AxisConfig) -> np.ndarray:
 
 # --- loading --------------------------------------------------------------------------------
 
-_PARAM_BOUNDS = {
-    "fc": (">", 0.0), "fc_low": (">", 0.0), "Dc": (">=", 0.0), "Dc_low": (">=", 0.0),
-    "Dc_high": (">=", 0.0), "Ba": (">=", 0.0), "Ba_ratio": (">=", 0.0), "Bp": (">=", 0.0),
-    "B_min": (">=", 0.0), "B_max": (">", 0.0), "F_max": (">", 0.0),
-}
-#: largest sensible value of each parameter (physically absurd beyond; inf = no limit allowed)
-_PARAM_MAX = {"fc": 50.0, "fc_low": 50.0, "Dc": 20.0, "Dc_low": 20.0, "Dc_high": 20.0, "Ba": 1e7,
-              "Ba_ratio": 1e3, "Bp": 1e7, "B_min": 1e7, "B_max": math.inf, "F_max": math.inf}
 #: config keys where .inf is a meaningful value ("no limit", "ideal")
 _INF_ALLOWED = ("B_max", "F_max", "bandwidth_hz")
 
@@ -389,11 +387,12 @@ def _check_semantics(cfg: SweepConfig) -> None:
             values = axis_values(axis)
             if not np.all(np.isfinite(values)) and name not in ("B_max", "F_max"):
                 raise ConfigError(f"{src}: {where}: values must be finite")
-            op, bound = _PARAM_BOUNDS.get(name, (">=", -math.inf))
-            bad = values[values <= bound] if op == ">" else values[values < bound]
+            spec = PARAMS[name]
+            op, bound = (">" if spec.low_open else ">="), spec.low
+            bad = values[values <= bound] if spec.low_open else values[values < bound]
             if bad.size:
                 raise ConfigError(f"{src}: {where}: must be {op} {bound:g}, got {bad[0]:g}")
-            top = _PARAM_MAX.get(name, math.inf)
+            top = spec.high
             bad = values[values > top]
             if bad.size:
                 raise ConfigError(f"{src}: {where}: must be <= {top:g}, got {bad[0]:g}")
@@ -403,6 +402,11 @@ def _check_semantics(cfg: SweepConfig) -> None:
                               f"{cfg.execution.max_points:,} points; raise the limit or coarsen the grids")
         if "Ba" in m.grid and "Ba_ratio" in m.grid:
             raise ConfigError(f"{src}: models[{i}].grid: give either Ba or Ba_ratio, not both")
+        if "B_min" in m.grid and "B_max" in m.grid:
+            lo, hi = axis_values(m.grid["B_min"]).max(), axis_values(m.grid["B_max"]).min()
+            if lo > hi:
+                raise ConfigError(f"{src}: models[{i}].grid.B_min: must be <= B_max, got B_min {lo:g} "
+                                  f"with B_max {hi:g}")
     d = cfg.hybrid.damper
     if not (len(d.velocity) == len(d.soft) == len(d.hard) >= 2):
         raise ConfigError(f"{src}: hybrid.damper: velocity, soft and hard need the same length >= 2")
@@ -417,6 +421,9 @@ def _check_semantics(cfg: SweepConfig) -> None:
     for v in cfg.compare.speeds_kmh:
         if not v > 0:
             raise ConfigError(f"{src}: compare.speeds_kmh: must be > 0, got {v:g}")
+    if sim.method == "exact" and cfg.vehicle.damper_asymmetry != 1.0:
+        raise ConfigError(f"{src}: vehicle.damper_asymmetry: method 'exact' needs a symmetric damper (1), "
+                          f"got {cfg.vehicle.damper_asymmetry:g}; use method rk4")
     if sim.method == "exact":
         for i, m in enumerate(cfg.models):
             if m.kind not in LINEAR_KINDS or (m.kind == "skyhook_active" and "F_max" in m.grid):

@@ -22,6 +22,8 @@ from functools import lru_cache
 import numpy as np
 from scipy import signal
 
+from .errors import SuspsweepError
+
 #: Wk parameters: (f1, Q1, f2, Q2, f3, f4, Q4, f5, Q5, f6, Q6); frequencies in Hz
 WK_PARAMETERS = (0.4, 1 / math.sqrt(2), 100.0, 1 / math.sqrt(2), 12.5, 12.5, 0.63, 2.37, 0.91, 3.35, 0.91)
 
@@ -31,7 +33,7 @@ CURVES = ("Wk",)
 def analog_sections(curve: str = "Wk") -> list[tuple[np.ndarray, np.ndarray]]:
     """Analogue second-order sections ``(b, a)`` in descending powers of ``s`` [rad/s based]."""
     if curve not in CURVES:
-        raise ValueError(f"unknown weighting curve {curve!r}; known: {', '.join(CURVES)}")
+        raise SuspsweepError(f"unknown weighting curve {curve!r}; known: {', '.join(CURVES)}")
     f1, q1, f2, q2, f3, f4, q4, f5, q5, f6, q6 = WK_PARAMETERS
     w1, w2, w3, w4, w5, w6 = (2 * math.pi * f for f in (f1, f2, f3, f4, f5, f6))
     return [

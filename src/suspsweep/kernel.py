@@ -15,7 +15,7 @@ import llvmlite.binding as _llvm
 import numpy as np
 from numba import njit
 
-from .models import LAW_LINEAR, LAW_SKYHOOK, LAW_SA_NOMINAL, LAW_SA_FORCE
+from .models import LAW_FIRST_DAMPER, LAW_SKYHOOK, LAW_SA_NOMINAL, LAW_SA_FORCE, V_ASYM_C, V_ASYM_T
 
 # The lane kernel touches ~30 arrays per point; LLVM's default cap of 8 runtime alias checks
 # would keep its loop scalar. Raising the caps only lets the loop vectoriser emit those checks:
@@ -37,26 +37,30 @@ DIVERGED_BOUND = 1.0e3  # [m], [m/s]: no quarter car state reaches this and stay
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _linear_rhs(kz, kv, kl, kc, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u):
-    """State derivative of a linear law ``Fcw = -(kz zcw + kv vcw + kl zl + kc vc)``, and ``Fcw``.
+def reference_force(kz, kv, kl, kc, kd, asym_t, asym_c, zcw, vcw, zl, vc):
+    """Suspension force ``Fcw`` [N] of a linear reference model with an asymmetric damper.
 
-    The one place both kernels take the linear physics from, so that they agree bit for bit."""
-    vcw = vc - vw
-    fcw = -(kz * zcw + kv * vcw + kl * zl + kc * vc)
-    tire = cw * zwg + dw * (vw - u)
-    return vcw, fcw * inv_mc, vw - u, (-fcw - tire) * inv_mw, (zcw - zl) * inv_t, fcw
+    ``Fcw = -(spring part + s(vcw) * damping part)``, damping part ``kv vcw + kd (zcw - zl)``
+    (``d vcw`` for the standard model, ``d_high vcw + K2 zl'`` for Type 1/2), ``s = 1 + asym_t``
+    in tension (``vcw > 0``), ``1 + asym_c`` in compression. Written as the symmetric force minus
+    ``(s - 1)`` times the damping part, so a symmetric damper (``asym_t = asym_c = 0``) gives
+    the symmetric force bit for bit. The select keeps the lane kernel's loop branch-free.
+    """
+    f = -(kz * zcw + kv * vcw + kl * zl + kc * vc)
+    s1 = asym_t if vcw > 0.0 else asym_c
+    return f - s1 * (kv * vcw + kd * (zcw - zl))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _rhs(law, coef, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u):
-    """State derivative plus the suspension force ``Fcw`` and the damper force ``fd``."""
-    if law == LAW_LINEAR:
-        d0, d1, d2, d3, d4, fcw = _linear_rhs(coef[0], coef[1], coef[2], coef[3], inv_mc, inv_mw, cw, dw,
-                                              inv_t, zcw, vc, zwg, vw, zl, u)
-        return d0, d1, d2, d3, d4, fcw, 0.0
-    vcw = vc - vw
-    bp = coef[1]
-    ba = coef[2]
+def damper_force(law, bp, ba, b_min, b_max, f_max, vcw, vc):
+    """Force [N] of a damper law (positive resists extension), the one copy that the sweep kernel
+    and the closed loop both call; ``vcw`` damper velocity, ``vc`` body velocity [m/s].
+
+    skyhook ``Bp vcw + Ba vc``; nominal semi-active: that force where it dissipates, else 0; force
+    controlled: ``Bp vcw`` plus ``Ba vc`` when ``vc vcw > 0``; resistance controlled: ``b vcw``
+    with ``b = Bp + Ba vc/vcw`` clipped to ``[B_min, B_max]`` when ``vc vcw > 0``, else ``Bp``;
+    every law clipped to ``|F| <= F_max``.
+    """
     if law == LAW_SKYHOOK:
         fd = bp * vcw + ba * vc
     elif law == LAW_SA_NOMINAL:
@@ -71,15 +75,38 @@ def _rhs(law, coef, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u):
         b = bp
         if vc * vcw > 0.0:
             b = bp + ba * vc / vcw
-            if b < coef[3]:
-                b = coef[3]
-            elif b > coef[4]:
-                b = coef[4]
+            if b < b_min:
+                b = b_min
+            elif b > b_max:
+                b = b_max
         fd = b * vcw
-    if fd > coef[5]:
-        fd = coef[5]
-    elif fd < -coef[5]:
-        fd = -coef[5]
+    if fd > f_max:
+        fd = f_max
+    elif fd < -f_max:
+        fd = -f_max
+    return fd
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _linear_rhs(kz, kv, kl, kc, kd, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u):
+    """State derivative of a linear reference model (:func:`reference_force`), and ``Fcw``.
+
+    The one place both sweep kernels take the linear physics from, so that they agree bit for bit."""
+    vcw = vc - vw
+    fcw = reference_force(kz, kv, kl, kc, kd, asym_t, asym_c, zcw, vcw, zl, vc)
+    tire = cw * zwg + dw * (vw - u)
+    return vcw, fcw * inv_mc, vw - u, (-fcw - tire) * inv_mw, (zcw - zl) * inv_t, fcw
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _rhs(law, coef, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u):
+    """State derivative plus the suspension force ``Fcw`` and the damper force ``fd``."""
+    if law < LAW_FIRST_DAMPER:
+        d0, d1, d2, d3, d4, fcw = _linear_rhs(coef[0], coef[1], coef[2], coef[3], coef[7], asym_t, asym_c,
+                                              inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u)
+        return d0, d1, d2, d3, d4, fcw, 0.0
+    vcw = vc - vw
+    fd = damper_force(law, coef[1], coef[2], coef[3], coef[4], coef[5], vcw, vc)
     fcw = -coef[0] * zcw - fd
     tire = cw * zwg + dw * (vw - u)
     return vcw, fcw * inv_mc, vw - u, (-fcw - tire) * inv_mw, (zcw - zl) * inv_t, fcw, fd
@@ -106,8 +133,9 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
         Law code (:mod:`suspsweep.models`).
     coef : float64[8]
         Law coefficients.
-    veh : float64[5]
-        ``mc`` [kg], ``mw`` [kg], ``cw`` [N/m], ``dw`` [N s/m], ``T`` [s].
+    veh : float64[14]
+        Vehicle vector (:func:`suspsweep.models.vehicle_vector`): ``mc`` [kg], ``mw`` [kg], ``cw``
+        [N/m], ``dw`` [N s/m], ``T`` [s], ..., damper asymmetry ``s - 1`` in tension and compression.
     road : float64[n, 3]
         ``zg'`` [m/s] at ``t_k``, ``t_k + dt/2``, ``t_k + dt``.
     dt : float
@@ -125,6 +153,7 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
     inv_mc = 1.0 / veh[0]
     inv_mw = 1.0 / veh[1]
     inv_t = 1.0 / veh[4]
+    at, ac = veh[V_ASYM_T], veh[V_ASYM_C]
     n = road.shape[0]
     ns = sos.shape[0]
     record = rec.shape[0] == n
@@ -138,17 +167,17 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
     fdyn_min = zcw_min = np.inf
     zcw_max = -np.inf
     status = STATUS_OK
-    c_phys = coef[6] if law == LAW_LINEAR else coef[0]
+    c_phys = coef[6] if law < LAW_FIRST_DAMPER else coef[0]
     bp = coef[1]
     for k in range(n):
         u0 = road[k, 0]
         um = road[k, 1]
         u1 = road[k, 2]
-        d0, d1, d2, d3, d4, fcw, fd = _rhs(law, coef, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u0)
+        d0, d1, d2, d3, d4, fcw, fd = _rhs(law, coef, at, ac, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u0)
         # --- metrics at t_k from the first stage ---
         iso = wk_filter_step(sos, w1, w2, d1)
         fdyn = -cw * zwg
-        if law == LAW_LINEAR:
+        if law < LAW_FIRST_DAMPER:
             fs = -(c_phys + coef[4]) * zcw - coef[5] * zl
             p_act = fs * (-(coef[4] * d0 + coef[5] * d4) / c_phys)
             fa = 0.0
@@ -183,11 +212,11 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
             if zcw > zcw_max:
                 zcw_max = zcw
         # --- classic RK4 ---
-        a1, a2, a3, a4, a5, _, _ = _rhs(law, coef, inv_mc, inv_mw, cw, dw, inv_t, zcw + h2 * d0, vc + h2 * d1,
+        a1, a2, a3, a4, a5, _, _ = _rhs(law, coef, at, ac, inv_mc, inv_mw, cw, dw, inv_t, zcw + h2 * d0, vc + h2 * d1,
                                         zwg + h2 * d2, vw + h2 * d3, zl + h2 * d4, um)
-        b1, b2, b3, b4, b5, _, _ = _rhs(law, coef, inv_mc, inv_mw, cw, dw, inv_t, zcw + h2 * a1, vc + h2 * a2,
+        b1, b2, b3, b4, b5, _, _ = _rhs(law, coef, at, ac, inv_mc, inv_mw, cw, dw, inv_t, zcw + h2 * a1, vc + h2 * a2,
                                         zwg + h2 * a3, vw + h2 * a4, zl + h2 * a5, um)
-        c1, c2, c3, c4, c5, _, _ = _rhs(law, coef, inv_mc, inv_mw, cw, dw, inv_t, zcw + dt * b1, vc + dt * b2,
+        c1, c2, c3, c4, c5, _, _ = _rhs(law, coef, at, ac, inv_mc, inv_mw, cw, dw, inv_t, zcw + dt * b1, vc + dt * b2,
                                         zwg + dt * b3, vw + dt * b4, zl + dt * b5, u1)
         zcw += h6 * (d0 + 2.0 * (a1 + b1) + c1)
         vc += h6 * (d1 + 2.0 * (a2 + b2) + c2)
@@ -237,6 +266,7 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
     """
     mc, mw, cw, dw = veh[0], veh[1], veh[2], veh[3]
     inv_t = 1.0 / veh[4]
+    at, ac = veh[V_ASYM_T], veh[V_ASYM_C]
     inv_mc = 1.0 / mc
     inv_mw = 1.0 / mw
     n = road.shape[0]
@@ -250,6 +280,7 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
     ksz = coefs[:, 4].copy()
     ksl = coefs[:, 5].copy()
     cph = coefs[:, 6].copy()
+    kdl = coefs[:, 7].copy()
     zcw = np.zeros(p)
     vc = np.zeros(p)
     zwg = np.zeros(p)
@@ -285,9 +316,9 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
         off = 0.0 if k >= n_settle else np.inf
         for j in range(p):
             x0, x1, x2, x3, x4 = zcw[j], vc[j], zwg[j], vw[j], zl[j]
-            g0, g1, g2, g3 = kz[j], kv[j], kl[j], kc[j]
+            g0, g1, g2, g3, g4 = kz[j], kv[j], kl[j], kc[j], kdl[j]
             # stage 1 (also the sample at t_k)
-            d0, d1, d2, d3, d4, _ = _linear_rhs(g0, g1, g2, g3, inv_mc, inv_mw, cw, dw, inv_t, x0, x1, x2, x3, x4, u0)
+            d0, d1, d2, d3, d4, _ = _linear_rhs(g0, g1, g2, g3, g4, at, ac, inv_mc, inv_mw, cw, dw, inv_t, x0, x1, x2, x3, x4, u0)
             # Wk biquads, direct form II transposed
             y = sa0 * d1 + wa1[j]
             wa1[j] = sa1 * d1 - sa4 * y + wa2[j]
@@ -315,11 +346,11 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
             fdyn_min[j] = min(fdyn_min[j], fdyn + off)
             zcw_min[j] = min(zcw_min[j], x0 + off)
             zcw_max[j] = max(zcw_max[j], x0 - off)
-            a0, a1, a2, a3, a4, _ = _linear_rhs(g0, g1, g2, g3, inv_mc, inv_mw, cw, dw, inv_t, x0 + h2 * d0,
+            a0, a1, a2, a3, a4, _ = _linear_rhs(g0, g1, g2, g3, g4, at, ac, inv_mc, inv_mw, cw, dw, inv_t, x0 + h2 * d0,
                                                 x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4, um)
-            b0, b1, b2, b3, b4, _ = _linear_rhs(g0, g1, g2, g3, inv_mc, inv_mw, cw, dw, inv_t, x0 + h2 * a0,
+            b0, b1, b2, b3, b4, _ = _linear_rhs(g0, g1, g2, g3, g4, at, ac, inv_mc, inv_mw, cw, dw, inv_t, x0 + h2 * a0,
                                                 x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4, um)
-            c0, c1, c2, c3, c4, _ = _linear_rhs(g0, g1, g2, g3, inv_mc, inv_mw, cw, dw, inv_t, x0 + dt * b0,
+            c0, c1, c2, c3, c4, _ = _linear_rhs(g0, g1, g2, g3, g4, at, ac, inv_mc, inv_mw, cw, dw, inv_t, x0 + dt * b0,
                                                 x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4, u1)
             x0 += h6 * (d0 + 2.0 * (a0 + b0) + c0)
             x1 += h6 * (d1 + 2.0 * (a1 + b1) + c1)

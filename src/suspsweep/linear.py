@@ -20,6 +20,7 @@ import numpy as np
 from scipy import integrate, linalg
 
 from . import iso2631
+from .errors import SuspsweepError
 from .models import LinearGains, linear_gains, damper_extremes, LINEAR_KINDS, ModelError
 from .vehicle import Vehicle
 
@@ -169,7 +170,7 @@ def frequency_response(vehicle: Vehicle, model: str, params: dict | None, freq_h
     driven by ``zg'``, so ``H_zg = s H_zg'``.
     """
     if output not in OUTPUTS:
-        raise ValueError(f"unknown output {output!r}; known: {', '.join(OUTPUTS)}")
+        raise SuspsweepError(f"unknown output {output!r}; known: {', '.join(OUTPUTS)}")
     ss = state_space(vehicle, model, params)
     c = ss.C[OUTPUTS.index(output)]
     n = ss.A.shape[0]

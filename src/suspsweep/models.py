@@ -24,41 +24,142 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import SuspsweepError
 from .vehicle import Vehicle, damping_from_ratio, stiffness_from_frequency
 
-# Law codes understood by the kernel.
-LAW_LINEAR = 0
-LAW_SKYHOOK = 1
-LAW_SA_NOMINAL = 2
-LAW_SA_FORCE = 3
-LAW_SA_RESISTANCE = 4
+# Law codes, one per model kind, understood by the sweep kernels and the closed loop alike. Codes
+# below LAW_FIRST_DAMPER are the linear reference models (one common force form, below); the
+# others are damper laws evaluated by ``kernel.damper_force``.
+LAW_PASSIVE, LAW_STANDARD, LAW_TYPE1, LAW_TYPE2 = 0, 1, 2, 3
+LAW_FIRST_DAMPER = 10
+LAW_SKYHOOK, LAW_SA_NOMINAL, LAW_SA_FORCE, LAW_SA_RESISTANCE = 11, 12, 13, 14
 
 N_COEF = 8  # length of every coefficient vector handed to the kernel
 
-REFERENCE_MODELS = ("passive", "standard", "type1", "type2")
-SEMI_ACTIVE_LAWS = ("skyhook_active", "sa_nominal", "sa_force", "sa_resistance")
-MODEL_KINDS = REFERENCE_MODELS + SEMI_ACTIVE_LAWS
-LINEAR_KINDS = REFERENCE_MODELS + ("skyhook_active",)
 
-_SA_PARAMS = ("Ba", "Ba_ratio", "Bp", "B_min", "B_max", "F_max")
-MODEL_PARAMS: dict[str, tuple[str, ...]] = {
-    "passive": (),
-    "standard": ("fc", "Dc"),
-    "type1": ("fc_low", "Dc_low", "Dc_high"),
-    "type2": ("fc_low", "Dc_low", "Dc_high"),
-    "skyhook_active": ("Ba", "Ba_ratio", "Bp", "F_max"),
-    "sa_nominal": ("Ba", "Ba_ratio", "Bp", "F_max"),
-    "sa_force": ("Ba", "Ba_ratio", "Bp", "F_max"),
-    "sa_resistance": _SA_PARAMS,
-}
+@dataclass(frozen=True)
+class Param:
+    """A model parameter: unit, the open/closed lower bound and the largest sensible value."""
+
+    name: str
+    unit: str
+    low: float
+    low_open: bool
+    high: float
+    description: str
+
+
+PARAMS: dict[str, Param] = {p.name: p for p in (
+    Param("fc", "Hz", 0.0, True, 50.0, "standard: natural frequency of the chassis on the spring"),
+    Param("Dc", "-", 0.0, False, 20.0, "standard: damping ratio"),
+    Param("fc_low", "Hz", 0.0, True, 50.0, "Type 1/2: emulated low-frequency natural frequency"),
+    Param("Dc_low", "-", 0.0, False, 20.0, "Type 1/2: low-frequency damping ratio"),
+    Param("Dc_high", "-", 0.0, False, 20.0, "Type 1/2: high-frequency damping ratio"),
+    Param("Ba", "N s/m", 0.0, False, 1e7, "semi-active: skyhook (active) damping coefficient"),
+    Param("Ba_ratio", "-", 0.0, False, 1e3, "semi-active: Ba / Bp"),
+    Param("Bp", "N s/m", 0.0, False, 1e7, "semi-active: passive damping coefficient"),
+    Param("B_min", "N s/m", 0.0, False, 1e7, "sa_resistance: smallest damping coefficient"),
+    Param("B_max", "N s/m", 0.0, True, math.inf, "sa_resistance: largest damping coefficient (.inf: none)"),
+    Param("F_max", "N", 0.0, True, math.inf, "semi-active: damper force limit (.inf: none)"),
+)}
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """One model kind: everything the rest of the package needs to know about it.
+
+    ``law`` is the code both kernels switch on; ``scheduled`` the parameters the adaptation maps
+    schedule; ``lines`` the (natural frequency, damping) parameters whose constant-frequency lines
+    a carpet plot draws; ``reference`` marks the passive reference models that the hybrid
+    suspension realises (spring-mount actuator + damper); ``linear`` those with a state space.
+    """
+
+    kind: str
+    label: str
+    params: tuple[str, ...]
+    law: int
+    reference: bool = False
+    linear: bool = False
+    scheduled: tuple[str, ...] = ()
+    lines: tuple[str, str] | None = None
+    style: tuple[str, str] = ("C5", "-")
+
+    @property
+    def frequency_selective(self) -> bool:
+        return self.lines is not None and self.lines[0] == "fc_low"
+
+
+_SA = ("Ba", "Ba_ratio", "Bp", "F_max")
+_SELECTIVE = ("fc_low", "Dc_low", "Dc_high")
+REGISTRY: dict[str, ModelSpec] = {m.kind: m for m in (
+    ModelSpec("passive", "Passive", (), LAW_PASSIVE, reference=True, linear=True, style=("C7", ":")),
+    ModelSpec("standard", "Standard", ("fc", "Dc"), LAW_STANDARD, reference=True, linear=True,
+              scheduled=("fc", "Dc"), lines=("fc", "Dc"), style=("C2", "-")),
+    ModelSpec("type1", "Frequency-selective (Type 1)", _SELECTIVE, LAW_TYPE1, reference=True, linear=True,
+              scheduled=_SELECTIVE, lines=("fc_low", "Dc_low"), style=("C3", "--")),
+    ModelSpec("type2", "Frequency-selective (Type 2)", _SELECTIVE, LAW_TYPE2, reference=True, linear=True,
+              scheduled=_SELECTIVE, lines=("fc_low", "Dc_low"), style=("C0", "-.")),
+    # linear only without a force limit (F_max = inf); config.py and linear.py check that
+    ModelSpec("skyhook_active", "Active skyhook", _SA, LAW_SKYHOOK, linear=True, style=("C4", "-")),
+    ModelSpec("sa_nominal", "Semi-active skyhook (nominal)", _SA, LAW_SA_NOMINAL, style=("C1", "-")),
+    ModelSpec("sa_force", "Semi-active, force controlled", _SA, LAW_SA_FORCE, style=("C6", "-")),
+    ModelSpec("sa_resistance", "Semi-active, resistance controlled", ("Ba", "Ba_ratio", "Bp", "B_min", "B_max", "F_max"),
+              LAW_SA_RESISTANCE, style=("C8", "-")),
+)}
+
+MODEL_KINDS = tuple(REGISTRY)
+REFERENCE_MODELS = tuple(k for k, m in REGISTRY.items() if m.reference)
+SEMI_ACTIVE_LAWS = tuple(k for k, m in REGISTRY.items() if not m.reference)
+LINEAR_KINDS = tuple(k for k, m in REGISTRY.items() if m.linear)
+MODEL_PARAMS: dict[str, tuple[str, ...]] = {k: m.params for k, m in REGISTRY.items()}
 #: every parameter column a results file may carry, in a stable order
-ALL_PARAMS: tuple[str, ...] = ("fc", "Dc", "fc_low", "Dc_low", "Dc_high") + _SA_PARAMS
+ALL_PARAMS: tuple[str, ...] = tuple(PARAMS)
+#: parameters the adaptation maps schedule, per model kind
+SCHEDULED: dict[str, tuple[str, ...]] = {k: m.scheduled for k, m in REGISTRY.items() if m.scheduled}
+#: law code of every model kind (both kernels)
+LAW_CODES: dict[str, int] = {k: m.law for k, m in REGISTRY.items()}
 
-_LAW_CODE = {"skyhook_active": LAW_SKYHOOK, "sa_nominal": LAW_SA_NOMINAL,
-             "sa_force": LAW_SA_FORCE, "sa_resistance": LAW_SA_RESISTANCE}
+
+# The vehicle vector both kernels read (:func:`vehicle_vector`).
+(V_MC, V_MW, V_CW, V_DW, V_T, V_CPHYS, V_DPHYS, V_WSCALE, V_DHREF, V_FLIM, V_ZMIN, V_ZMAX,
+ V_ASYM_T, V_ASYM_C) = range(14)
+N_VEHICLE = 14
 
 
-class ModelError(ValueError):
+def damper_scales(r: float) -> tuple[float, float]:
+    """Scale factors of the damping part in tension and compression for an asymmetry
+    ``r = d_tension / d_compression``: ``2r/(1+r)`` and ``2/(1+r)``; their mean is 1, so the mean
+    coefficient is the one the damping ratio names."""
+    return 2.0 * r / (1.0 + r), 2.0 / (1.0 + r)
+
+
+def vehicle_vector(v: Vehicle) -> np.ndarray:
+    """The vehicle as the flat float vector of the kernels (indices ``V_*``), SI units: masses
+    [kg], rates [N/m], [N s/m], ``T`` [s], ``w_scale`` [rad/s], limits [N], [m], and the damper
+    asymmetry as ``s - 1`` in tension and compression (0 for a symmetric damper)."""
+    out = np.zeros(N_VEHICLE)
+    out[V_MC], out[V_MW], out[V_CW], out[V_DW] = v.mc, v.mw, v.cw, v.dw
+    out[V_T], out[V_CPHYS], out[V_DPHYS] = v.T, v.c_phys, v.d_phys
+    out[V_WSCALE] = 2 * math.pi * v.f_scale_hz
+    out[V_DHREF] = 1.0 if v.d_high_ref == "c_phys" else 0.0
+    out[V_FLIM], out[V_ZMIN], out[V_ZMAX] = v.fdyn_limit, v.zcw_min, v.zcw_max
+    if v.damper_asymmetry != 1.0:
+        s_t, s_c = damper_scales(v.damper_asymmetry)
+        out[V_ASYM_T], out[V_ASYM_C] = s_t - 1.0, s_c - 1.0
+    return out
+
+
+def label(kind: str) -> str:
+    """Display name of a model kind (the kind itself when unknown, e.g. a file label)."""
+    return REGISTRY[kind].label if kind in REGISTRY else kind
+
+
+def style(kind: str, index: int = 0) -> tuple[str, str]:
+    """Plot colour and line style of a model kind."""
+    return REGISTRY[kind].style if kind in REGISTRY else (f"C{index + 4}", "-")
+
+
+class ModelError(SuspsweepError):
     """A model kind or parameter set that cannot be evaluated."""
 
 
@@ -89,7 +190,7 @@ def resolve_params(vehicle: Vehicle, kind: str, given: dict | None = None) -> di
     if kind == "standard":
         out["fc"] = float(given.get("fc", vehicle.fc_passive))
         out["Dc"] = float(given.get("Dc", vehicle.Dc_passive))
-    elif kind in ("type1", "type2"):
+    elif REGISTRY[kind].frequency_selective:
         out["fc_low"] = float(given.get("fc_low", vehicle.fc_passive))
         out["Dc_low"] = float(given.get("Dc_low", vehicle.Dc_passive))
         out["Dc_high"] = float(given.get("Dc_high", vehicle.Dc_passive))
@@ -146,6 +247,9 @@ class LinearGains:
     ks_z: float
     ks_l: float
     uses_filter: bool
+    #: the low-pass filter's share of the velocity-proportional (damping) part, ``K2/T`` [N/m]:
+    #: damping part = ``kv vcw + kd_l (zcw - zl)`` (= ``d_high vcw + K2 zl'``), spring part the rest
+    kd_l: float = 0.0
 
 
 def type2_gains(vehicle: Vehicle, c_low: float, d_low: float, d_high: float) -> tuple[float, float]:
@@ -168,7 +272,7 @@ def linear_gains(vehicle: Vehicle, kind: str, params: dict[str, float]) -> Linea
         c = stiffness_from_frequency(mc, p["fc"])
         d = damping_from_ratio(p["Dc"], c, mc)
         return LinearGains(c, d, 0.0, 0.0, c - c_phys, 0.0, False)
-    if kind in ("type1", "type2"):
+    if REGISTRY[kind].frequency_selective:
         c_low = stiffness_from_frequency(mc, p["fc_low"])
         # both damping coefficients refer to the emulated low-frequency stiffness (SPEC 1)
         d_low = damping_from_ratio(p["Dc_low"], c_low, mc)
@@ -177,7 +281,7 @@ def linear_gains(vehicle: Vehicle, kind: str, params: dict[str, float]) -> Linea
             k1, k2 = c_low - c_phys, d_low - d_high
         else:
             k1, k2 = type2_gains(vehicle, c_low, d_low, d_high)
-        return LinearGains(c_phys + k2 / T, d_high, k1 - k2 / T, 0.0, 0.0, k1, True)
+        return LinearGains(c_phys + k2 / T, d_high, k1 - k2 / T, 0.0, 0.0, k1, True, k2 / T)
     if kind == "skyhook_active" and math.isinf(p["F_max"]):
         return LinearGains(c_phys, p["Bp"], 0.0, p["Ba"], 0.0, 0.0, False)
     return None
@@ -186,18 +290,19 @@ def linear_gains(vehicle: Vehicle, kind: str, params: dict[str, float]) -> Linea
 def kernel_coefficients(vehicle: Vehicle, kind: str, params: dict[str, float]) -> tuple[int, np.ndarray]:
     """Law code and flat coefficient vector (length :data:`N_COEF`) for the kernel.
 
-    Linear laws: ``[kz, kv, kl, kc, ks_z, ks_l, c_phys, 0]``.
+    Linear laws: ``[kz, kv, kl, kc, ks_z, ks_l, c_phys, kd_l]``.
     Damper laws: ``[c_phys, Bp, Ba, B_min, B_max, F_max, 0, 0]``.
     """
     coef = np.zeros(N_COEF)
     if kind in REFERENCE_MODELS:
         g = linear_gains(vehicle, kind, params)
-        coef[:7] = (g.kz, g.kv, g.kl, g.kc, g.ks_z, g.ks_l, vehicle.c_phys)
-        return LAW_LINEAR, coef
+        # slot 7: the filter's share of the damping part, K2/T (see damping_part)
+        coef[:8] = (g.kz, g.kv, g.kl, g.kc, g.ks_z, g.ks_l, vehicle.c_phys, g.kd_l)
+        return REGISTRY[kind].law, coef
     p = resolve_params(vehicle, kind, params)
     coef[:6] = (vehicle.c_phys, p["Bp"], p["Ba"], p.get("B_min", 0.0), p.get("B_max", math.inf),
                 p["F_max"])
-    return _LAW_CODE[kind], coef
+    return REGISTRY[kind].law, coef
 
 
 def damper_extremes(vehicle: Vehicle, kind: str, params: dict[str, float]) -> list[LinearGains]:

@@ -8,6 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .errors import SuspsweepError
+
 DEFAULT_X = "fdyn_rms"     # safety [N]
 DEFAULT_Y = "zc_iso_rms"   # comfort [m/s^2]
 
@@ -75,7 +77,7 @@ def pareto_fronts(results: pd.DataFrame, objectives: list[str] | tuple[str, ...]
     objectives = list(objectives)
     missing = [c for c in objectives + ([by] if by else []) if c not in results.columns]
     if missing:
-        raise ValueError(f"results have no column {missing[0]!r}")
+        raise SuspsweepError(f"results have no column {missing[0]!r} (columns: {', '.join(map(str, results.columns))})")
     ok = results
     if "status" in ok.columns:
         ok = ok[ok["status"] == "ok"]
@@ -97,7 +99,7 @@ def pareto_fronts(results: pd.DataFrame, objectives: list[str] | tuple[str, ...]
 def front_extremes(front: pd.DataFrame, x: str = DEFAULT_X, y: str = DEFAULT_Y) -> tuple[pd.Series, pd.Series]:
     """The comfort-optimal (smallest ``y``) and safety-optimal (smallest ``x``) points of one front."""
     if front.empty:
-        raise ValueError("empty front")
+        raise SuspsweepError("empty front")
     comfort = front.loc[front[y].idxmin()]
     safety = front.loc[front[x].idxmin()]
     return comfort, safety

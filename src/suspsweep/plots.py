@@ -9,6 +9,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from .errors import SuspsweepError  # noqa: E402
+from .models import REGISTRY, label, style  # noqa: E402
+
+label_of = label  # for the places where "label" names a legend entry
+
 
 def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window: float | None = 10.0) -> Path:
     """``zc''`` (raw and Wk-weighted), ``Fdyn`` and ``zcw`` over time; the last ``window`` [s] only."""
@@ -36,11 +41,6 @@ LABELS = {
     "zc_acc_rms": "$\\|\\ddot z_c\\|_{rms}$ (m/s²)",
     "zcw_rms": "$\\|z_{cw}\\|_{rms}$ (m)",
 }
-MODEL_NAMES = {"standard": "Standard", "type1": "Frequency-selective (Type 1)",
-               "type2": "Frequency-selective (Type 2)", "passive": "Passive"}
-MODEL_STYLE = {"standard": ("C2", "-"), "type1": ("C3", "--"), "type2": ("C0", "-.")}
-
-
 def _axis_label(col: str) -> str:
     return LABELS.get(col, col)
 
@@ -145,9 +145,12 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
 
     df = results[(results["model"] == model) & (results["status"] == "ok")]
     if df.empty:
-        raise ValueError(f"no ok points of model {model!r} in the results")
-    selective = model in ("type1", "type2")
-    freq, along = ("fc_low", "Dc_low") if selective else ("fc", "Dc")
+        raise SuspsweepError(f"no ok points of model {model!r} in the results")
+    spec = REGISTRY.get(model)
+    if spec is None or spec.lines is None:
+        raise SuspsweepError(f"model {model!r} has no grid of natural frequency and damping to draw as a carpet")
+    selective = spec.frequency_selective
+    freq, along = spec.lines
     fig, ax = plt.subplots(figsize=(9, 6.3))
     handles = []
     if selective:
@@ -194,7 +197,7 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
     ax.grid(alpha=0.3)
     what = ("each line: fixed $f_{c,low}$ and $D_{c,high}$, $D_{c,low}$ varying" if selective
             else "each line: fixed $f_c$, $D_c$ varying")
-    ax.set_title(f"Conflict diagram, {MODEL_NAMES.get(model, model)}\n{what}"
+    ax.set_title(f"Conflict diagram, {label(model)}\n{what}"
                  + (f"\n{caption}" if caption else ""), fontsize=10)
     return _save(fig, path)
 
@@ -213,18 +216,18 @@ def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict
     fig, ax = plt.subplots(figsize=(9, 6.3))
     for i, (label, fr) in enumerate(fronts.items()):
         model = fr["model"].iloc[0] if "model" in fr and len(fr) else label
-        color, ls = MODEL_STYLE.get(model, (f"C{i + 4}", "-"))
+        color, ls = style(model, i)
         if results is not None and label in results:
             pts = results[label]
             pts = pts[pts["status"] == "ok"]
-            freq = "fc_low" if model in ("type1", "type2") else "fc"
+            freq = REGISTRY[model].lines[0] if model in REGISTRY and REGISTRY[model].lines else "fc"
             for f, g in pts.groupby(freq):
                 sub = g[front_mask_2d(g[x].to_numpy(), g[y].to_numpy())].sort_values(x)
                 ax.plot(sub[x], sub[y], color=color, lw=0.5, alpha=0.6)
                 end = sub.loc[sub[y].idxmin()]
                 _label(ax, f"{f:g} Hz", (end[x], end[y]), color=color, offset=(2, -8), fontsize=7)
         fr = fr.sort_values(x)
-        ax.plot(fr[x], fr[y], color=color, ls=ls, lw=2.2, label=MODEL_NAMES.get(label, label))
+        ax.plot(fr[x], fr[y], color=color, ls=ls, lw=2.2, label=label_of(label))
     ax.set_xlabel(_axis_label(x))
     ax.set_ylabel(_axis_label(y))
     ax.grid(alpha=0.3)
@@ -301,7 +304,7 @@ def plot_maps(maps, path: str | Path, front=None) -> Path:
         ax.set_xlim(0, 2)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
-    fig.suptitle(f"Adaptation maps, {MODEL_NAMES.get(maps.model, maps.model)} (applied: the larger of both maps)")
+    fig.suptitle(f"Adaptation maps, {label(maps.model)} (applied: the larger of both maps)")
     return _save(fig, path)
 
 

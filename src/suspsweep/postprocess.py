@@ -177,12 +177,12 @@ def summary_table(fronts: pd.DataFrame, x: str = DEFAULT_X, y: str = DEFAULT_Y) 
 
 def freqresp_curves(vehicle: Vehicle, settings: dict[str, dict], f_max: float = 30.0, n: int = 600) -> list[dict]:
     """|H zg->zc''| and |H zg->Fdyn| for each model's comfort and safety settings (linear models only)."""
-    from .plots import MODEL_NAMES, MODEL_STYLE
+    from .models import label, style
 
     freq = np.logspace(-1.0, np.log10(f_max), n)
     curves = []
     for i, (model, s) in enumerate(settings.items()):
-        color = MODEL_STYLE.get(model, (f"C{i + 4}", "-"))[0]
+        color = style(model, i)[0]
         for which, ls, q in (("comfort", "-", 0), ("safety", "--", 2)):
             if which not in s:
                 continue
@@ -190,7 +190,7 @@ def freqresp_curves(vehicle: Vehicle, settings: dict[str, dict], f_max: float = 
             acc = np.abs(linear.frequency_response(vehicle, model, params, freq, "zc_acc"))
             fdyn = np.abs(linear.frequency_response(vehicle, model, params, freq, "fdyn"))
             shown = ", ".join(f"{k}={v:g}" for k, v in params.items())
-            curves.append({"label": f"{MODEL_NAMES.get(model, model)}, q={q} ({shown})", "freq": freq,
+            curves.append({"label": f"{label(model)}, q={q} ({shown})", "freq": freq,
                            "acc": acc, "fdyn": fdyn, "color": color, "ls": ls})
     return curves
 

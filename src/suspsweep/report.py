@@ -15,6 +15,7 @@ import pandas as pd
 from . import __version__
 from .config import SweepConfig
 from .markdown import number
+from .models import REGISTRY
 from .pareto import pareto_fronts
 from .postprocess import freqresp_curves, optimal_settings, summary_table
 from .sweep import run_sweep
@@ -135,9 +136,10 @@ def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: i
         for share in (0.0, 0.25, 0.5, 0.75, 1.0):
             target = hi - share * (hi - lo)
             r = f.loc[(f["fdyn_rms"] - target).abs().idxmin()]
-            fc = r["fc_low"] if m in ("type1", "type2") else r["fc"]
-            dc = r["Dc_low"] if m in ("type1", "type2") else r["Dc"]
-            dh = f"{r['Dc_high']:g}" if m in ("type1", "type2") else "-"
+            selective = REGISTRY[m].frequency_selective
+            freq, along = REGISTRY[m].lines
+            fc, dc = r[freq], r[along]
+            dh = f"{r['Dc_high']:g}" if selective else "-"
             L.append(f"| {m} | {share:.0%} | {fc:g} | {dc:g} | {dh} | {r['zc_iso_rms']:.4f} | {r['fdyn_rms']:.0f} |")
     L += ["", "## Why the numbers differ", "",
           "The paper's potential (15 % and 25 % comfort at the comfort-optimal end) does not reproduce with the "

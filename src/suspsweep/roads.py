@@ -23,6 +23,12 @@ import numpy as np
 from scipy import fft as sp_fft
 from scipy.interpolate import CubicSpline
 
+from .errors import SuspsweepError
+
+class RoadError(SuspsweepError):
+    """A road that cannot be built as asked (one-line message)."""
+
+
 N0 = 0.1  # [cycle/m], ISO 8608 reference spatial frequency
 ISO_CLASSES = "ABCDEFGH"
 ROAD_KINDS = ("white_velocity", "iso8608", "redfield_karnopp", "profile", "sine")
@@ -52,7 +58,7 @@ def iso8608_gd(iso_class: str) -> float:
     """``Gd(n0)`` [m^3] of an ISO 8608 class ``"A"`` .. ``"H"`` (geometric mean of the class)."""
     key = str(iso_class).strip().upper()
     if len(key) != 1 or key not in ISO_CLASSES:
-        raise ValueError(f"unknown ISO 8608 class {iso_class!r}; known: {', '.join(ISO_CLASSES)}")
+        raise RoadError(f"unknown ISO 8608 class {iso_class!r}; known: {', '.join(ISO_CLASSES)}")
     return 16e-6 * 4.0 ** ISO_CLASSES.index(key)
 
 
@@ -88,10 +94,10 @@ def _harmonic_profile(n_samples: int, dx: float, gd_n0: float, seed: int, n_min:
     n = np.arange(nfft // 2 + 1) * dn
     band = (n >= n_min) & (n <= n_max)
     if not band.any():
-        raise ValueError(f"iso8608 road: no harmonic in {n_min}..{n_max} cycle/m for a road of "
+        raise RoadError(f"iso8608 road: no harmonic in {n_min}..{n_max} cycle/m for a road of "
                          f"{nfft * dx:.1f} m sampled every {dx:.4f} m")
     if n_max > 0.5 / dx:
-        raise ValueError(f"iso8608 road: n_max = {n_max} cycle/m exceeds the Nyquist limit "
+        raise RoadError(f"iso8608 road: n_max = {n_max} cycle/m exceeds the Nyquist limit "
                          f"{0.5 / dx:.3f} cycle/m of the spacing {dx:.4f} m")
     amp = np.zeros_like(n)
     amp[band] = np.sqrt(2.0 * gd_n0 * (n[band] / N0) ** -2 * dn)
@@ -141,7 +147,7 @@ def redfield_karnopp(n_steps: int, dt: float, speed: float, gd_n0: float, seed: 
     """
     L = redfield_karnopp_step_length(speed, f_flat) if step_length is None else float(step_length)
     if not L > 0:
-        raise ValueError(f"redfield_karnopp road: step_length must be > 0, got {L}")
+        raise RoadError(f"redfield_karnopp road: step_length must be > 0, got {L}")
     sigma = math.sqrt(2.0 * math.pi ** 2 * N0 ** 2 * gd_n0 / L)
     x = speed * _stage_times(n_steps, dt)
     idx = np.floor(x / L).astype(np.int64)
@@ -167,22 +173,22 @@ def profile(n_steps: int, dt: float, z: np.ndarray, *, x: np.ndarray | None = No
     """
     z = np.asarray(z, dtype=float)
     if (x is None) == (t is None):
-        raise ValueError("profile road: give exactly one of x (with speed) or t")
+        raise RoadError("profile road: give exactly one of x (with speed) or t")
     if x is not None:
         if speed is None or not speed > 0:
-            raise ValueError("profile road over distance needs a speed > 0")
+            raise RoadError("profile road over distance needs a speed > 0")
         axis, scale, unit = np.asarray(x, dtype=float), speed, "m"
     else:
         axis, scale, unit = np.asarray(t, dtype=float), 1.0, "s"
     if axis.size < 4 or axis.size != z.size:
-        raise ValueError(f"profile road {source}: need at least 4 samples of equal length, got "
+        raise RoadError(f"profile road {source}: need at least 4 samples of equal length, got "
                          f"{axis.size} and {z.size}")
     if not np.all(np.diff(axis) > 0):
-        raise ValueError(f"profile road {source}: the {'x' if x is not None else 't'} column must increase strictly")
+        raise RoadError(f"profile road {source}: the {'x' if x is not None else 't'} column must increase strictly")
     need = scale * n_steps * dt
     have = axis[-1] - axis[0]
     if have < need * (1 - 1e-12):
-        raise ValueError(f"profile road {source}: covers {have:.3f} {unit} but the run needs "
+        raise RoadError(f"profile road {source}: covers {have:.3f} {unit} but the run needs "
                          f"{need:.3f} {unit} (shorten simulation.duration or use a longer profile)")
     spline = CubicSpline(axis, z)
     pos = axis[0] + scale * _stage_times(n_steps, dt)

@@ -12,15 +12,17 @@ import numpy as np
 import pandas as pd
 
 from . import iso2631, kernel, linear, roads, storage
+
+from .errors import SuspsweepError
 from .config import ProfileRoad, SweepConfig, ConfigError
-from .models import LAW_LINEAR, kernel_coefficients, linear_gains, resolve_params, LINEAR_KINDS
+from .models import LAW_FIRST_DAMPER, LINEAR_KINDS, kernel_coefficients, linear_gains, resolve_params, vehicle_vector
 from .vehicle import Vehicle
 
 METRICS = ("zc_acc_rms", "zc_iso_rms", "zc_acc_max", "fdyn_rms", "fdyn_min", "zcw_rms", "zcw_min",
            "zcw_max", "p_plus", "fa_rms", "fa_max", "safety_ok", "travel_ok", "status")
 
 
-class StepSizeError(ValueError):
+class StepSizeError(SuspsweepError):
     """``dt`` lies outside RK4's stability region for a point's stiffest mode."""
 
 
@@ -35,7 +37,7 @@ def build_road(cfg: SweepConfig) -> roads.Road:
         try:
             return roads.profile(n, sim.dt, data["z"], x=data.get("x"), t=data.get("t"),
                                  speed=rc.speed, source=str(rc.file))
-        except ValueError as exc:
+        except roads.RoadError as exc:
             raise ConfigError(f"{cfg.source}: road.file: {exc}") from None
     gd = rc.gd_n0 if rc.gd_n0 is not None else roads.iso8608_gd(rc.iso_class)
     if rc.kind == "white_velocity":
@@ -61,25 +63,28 @@ def check_step(vehicle: Vehicle, kind: str, params: dict, dt: float) -> bool:
     return stable
 
 
+#: metric name -> (index into a kernel's metrics row, take the square root): the sweep kernel's
+#: rows; the closed loop has its own indices for the same names (closedloop.METRIC_INDEX)
+SWEEP_METRIC_INDEX = {
+    "zc_acc_rms": (kernel.M_ACC_MS, True), "zc_iso_rms": (kernel.M_ISO_MS, True),
+    "zc_acc_max": (kernel.M_ACC_MAX, False), "fdyn_rms": (kernel.M_FDYN_MS, True),
+    "fdyn_min": (kernel.M_FDYN_MIN, False), "zcw_rms": (kernel.M_ZCW_MS, True),
+    "zcw_min": (kernel.M_ZCW_MIN, False), "zcw_max": (kernel.M_ZCW_MAX, False),
+    "p_plus": (kernel.M_PPLUS_SUM, False), "fa_rms": (kernel.M_FA_MS, True), "fa_max": (kernel.M_FA_MAX, False),
+}
+
+
+def named_metrics(row: np.ndarray, index: dict, ok: bool = True) -> dict:
+    """A kernel's metrics row as named metrics (mean squares to rms); NaN unless ``ok``."""
+    return {name: ((math.sqrt(row[i]) if root else float(row[i])) if ok else math.nan)
+            for name, (i, root) in index.items()}
+
+
 def _finish(vehicle: Vehicle, row: np.ndarray) -> dict:
     status = kernel.STATUS_NAMES[int(row[kernel.M_STATUS])]
     ok = status == "ok"
-    nan = math.nan
-    fdyn_rms = math.sqrt(row[kernel.M_FDYN_MS]) if ok else nan
-    out = {
-        "zc_acc_rms": math.sqrt(row[kernel.M_ACC_MS]) if ok else nan,
-        "zc_iso_rms": math.sqrt(row[kernel.M_ISO_MS]) if ok else nan,
-        "zc_acc_max": row[kernel.M_ACC_MAX] if ok else nan,
-        "fdyn_rms": fdyn_rms,
-        "fdyn_min": row[kernel.M_FDYN_MIN] if ok else nan,
-        "zcw_rms": math.sqrt(row[kernel.M_ZCW_MS]) if ok else nan,
-        "zcw_min": row[kernel.M_ZCW_MIN] if ok else nan,
-        "zcw_max": row[kernel.M_ZCW_MAX] if ok else nan,
-        "p_plus": row[kernel.M_PPLUS_SUM] if ok else nan,
-        "fa_rms": math.sqrt(row[kernel.M_FA_MS]) if ok else nan,
-        "fa_max": row[kernel.M_FA_MAX] if ok else nan,
-    }
-    out["safety_ok"] = bool(ok and fdyn_rms <= vehicle.fdyn_limit)
+    out = named_metrics(row, SWEEP_METRIC_INDEX, ok)
+    out["safety_ok"] = bool(ok and out["fdyn_rms"] <= vehicle.fdyn_limit)
     out["travel_ok"] = bool(ok and vehicle.zcw_min <= out["zcw_min"] and out["zcw_max"] <= vehicle.zcw_max)
     out["status"] = status
     return out
@@ -110,7 +115,7 @@ def run_points(vehicle: Vehicle, road: roads.Road, t_settle: float,
     dt = road.dt
     n_settle = int(round(t_settle / dt))
     sos = iso2631.digital_sos(dt)
-    veh = np.array([vehicle.mc, vehicle.mw, vehicle.cw, vehicle.dw, vehicle.T])
+    veh = vehicle_vector(vehicle)
     n = len(points)
     laws = np.zeros(n, dtype=np.int64)
     coefs = np.zeros((n, 8))
@@ -119,8 +124,8 @@ def run_points(vehicle: Vehicle, road: roads.Road, t_settle: float,
         laws[i], coefs[i] = kernel_coefficients(vehicle, kind, params)
         if not stable[i]:
             out[i, kernel.M_STATUS] = kernel.STATUS_UNSTABLE
-    lin = np.nonzero(laws == LAW_LINEAR)[0]
-    other = np.nonzero(laws != LAW_LINEAR)[0]
+    lin = np.nonzero(laws < LAW_FIRST_DAMPER)[0]
+    other = np.nonzero(laws >= LAW_FIRST_DAMPER)[0]
     if lin.size:
         sub = np.ascontiguousarray(out[lin])
         kernel.simulate_linear_lanes(np.ascontiguousarray(coefs[lin]), veh, road.stages, dt, n_settle, sos, sub)
@@ -185,7 +190,7 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
         row[kernel.M_STATUS] = kernel.STATUS_UNSTABLE
         return PointResult(kind, params, _finish(vehicle, row))
     rec = np.zeros((road.n_steps, len(kernel.REC_CHANNELS)))
-    veh = np.array([vehicle.mc, vehicle.mw, vehicle.cw, vehicle.dw, vehicle.T])
+    veh = vehicle_vector(vehicle)
     kernel.simulate_point(law, coef, veh, road.stages, dt, n_settle, iso2631.digital_sos(dt), row, rec)
     ts = pd.DataFrame(rec, columns=list(kernel.REC_CHANNELS))
     return PointResult(kind, params, _finish(vehicle, row), ts)

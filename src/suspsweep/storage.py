@@ -17,10 +17,12 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from .errors import SuspsweepError
+
 METADATA_KEY = b"suspsweep"
 
 
-class StorageError(ValueError):
+class StorageError(SuspsweepError):
     """A file that cannot be read or written as asked (one-line message naming the file)."""
 
 

@@ -29,6 +29,7 @@ import pandas as pd
 
 from . import __version__
 from .config import SweepConfig, axis_values
+from .errors import SuspsweepError
 from .models import ALL_PARAMS, MODEL_PARAMS, params_of_row, resolve_params
 from .roads import Road, iso8608_gd, white_velocity_intensity
 from .simulate import METRICS, StepSizeError, build_road, check_points, exact_point, run_points
@@ -39,7 +40,7 @@ from .storage import (EnvironmentFailure, OutputLock, check_output, display_path
 Progress = Callable[[int, int], None]
 
 
-class SweepError(ValueError):
+class SweepError(SuspsweepError):
     """A sweep that cannot run as asked (existing output, mismatching parts, ...)."""
 
 

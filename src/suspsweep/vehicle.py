@@ -52,7 +52,11 @@ class Vehicle:
         Suspension travel limits [m] for ``travel_ok`` (deflection ``zc - zw``; negative = compression).
     d_high_ref : {"c_low", "c_phys"}
         Stiffness that ``Dc_high`` of the frequency-selective models refers to in
-        ``d_high = 2 Dc_high sqrt(c mc)``; SPEC 1 decides ``c_low`` (the paper does not say).
+        ``d_high = 2 Dc_high sqrt(c mc)``; ``c_low`` by default (the paper does not say; see
+        docs/model.md section 1).
+    damper_asymmetry : float
+        ``r = d_tension / d_compression`` [-] of the reference models' damping part (1: symmetric;
+        the first paper linearises its damper separately in both directions; typical 2-4).
     """
 
     mc: float = 500.0
@@ -68,6 +72,7 @@ class Vehicle:
     zcw_min: float = -0.10
     zcw_max: float = 0.10
     d_high_ref: str = "c_low"
+    damper_asymmetry: float = 1.0
     g: float = G
 
     @property
