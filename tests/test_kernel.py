@@ -116,17 +116,19 @@ def test_unstable_linear_model_is_not_simulated():
     assert res[1]["status"] == "ok"
 
 
-def test_lane_kernel_equals_scalar_kernel_bit_for_bit():
+@pytest.mark.parametrize("asymmetry", [1.0, 3.0])
+def test_lane_kernel_equals_scalar_kernel_bit_for_bit(asymmetry):
     """Vectorised lanes and the scalar kernel do the same arithmetic per point, and a point's
-    result does not depend on which other points share its batch."""
-    v = Vehicle()
+    result does not depend on which other points share its batch; with a symmetric and an
+    asymmetric damper."""
+    v = Vehicle(damper_asymmetry=asymmetry)
     road = roads.white_velocity(5000, 1e-3, 50.0, 64e-6, seed=2)
     rng = np.random.default_rng(0)
     pts = [("type2", {"fc_low": rng.uniform(0.8, 1.6), "Dc_low": rng.uniform(0.18, 0.7),
                       "Dc_high": rng.uniform(0, 0.7)}) for _ in range(13)]
     pts += [("standard", {"fc": 1.3, "Dc": 0.4}), ("passive", {})]
     coefs = np.array([models.kernel_coefficients(v, k, p)[1] for k, p in pts])
-    veh = np.array([v.mc, v.mw, v.cw, v.dw, v.T])
+    veh = models.vehicle_vector(v)
     sos = iso2631.digital_sos(road.dt)
     lanes = np.zeros((len(pts), kernel.N_METRICS))
     kernel.simulate_linear_lanes(coefs, veh, road.stages, road.dt, 500, sos, lanes)

@@ -149,3 +149,77 @@ def test_simulate_cli_semi_active_with_zero_passive_damping():
                                    "--set", "simulation.t_settle=1"])
     assert res.exit_code == 0, res.output
     assert "status" in res.output and "ok" in res.output
+
+
+# --- the first paper's asymmetric damper ---------------------------------------------------------
+
+@pytest.mark.parametrize("r", [0.5, 1.0, 2.0, 3.0, 4.0])
+def test_asymmetric_damper_keeps_the_mean_coefficient(r):
+    """Tension and compression factors 2r/(1+r) and 2/(1+r): ratio r, mean 1, so the mean of the
+    two linear coefficients is the one Dc names."""
+    s_t, s_c = models.damper_scales(r)
+    assert s_t / s_c == pytest.approx(r) and (s_t + s_c) / 2 == pytest.approx(1.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(kind=st.sampled_from(["passive", "standard", "type1", "type2"]), r=st.floats(0.2, 5.0),
+       zcw=st.floats(-0.1, 0.1), vcw=st.floats(-2.0, 2.0), zl=st.floats(-0.1, 0.1), vc=st.floats(-2.0, 2.0))
+def test_asymmetric_damping_part_dissipates_in_every_state(kind, r, zcw, vcw, zl, vc):
+    """The force is the spring part plus s(vcw) times the damping part, s = 2r/(1+r) in tension,
+    2/(1+r) in compression; the velocity-proportional share -s kv vcw always opposes vcw."""
+    v = Vehicle(damper_asymmetry=r)
+    law, c = models.kernel_coefficients(v, kind, {})
+    veh = models.vehicle_vector(v)
+    at, ac = veh[models.V_ASYM_T], veh[models.V_ASYM_C]
+    f = kernel.reference_force(c[0], c[1], c[2], c[3], c[7], at, ac, zcw, vcw, zl, vc)
+    spring = -((c[0] - c[7]) * zcw + (c[2] + c[7]) * zl + c[3] * vc)
+    damping = c[1] * vcw + c[7] * (zcw - zl)
+    s = models.damper_scales(r)[0 if vcw > 0 else 1]
+    assert f == pytest.approx(spring - s * damping, rel=1e-9, abs=1e-6)
+    assert -s * c[1] * vcw * vcw <= 0.0  # the d vcw share dissipates: power on the suspension <= 0
+
+
+def test_asymmetric_damper_shifts_the_deflection_on_a_sine_road():
+    """A harder rebound (r > 1) pulls the car down: the deflection spends more in compression
+    (|zcw_min| > zcw_max); r < 1 the other way; r = 1 symmetric."""
+    out = {}
+    for r in (1 / 3, 1.0, 3.0):
+        cfg = make_config(vehicle={"damper_asymmetry": r},
+                          road={"kind": "sine", "amplitude": 0.02, "frequency": 1.5},
+                          simulation={"dt": 0.001, "duration": 20, "t_settle": 10})
+        m = simulate_one(cfg, "standard", {"fc": 1.1, "Dc": 0.3}).metrics
+        out[r] = (m["zcw_min"], m["zcw_max"])
+    lo, hi = out[1.0]
+    assert abs(-lo - hi) < 0.01 * hi
+    lo, hi = out[3.0]
+    assert -lo > 1.1 * hi
+    lo, hi = out[1 / 3]
+    assert hi > 1.1 * -lo
+
+
+def test_exact_path_refuses_an_asymmetric_damper(tmp_path):
+    from suspsweep.config import ConfigError
+
+    with pytest.raises(ConfigError, match="vehicle.damper_asymmetry: method 'exact' needs a symmetric damper"):
+        make_config(vehicle={"damper_asymmetry": 2.0}, simulation={"method": "exact"})
+
+
+def test_b_min_above_b_max_is_refused():
+    from suspsweep.config import ConfigError
+
+    with pytest.raises(ConfigError, match=r"models\[0\].grid.B_min: must be <= B_max, got B_min 5000 with B_max 3000"):
+        make_config(models=[{"kind": "sa_resistance", "grid": {"B_min": [100.0, 5000.0], "B_max": [3000.0]}}])
+
+
+def test_every_model_kind_is_one_registry_entry():
+    """The package's tables are derived from the registry: parameters, law codes (one per kind, the
+    same for both kernels), scheduled parameters, labels."""
+    from suspsweep import adapt, closedloop, config
+
+    for kind, spec in models.REGISTRY.items():
+        assert models.MODEL_PARAMS[kind] == spec.params
+        assert closedloop.CONTROLLER_CODES[kind] == spec.law == models.kernel_coefficients(Vehicle(), kind, {})[0]
+        assert models.label(kind) == spec.label
+    assert len({s.law for s in models.REGISTRY.values()}) == len(models.REGISTRY)
+    assert adapt.SCHEDULED == {k: s.scheduled for k, s in models.REGISTRY.items() if s.scheduled}
+    assert set(config.MODEL_KINDS) == set(models.REGISTRY)

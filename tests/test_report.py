@@ -19,6 +19,7 @@ def test_make_report_on_quick_config(tmp_path):
     for heading in ("## Claims and numbers", "## Figures", "## Sensitivity to what the paper does not state"):
         assert heading in text
     assert "| Type 2 comfort-optimal `zc_iso_rms` vs standard | about -25% |" in text
+    assert "asymmetric damper, d_tension/d_compression = 3 (RK4)" in text and "waviness w = 2.5 (RK4)" in text
     for fig in ("carpet_type1.png", "fronts.png", "freqresp.png"):
         assert (tmp_path / "figures" / fig).stat().st_size > 15_000
         assert f"figures/{fig}" in text

@@ -92,3 +92,40 @@ def test_profile_road_recovers_a_sine_and_rejects_short_files():
         roads.profile(20000, DT, z, x=x, speed=20.0)
     with pytest.raises(ValueError, match="increase strictly"):
         roads.profile(10, DT, z[::-1], x=x[::-1], speed=20.0)
+
+
+def _slope_fit(f, pxx, lo, hi):
+    """Least-squares slope of log PSD against log frequency in [lo, hi] Hz."""
+    sel = (f >= lo) & (f <= hi)
+    return np.polyfit(np.log(f[sel]), np.log(pxx[sel]), 1)[0]
+
+
+@pytest.mark.parametrize("w", [1.5, 2.0, 2.5, 3.0])
+def test_iso8608_waviness_sets_the_psd_slope(w):
+    """Gd(n) = Gd(n0) (n/n0)^-w: zg' = v dz/dx has a PSD slope of 2 - w over frequency (Welch),
+    and at n0 (f = n0 v) the level of the class."""
+    road = roads.iso8608(1_000_000, DT, SPEED, GD, seed=2, waviness=w)
+    f, pxx = _welch(road.stages[:, 0], DT)
+    assert _slope_fit(f, pxx, 1.0, 100.0) == pytest.approx(2.0 - w, abs=0.05)
+    target_n0 = (2 * math.pi) ** 2 * GD * roads.N0 ** 2 * SPEED  # zg' PSD at n0, any w
+    f0 = roads.N0 * SPEED
+    assert _band_ratio(f, pxx, lambda x: target_n0 * (x / f0) ** (2 - w), 3.0, 8.0) == pytest.approx(1, abs=0.06)
+
+
+@pytest.mark.parametrize("w", [1.5, 2.0, 2.5, 3.0])
+def test_redfield_karnopp_waviness_sets_the_psd_slope(w):
+    """The shaped held slopes: slope 2 - w well below the hold's half-power frequency, level of
+    the class at n0."""
+    v = 17.78
+    road = roads.redfield_karnopp(2_000_000, DT, v, GD, seed=3, f_flat=30.0, waviness=w)
+    f, pxx = _welch(road.stages[:, 0], DT)
+    assert _slope_fit(f, pxx, 0.5, 8.0) == pytest.approx(2.0 - w, abs=0.08)
+    q = roads.white_velocity_intensity(GD, v)
+    f0 = roads.N0 * v
+    assert _band_ratio(f, pxx, lambda x: 2 * q * (x / f0) ** (2 - w), 1.0, 3.0) == pytest.approx(1, abs=0.08)
+
+
+def test_default_waviness_keeps_the_white_slope_road():
+    a = roads.redfield_karnopp(5000, DT, 17.78, GD, seed=3)
+    b = roads.redfield_karnopp(5000, DT, 17.78, GD, seed=3, waviness=2.0)
+    np.testing.assert_array_equal(a.stages, b.stages)

@@ -72,16 +72,19 @@ class _StochasticRoad(_Frozen):
 
 class WhiteVelocityRoad(_StochasticRoad):
     kind: Literal["white_velocity"]
+    waviness: float = Field(2.0, description="must be 2: a white road velocity has Gd ~ n^-2 by definition")
 
 
 class Iso8608Road(_StochasticRoad):
     kind: Literal["iso8608"]
+    waviness: float = Field(2.0, ge=1.0, le=4.0, description="ISO 8608 waviness w in Gd(n0) (n/n0)^-w [-]")
     n_min: float = Field(0.011, gt=0)
     n_max: float = Field(2.83, gt=0)
 
 
 class RedfieldKarnoppRoad(_StochasticRoad):
     kind: Literal["redfield_karnopp"]
+    waviness: float = Field(2.0, ge=1.0, le=4.0, description="ISO 8608 waviness w in Gd(n0) (n/n0)^-w [-]")
     step_length: float | None = Field(None, gt=0)
     f_flat: float = Field(30.0, gt=0)
 
@@ -348,6 +351,9 @@ def _check_semantics(cfg: SweepConfig) -> None:
             raise ConfigError(f"{src}: road: give exactly one of iso_class or gd_n0")
         if road.iso_class is not None and str(road.iso_class).strip().upper() not in ISO_CLASSES:
             raise ConfigError(f"{src}: road.iso_class: must be one of {', '.join(ISO_CLASSES)}, got {road.iso_class!r}")
+    if isinstance(road, WhiteVelocityRoad) and road.waviness != 2.0:
+        raise ConfigError(f"{src}: road.waviness: a white road velocity has waviness 2 by definition, got "
+                          f"{road.waviness:g}; use kind iso8608 or redfield_karnopp for another waviness")
     if isinstance(road, Iso8608Road) and not road.n_max > road.n_min:
         raise ConfigError(f"{src}: road.n_max: must be > n_min = {road.n_min}, got {road.n_max}")
     if isinstance(road, ProfileRoad):

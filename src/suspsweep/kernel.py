@@ -15,7 +15,7 @@ import llvmlite.binding as _llvm
 import numpy as np
 from numba import njit
 
-from .models import LAW_FIRST_DAMPER, LAW_SKYHOOK, LAW_SA_NOMINAL, LAW_SA_FORCE, V_ASYM_C, V_ASYM_T
+from .models import LAW_FIRST_DAMPER, LAW_SKYHOOK, LAW_SA_NOMINAL, LAW_SA_FORCE, N_VEHICLE, V_ASYM_C, V_ASYM_T
 
 # The lane kernel touches ~30 arrays per point; LLVM's default cap of 8 runtime alias checks
 # would keep its loop scalar. Raising the caps only lets the loop vectoriser emit those checks:
@@ -149,6 +149,8 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
     rec : float64[m, 8]
         Time series output when ``m == n``; pass a ``(0, 8)`` array to keep none.
     """
+    if veh.shape[0] < N_VEHICLE:  # numba does not check bounds: refuse a short vector
+        raise ValueError("veh must be models.vehicle_vector(vehicle)")
     cw, dw = veh[2], veh[3]
     inv_mc = 1.0 / veh[0]
     inv_mw = 1.0 / veh[1]
@@ -264,6 +266,8 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
     Rows whose ``out[i, M_STATUS]`` is ``STATUS_UNSTABLE`` on entry are still integrated (their
     states overflow harmlessly) but keep that status.
     """
+    if veh.shape[0] < N_VEHICLE:
+        raise ValueError("veh must be models.vehicle_vector(vehicle)")
     mc, mw, cw, dw = veh[0], veh[1], veh[2], veh[3]
     inv_t = 1.0 / veh[4]
     at, ac = veh[V_ASYM_T], veh[V_ASYM_C]

@@ -29,10 +29,13 @@ PAPER = {
 
 
 def _variant(cfg: SweepConfig, label: str, vehicle: dict | None = None, lower: float | None = None,
-             method: str = "exact") -> tuple[str, SweepConfig]:
+             method: str = "exact", road: dict | None = None) -> tuple[str, SweepConfig]:
     def edit(raw):
         raw["simulation"]["method"] = method
         raw["vehicle"].update(vehicle or {})
+        if road is not None:
+            raw["road"] = {k: v for k, v in raw["road"].items() if k in ("iso_class", "gd_n0", "speed_kmh", "seed")}
+            raw["road"].update(road)
         if lower is not None:
             for m in raw["models"]:
                 for key in ("Dc", "Dc_low"):
@@ -263,9 +266,20 @@ def _sensitivity(cfg: SweepConfig) -> list[str]:
     variants.append(_variant(cfg, "d_high refers to c_phys instead of c_low", {"d_high_ref": "c_phys"}))
     for lower in (0.10, 0.25):
         variants.append(_variant(cfg, f"lower bound of Dc, Dc_low = {lower:g} (here 0.18)", lower=lower))
+    # RK4 rows: what the exact path cannot do (a nonlinear damper, a road other than white velocity)
+    for r in (2.0, 3.0):
+        variants.append(_variant(cfg, f"asymmetric damper, d_tension/d_compression = {r:g} (RK4)",
+                                 {"damper_asymmetry": r}, method="rk4"))
+    if cfg.road.kind == "white_velocity":
+        for w in (2.0, 2.5, 3.0):
+            variants.append(_variant(cfg, f"ISO 8608 harmonic road, waviness w = {w:g} (RK4)", method="rk4",
+                                     road={"kind": "iso8608", "waviness": w}))
     rows = ["## Sensitivity to what the paper does not state", "",
             "Each row reruns the whole sweep with one value changed, by the exact Lyapunov path "
-            "(linear models on white road velocity, identical to RK4 within the run-length error). "
+            "(linear models on white road velocity, identical to RK4 within the run-length error) unless "
+            "it says RK4: the asymmetric damper (the first paper's damper, linearised separately in "
+            "compression and tension with the mean coefficient that Dc names) and roads of another "
+            "waviness (`Gd(n) = Gd(n0) (n/n0)^-w`, same class and speed) need the time-domain kernel. "
             "Negative = better than standard.", "",
             "| variant | Type 1 comfort | Type 2 comfort | Type 1 safety | Type 2 safety |",
             "|---|---:|---:|---:|---:|"]

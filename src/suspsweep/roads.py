@@ -5,7 +5,8 @@ returns a :class:`Road` whose ``stages`` array has one row per time step ``k`` h
 ``t_k``, ``t_k + dt/2`` and ``t_k + dt``: exactly what classic RK4 evaluates. One realisation is
 built per sweep and shared by every point (common random numbers).
 
-Road spectra follow ISO 8608: one-sided displacement PSD ``Gd(n) = Gd(n0) (n/n0)^-2`` [m^3],
+Road spectra follow ISO 8608: one-sided displacement PSD ``Gd(n) = Gd(n0) (n/n0)^-w`` [m^3]
+(waviness ``w = 2`` unless a config says otherwise),
 ``n0 = 0.1 cycle/m``, classes A..H with ``Gd(n0) = 16e-6 * 4^k`` (k = 0..7).
 
 References
@@ -85,7 +86,7 @@ def white_velocity(n_steps: int, dt: float, speed: float, gd_n0: float, seed: in
 
 
 def _harmonic_profile(n_samples: int, dx: float, gd_n0: float, seed: int, n_min: float, n_max: float,
-                      slope: bool) -> tuple[np.ndarray, int]:
+                      slope: bool, waviness: float = 2.0) -> tuple[np.ndarray, int]:
     """ISO 8608 harmonic superposition sampled every ``dx`` [m]: heights [m], or slopes [-] with
     ``slope``. The harmonics sit on ``n_k = k / L`` so one inverse real FFT evaluates the sum exactly."""
     nfft = sp_fft.next_fast_len(n_samples, real=True)
@@ -100,7 +101,7 @@ def _harmonic_profile(n_samples: int, dx: float, gd_n0: float, seed: int, n_min:
         raise RoadError(f"iso8608 road: n_max = {n_max} cycle/m exceeds the Nyquist limit "
                          f"{0.5 / dx:.3f} cycle/m of the spacing {dx:.4f} m")
     amp = np.zeros_like(n)
-    amp[band] = np.sqrt(2.0 * gd_n0 * (n[band] / N0) ** -2 * dn)
+    amp[band] = np.sqrt(2.0 * gd_n0 * (n[band] / N0) ** -waviness * dn)
     phase = np.random.default_rng(seed).uniform(0.0, 2.0 * math.pi, size=n.size)
     spectrum = (nfft / 2.0) * amp * np.exp(1j * phase)
     if slope:
@@ -109,17 +110,20 @@ def _harmonic_profile(n_samples: int, dx: float, gd_n0: float, seed: int, n_min:
 
 
 def iso8608(n_steps: int, dt: float, speed: float, gd_n0: float, seed: int,
-            n_min: float = 0.011, n_max: float = 2.83) -> Road:
+            n_min: float = 0.011, n_max: float = 2.83, waviness: float = 2.0) -> Road:
     """Harmonic superposition over ``n_min..n_max`` [cycle/m] with random phases.
 
     The harmonics sit on the grid ``n_k = k / L_road`` so the sum is evaluated exactly, at every
-    half step, by one inverse real FFT; amplitudes ``A_k = sqrt(2 Gd(n_k) dn)``.
+    half step, by one inverse real FFT; amplitudes ``A_k = sqrt(2 Gd(n_k) dn)`` with
+    ``Gd(n) = Gd(n0) (n/n0)^-waviness`` (ISO 8608's waviness ``w``, 2 by default).
     """
-    slope, n_harm = _harmonic_profile(2 * n_steps + 1, speed * dt / 2.0, gd_n0, seed, n_min, n_max, True)
+    slope, n_harm = _harmonic_profile(2 * n_steps + 1, speed * dt / 2.0, gd_n0, seed, n_min, n_max, True,
+                                      waviness)
     vel = speed * slope
     stages = np.ascontiguousarray(np.stack([vel[0:-1:2], vel[1::2], vel[2::2]], axis=1))
     return Road("iso8608", dt, stages, {"speed_m_s": speed, "gd_n0": gd_n0, "seed": seed,
-                                        "n_min": n_min, "n_max": n_max, "n_harmonics": n_harm})
+                                        "n_min": n_min, "n_max": n_max, "n_harmonics": n_harm,
+                                        "waviness": waviness})
 
 
 def iso8608_profile(length: float, dx: float, gd_n0: float, seed: int, n_min: float = 0.011,
@@ -139,11 +143,14 @@ def redfield_karnopp_step_length(speed: float, f_flat: float) -> float:
 
 
 def redfield_karnopp(n_steps: int, dt: float, speed: float, gd_n0: float, seed: int,
-                     step_length: float | None = None, f_flat: float = 30.0) -> Road:
+                     step_length: float | None = None, f_flat: float = 30.0, waviness: float = 2.0) -> Road:
     """Gaussian random slopes held over ``step_length`` [m]; ``zg' = v * slope``.
 
     Slope variance ``sigma^2 = 2 pi^2 n0^2 Gd(n0) / L`` matches the ISO 8608 class at low
     frequency (second paper eq. 7 with the two-sided slope PSD ``S(0) = pi n0^2 Gd(n0)`` per rad/m).
+    White slopes give ``Gd ~ n^-2``; another waviness ``w`` shapes the slope sequence by
+    ``(n/n0)^((2-w)/2)`` in the frequency domain (unit gain at ``n0``, zero mean), so that
+    ``Gd(n) = Gd(n0) (n/n0)^-w`` below the hold's cut-off.
     """
     L = redfield_karnopp_step_length(speed, f_flat) if step_length is None else float(step_length)
     if not L > 0:
@@ -152,9 +159,15 @@ def redfield_karnopp(n_steps: int, dt: float, speed: float, gd_n0: float, seed: 
     x = speed * _stage_times(n_steps, dt)
     idx = np.floor(x / L).astype(np.int64)
     slopes = np.random.default_rng(seed).standard_normal(int(idx.max()) + 1) * sigma
+    if waviness != 2.0:
+        m = slopes.size
+        n = np.fft.rfftfreq(m, d=L)  # [cycle/m] of the held-slope sequence
+        gain = np.zeros_like(n)
+        gain[1:] = (n[1:] / N0) ** ((2.0 - waviness) / 2.0)
+        slopes = np.fft.irfft(np.fft.rfft(slopes) * gain, n=m)
     stages = np.ascontiguousarray(speed * slopes[idx])
     return Road("redfield_karnopp", dt, stages, {"speed_m_s": speed, "gd_n0": gd_n0, "seed": seed,
-                                                 "step_length": L, "slope_std": sigma})
+                                                 "step_length": L, "slope_std": sigma, "waviness": waviness})
 
 
 def sine(n_steps: int, dt: float, amplitude: float, frequency: float) -> Road:

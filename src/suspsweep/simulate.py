@@ -42,9 +42,12 @@ def build_road(cfg: SweepConfig) -> roads.Road:
     gd = rc.gd_n0 if rc.gd_n0 is not None else roads.iso8608_gd(rc.iso_class)
     if rc.kind == "white_velocity":
         return roads.white_velocity(n, sim.dt, rc.speed, gd, rc.seed)
-    if rc.kind == "iso8608":
-        return roads.iso8608(n, sim.dt, rc.speed, gd, rc.seed, rc.n_min, rc.n_max)
-    return roads.redfield_karnopp(n, sim.dt, rc.speed, gd, rc.seed, rc.step_length, rc.f_flat)
+    try:
+        if rc.kind == "iso8608":
+            return roads.iso8608(n, sim.dt, rc.speed, gd, rc.seed, rc.n_min, rc.n_max, rc.waviness)
+        return roads.redfield_karnopp(n, sim.dt, rc.speed, gd, rc.seed, rc.step_length, rc.f_flat, rc.waviness)
+    except roads.RoadError as exc:
+        raise ConfigError(f"{cfg.source}: road: {exc}") from None
 
 
 def _step_error(vehicle: Vehicle, kind: str, params: dict, dt: float, limit: linear.StepLimit) -> StepSizeError:
