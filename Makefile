@@ -25,7 +25,7 @@ RUN_FILES := $(OUT).parquet $(OUT)_fronts.parquet $(OUT)_fronts.png \
 	$(if $(REF_KINDS),$(OUT)_freqresp.png) \
 	$(CLOSED_LOOP_OUT).md $(CLOSED_LOOP_OUT).csv $(CLOSED_LOOP_OUT)_fig6.png
 
-.PHONY: run test torture bench report clean
+.PHONY: run test torture lint docs bench report clean
 
 RUN_START := $(shell date +%s)
 
@@ -56,8 +56,11 @@ $(OUT)_maps_%.json $(OUT)_maps_%.csv $(OUT)_maps_%.png: $(OUT)_fronts.parquet
 $(CLOSED_LOOP_OUT).md $(CLOSED_LOOP_OUT).csv $(CLOSED_LOOP_OUT)_fig6.png &: $(CLOSED_LOOP_CONFIG) configs/paper_fig4.yaml configs/roads/country_road_iso_c.csv $(SRC) $(STAMP)
 	$(BIN)/suspsweep compare $(CLOSED_LOOP_CONFIG) --out $(CLOSED_LOOP_OUT) --force
 
-test: $(STAMP)
+test: $(STAMP) lint
 	$(BIN)/python -m pytest -q -m "not torture"
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
 
 # every case of tests/test_torture.py: kills at random moments, random damage, concurrent writers
 torture: $(STAMP)
@@ -69,6 +72,9 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_sweep.py --out results/bench_sweep.md
 	cat results/bench_kernel.md results/bench_sweep.md > results/bench.md
 	@echo "wrote results/bench.md"
+
+docs: $(STAMP)
+	$(BIN)/python -c "from suspsweep.nomenclature import markdown; print(markdown(), end='')" > docs/nomenclature.md
 
 report: $(STAMP)
 	$(BIN)/suspsweep report $(REPORT_CONFIG) --out $(REPORT) --closed-loop $(CLOSED_LOOP_CONFIG) --force

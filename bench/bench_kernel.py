@@ -121,7 +121,7 @@ def main() -> None:
     cl_road = build_road(cl_cfg)
     cl_rows = []
     for kind, params in (("passive", {}), ("type2", POINTS["type2"]), ("sa_force", {"Ba_ratio": 1.0})):
-        run = lambda: run_controller(cl_cfg, kind, cl_road, params=params)
+        run = lambda kind=kind, params=params: run_controller(cl_cfg, kind, cl_road, params=params)
         run()
         cl_rows.append((kind, median_time(run, args.repeat) / cl_road.n_steps * 1e9))
         print(f"closed loop {kind:10s} {cl_rows[-1][1]:7.1f} ns/step")

@@ -17,11 +17,18 @@ BASE = {
 }
 
 
-def make_config(tmp_path=None, **sections):
+def build_config(tmp_path=None, **sections):
     """A validated config from BASE with whole sections replaced."""
     raw = copy.deepcopy(BASE)
     raw.update(copy.deepcopy(sections))
     return config_from_dict(raw, base_dir=str(tmp_path or "."), source="test.yaml")
+
+
+@pytest.fixture
+def make_config():
+    """``make_config(tmp_path=None, **sections)``: a validated config from BASE with whole
+    sections (vehicle, road, simulation, models, execution) replaced."""
+    return build_config
 
 
 @pytest.fixture

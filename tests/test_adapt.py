@@ -1,5 +1,6 @@
 """Adaptation maps: monotone, inside the swept ranges, exact at q = 0 and 2, close to the front
 when re-simulated, clear errors on bad input."""
+from pathlib import Path
 import json
 
 import numpy as np
@@ -13,6 +14,8 @@ from suspsweep.cli import app
 from suspsweep.postprocess import adaptation_maps, load_results, make_fronts, write_fronts
 from suspsweep.sweep import run_sweep
 
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
 runner = CliRunner()
 GRID = {"fc_low": {"start": 0.8, "stop": 1.4, "step": 0.2}, "Dc_low": {"start": 0.18, "stop": 0.7, "num": 5},
         "Dc_high": {"start": 0.0, "stop": 0.6, "step": 0.15}}
@@ -21,7 +24,7 @@ GRID = {"fc_low": {"start": 0.8, "stop": 1.4, "step": 0.2}, "Dc_low": {"start": 
 @pytest.fixture(scope="module")
 def fronts_file(tmp_path_factory):
     d = tmp_path_factory.mktemp("adapt")
-    cfg = load_config("configs/quick.yaml", ["simulation.duration=32", "simulation.t_settle=2",
+    cfg = load_config(str(CONFIGS / "quick.yaml"), ["simulation.duration=32", "simulation.t_settle=2",
                                              f"models=[{{kind: type2, grid: {json.dumps(GRID)}}}, "
                                              "{kind: standard, grid: {fc: [0.8, 1.0, 1.2, 1.4], Dc: [0.18, 0.3, 0.45, 0.6, 0.7]}}]"])
     res = d / "sweep.parquet"

@@ -1,5 +1,6 @@
 """Closed-loop hybrid suspension: band clipping, actuator bandwidth, zero control, ideal tracking,
 and `suspsweep compare` on a short road."""
+from pathlib import Path
 import math
 
 import numpy as np
@@ -15,10 +16,11 @@ from suspsweep.models import vehicle_vector
 from suspsweep import markdown as md
 from suspsweep.simulate import build_road, run_points
 
-from test_markdown import assert_tables_well_formed
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 runner = CliRunner()
-CFG = "configs/table1_country_road.yaml"
+CFG = str(CONFIGS / "table1_country_road.yaml")
 SHORT = ["simulation.duration=20", "simulation.t_settle=2"]
 TYPE2 = {"fc_low": 0.9, "Dc_low": 0.5, "Dc_high": 0.1}
 
@@ -133,7 +135,7 @@ def test_compare_cli_on_a_short_road(tmp_path):
     assert (long["status"] == "ok").all()
     text = prefix.with_name("t1.md").read_text()
     assert "### v_veh = 50 km/h" in text
-    assert assert_tables_well_formed(text, "t1.md") == 1
+    assert md.malformed_rows(text) == [] and len(md.tables_of(text)) == 1
     # the row label holds pipes: escaped, so P+ and Type 2's max |zc''| stay in their columns
     row = next(r for r in md.tables_of(text)[0] if r[0].startswith("max"))
     assert row[0] == "max \\|zc''\\| (m/s²)" and len(row) == 6 and row[4] != "-"

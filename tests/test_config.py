@@ -1,8 +1,11 @@
 """Config loading and validation: every error is one line naming the file and the key."""
+from pathlib import Path
 import pytest
 import yaml
 
 from suspsweep.config import ConfigError, axis_values, load_config, RangeNum, RangeStep
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 def _write(tmp_path, data, name="c.yaml"):
@@ -13,7 +16,7 @@ def _write(tmp_path, data, name="c.yaml"):
 
 @pytest.mark.parametrize("name", ["quick", "paper_fig4", "whitlock_semiactive"])
 def test_shipped_configs_validate(name):
-    cfg = load_config(f"configs/{name}.yaml")
+    cfg = load_config(CONFIGS / f"{name}.yaml")
     assert cfg.output.endswith(f"{name}.parquet")
 
 

@@ -8,8 +8,6 @@ from suspsweep import iso2631, kernel, linear, models, roads
 from suspsweep.simulate import StepSizeError, check_step, run_points, simulate_one
 from suspsweep.vehicle import Vehicle
 
-from conftest import make_config
-
 LINEAR_POINTS = [
     ("standard", {"fc": 1.2, "Dc": 0.3}),
     ("type1", {"fc_low": 0.9, "Dc_low": 0.5, "Dc_high": 0.1}),
@@ -51,7 +49,7 @@ def _amplitude(t, y, f):
 
 
 @pytest.mark.parametrize("kind, params", [("passive", {})] + LINEAR_POINTS)
-def test_sine_steady_state_matches_frequency_response(kind, params):
+def test_sine_steady_state_matches_frequency_response(kind, params, make_config):
     """Sine road: simulated steady-state amplitudes equal |H(jw)| within 0.5 % from 0.5 to 20 Hz for
     zc'', Fdyn and zcw; the Wk-weighted acceleration equals |H_acc| * Wk(f) within 0.5 %."""
     v = Vehicle()

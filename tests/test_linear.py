@@ -145,11 +145,10 @@ def test_rk4_disk_radius_lies_inside_the_stability_region():
     assert min(boundary) - linear.RK4_DISK_RADIUS < 1e-3  # and is not needlessly small
 
 
-def test_undamped_points_are_classified_alike_whatever_the_rounding():
+def test_undamped_points_are_classified_alike_whatever_the_rounding(make_config):
     """Dc = 0 on an undamped tire: the body and wheel modes' real parts are rounding noise
     (+-4e-15 1/s). Every such point is marginal, so not stable, on both paths."""
     from suspsweep.sweep import run_sweep
-
     from suspsweep.vehicle import Vehicle
 
     v = Vehicle(dw=0.0)
@@ -157,8 +156,6 @@ def test_undamped_points_are_classified_alike_whatever_the_rounding():
         assert not linear.is_stable(linear.state_space(v, "standard", {"fc": fc, "Dc": 0.0}))
         assert linear.check_point(v, "standard", {"fc": fc, "Dc": 0.0}, 1e-3) == (False, None)
     assert linear.is_stable(linear.state_space(v, "standard", {"fc": 1.0, "Dc": 1e-4}))
-    from conftest import make_config
-
     for method in ("exact", "rk4"):
         cfg = make_config(simulation={"method": method, "dt": 0.001, "duration": 3, "t_settle": 1},
                           models=[{"kind": "standard", "grid": {"fc": [0.8, 0.9, 1.0, 1.1, 1.2, 1.3], "Dc": [0.0]}}])

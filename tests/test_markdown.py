@@ -10,12 +10,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def assert_tables_well_formed(text: str, where: str) -> int:
     """Parse every pipe table of ``text``; each row must have the header's cell count."""
-    tables = md.tables_of(text)
-    for t in tables:
-        width = len(t[0])
-        for row in t:
-            assert len(row) == width, f"{where}: row {row} has {len(row)} cells, header {width}"
-    return len(tables)
+    assert md.malformed_rows(text) == [], where
+    return len(md.tables_of(text))
+
+
+def test_an_unescaped_pipe_is_caught():
+    assert md.malformed_rows("| a | b |\n|---|---|\n| max |x| | 1 |\n") == ["max | x |  | 1"]
 
 
 def test_pipes_inside_cells_are_escaped():

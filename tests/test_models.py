@@ -1,4 +1,5 @@
 """Force laws: parameter resolution, Type 2 gains, and the semi-active laws' power sign."""
+from pathlib import Path
 import math
 
 import numpy as np
@@ -10,7 +11,7 @@ from suspsweep.models import ModelError, resolve_params, type2_gains
 from suspsweep.simulate import run_points, simulate_one
 from suspsweep.vehicle import Vehicle, whitlock_vehicle
 
-from conftest import make_config
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 SA = {"sa_nominal": models.LAW_SA_NOMINAL, "sa_force": models.LAW_SA_FORCE,
       "sa_resistance": models.LAW_SA_RESISTANCE}
@@ -58,7 +59,7 @@ def test_skyhook_active_needs_power_somewhere():
     assert fd * (0.5 - 0.6) < 0
 
 
-def test_damper_power_metric_on_a_road():
+def test_damper_power_metric_on_a_road(make_config):
     """Closed loop on a Redfield-Karnopp road: semi-active laws report P+ = 0 exactly and never a
     positive instantaneous power; the active skyhook does need power."""
     cfg = make_config(vehicle={"mc": 267, "mw": 36.6, "cw": 187000, "c_phys": 18400, "d_phys": 1398},
@@ -114,7 +115,7 @@ def test_resolve_params_defaults_and_errors(vehicle):
 
 
 def test_type2_gains_without_division(vehicle):
-    """dc = 0 or dd = 0 must work: K1 = dc - T w^2 dd, K2 = dd + T dc (SPEC 2)."""
+    """dc = 0 or dd = 0 must work: K1 = dc - T w^2 dd, K2 = dd + T dc (docs/model.md section 2)."""
     T, w = vehicle.T, 2 * math.pi * vehicle.f_scale_hz
     k1, k2 = type2_gains(vehicle, vehicle.c_phys, 3000.0, 1000.0)
     assert k1 == pytest.approx(-T * w * w * 2000.0) and k2 == pytest.approx(2000.0)
@@ -144,7 +145,7 @@ def test_simulate_cli_semi_active_with_zero_passive_damping():
 
     from suspsweep.cli import app
 
-    res = CliRunner().invoke(app, ["simulate", "configs/whitlock_semiactive.yaml", "--model", "sa_nominal",
+    res = CliRunner().invoke(app, ["simulate", str(CONFIGS / "whitlock_semiactive.yaml"), "--model", "sa_nominal",
                                    "--set", "Bp=0", "--set", "Ba=3000", "--set", "simulation.duration=3",
                                    "--set", "simulation.t_settle=1"])
     assert res.exit_code == 0, res.output
@@ -179,7 +180,7 @@ def test_asymmetric_damping_part_dissipates_in_every_state(kind, r, zcw, vcw, zl
     assert -s * c[1] * vcw * vcw <= 0.0  # the d vcw share dissipates: power on the suspension <= 0
 
 
-def test_asymmetric_damper_shifts_the_deflection_on_a_sine_road():
+def test_asymmetric_damper_shifts_the_deflection_on_a_sine_road(make_config):
     """A harder rebound (r > 1) pulls the car down: the deflection spends more in compression
     (|zcw_min| > zcw_max); r < 1 the other way; r = 1 symmetric."""
     out = {}
@@ -197,14 +198,14 @@ def test_asymmetric_damper_shifts_the_deflection_on_a_sine_road():
     assert hi > 1.1 * -lo
 
 
-def test_exact_path_refuses_an_asymmetric_damper(tmp_path):
+def test_exact_path_refuses_an_asymmetric_damper(tmp_path, make_config):
     from suspsweep.config import ConfigError
 
     with pytest.raises(ConfigError, match="vehicle.damper_asymmetry: method 'exact' needs a symmetric damper"):
         make_config(vehicle={"damper_asymmetry": 2.0}, simulation={"method": "exact"})
 
 
-def test_b_min_above_b_max_is_refused():
+def test_b_min_above_b_max_is_refused(make_config):
     from suspsweep.config import ConfigError
 
     with pytest.raises(ConfigError, match=r"models\[0\].grid.B_min: must be <= B_max, got B_min 5000 with B_max 3000"):

@@ -51,7 +51,7 @@ def _results():
     rng = np.random.default_rng(1)
     rows = []
     for model, shift in (("standard", 0.0), ("type2", -0.05)):
-        for i in range(60):
+        for _ in range(60):
             x = rng.uniform(500, 1100)
             rows.append({"model": model, "fdyn_rms": x, "zc_iso_rms": 300 / x + shift + rng.uniform(0, 0.2),
                          "zcw_rms": rng.uniform(0.005, 0.02), "status": "ok",

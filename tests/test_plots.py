@@ -1,4 +1,5 @@
 """Every plot kind and the conflict-diagram commands on a small sweep (rendered, non-empty images)."""
+from pathlib import Path
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
@@ -8,13 +9,15 @@ from suspsweep.cli import app
 from suspsweep.storage import read_metadata
 from suspsweep.sweep import run_sweep
 
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
 runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
 def quick_results(tmp_path_factory):
     d = tmp_path_factory.mktemp("quick")
-    cfg = load_config("configs/quick.yaml", ["simulation.duration=6", "simulation.t_settle=1"])
+    cfg = load_config(str(CONFIGS / "quick.yaml"), ["simulation.duration=6", "simulation.t_settle=1"])
     out = d / "quick.parquet"
     run_sweep(cfg, out=out, jobs=1)
     return out
@@ -69,21 +72,21 @@ def test_plot_fronts_of_two_files(quick_results, tmp_path):
 
 def test_plot_freqresp_from_results_and_from_settings(quick_results, tmp_path):
     png = tmp_path / "fr.png"
-    res = runner.invoke(app, ["plot", "freqresp", "configs/quick.yaml", "--results", str(quick_results), "--out", str(png)])
+    res = runner.invoke(app, ["plot", "freqresp", str(CONFIGS / "quick.yaml"), "--results", str(quick_results), "--out", str(png)])
     assert res.exit_code == 0, res.output
     _png_ok(png)
     png2 = tmp_path / "fr2.svg"
-    res = runner.invoke(app, ["plot", "freqresp", "configs/quick.yaml", "--set", "type2.fc_low=0.8",
+    res = runner.invoke(app, ["plot", "freqresp", str(CONFIGS / "quick.yaml"), "--set", "type2.fc_low=0.8",
                               "--set", "type2.Dc_high=0.0", "--out", str(png2)])
     assert res.exit_code == 0, res.output
     assert png2.read_text().lstrip().startswith("<?xml")
-    res = runner.invoke(app, ["plot", "freqresp", "configs/quick.yaml", "--set", "sa_force.Ba=1"])
+    res = runner.invoke(app, ["plot", "freqresp", str(CONFIGS / "quick.yaml"), "--set", "sa_force.Ba=1"])
     assert res.exit_code == 2 and "need a linear model" in res.output
 
 
 def test_plot_timeseries(tmp_path):
     ts = tmp_path / "ts.parquet"
-    res = runner.invoke(app, ["simulate", "configs/quick.yaml", "--model", "type1", "--set", "simulation.duration=4",
+    res = runner.invoke(app, ["simulate", str(CONFIGS / "quick.yaml"), "--model", "type1", "--set", "simulation.duration=4",
                               "--out", str(ts)])
     assert res.exit_code == 0, res.output
     png = tmp_path / "ts.png"
@@ -117,7 +120,7 @@ def _texts(fig):
 
 @pytest.mark.parametrize("args", [
     ["plot", "carpet", "{r}", "--model", "type2"], ["plot", "carpet", "{r}", "--model", "standard"],
-    ["plot", "fronts", "{r}"], ["plot", "freqresp", "configs/quick.yaml", "--results", "{r}"],
+    ["plot", "fronts", "{r}"], ["plot", "freqresp", str(CONFIGS / "quick.yaml"), "--results", "{r}"],
     ["pareto", "{r}", "--plot", "{out}"],
 ])
 def test_plots_have_no_overlapping_text(quick_results, tmp_path, figures, args):
@@ -146,7 +149,7 @@ def test_carpet_labels_lines_and_spells_out_cohd(quick_results, tmp_path, figure
 def test_freqresp_log_axis_kn_and_coinciding_curves(quick_results, tmp_path, figures):
     """Log frequency axis, Fdyn in kN/m without an offset, and a curve that another hides says so."""
     sets = [f"{m}.{k}" for m in ("type1", "type2") for k in ("fc_low=1.0", "Dc_low=0.7", "Dc_high=0.35")]
-    res = runner.invoke(app, ["plot", "freqresp", "configs/quick.yaml", "--out", str(tmp_path / "f.png")]
+    res = runner.invoke(app, ["plot", "freqresp", str(CONFIGS / "quick.yaml"), "--out", str(tmp_path / "f.png")]
                         + [a for s in sets for a in ("--set", s)])
     assert res.exit_code == 0, res.output
     fig = figures[0]

@@ -1,9 +1,10 @@
 """`make report` runs end to end on configs/quick.yaml."""
 import os
 import subprocess
+
+from suspsweep import markdown as md
 from pathlib import Path
 
-from test_markdown import assert_tables_well_formed
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -14,7 +15,7 @@ def test_make_report_on_quick_config(tmp_path):
                          cwd=ROOT, capture_output=True, text=True, env={**os.environ, "MAKEFLAGS": ""})
     assert res.returncode == 0, res.stdout + res.stderr
     text = out.read_text()
-    assert assert_tables_well_formed(text, str(out)) >= 4
+    assert md.malformed_rows(text) == [] and len(md.tables_of(text)) >= 4
     assert text.startswith("<!-- suspsweep: {")
     for heading in ("## Claims and numbers", "## Figures", "## Sensitivity to what the paper does not state"):
         assert heading in text

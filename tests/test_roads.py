@@ -52,7 +52,7 @@ def test_iso8608_harmonic_road_matches_gd_in_band():
 
 
 def test_redfield_karnopp_psd_is_held_slope_spectrum():
-    """Random slopes held over L: zg' one-sided PSD 2q sinc^2(f L / v) (SPEC 3); flat in band,
+    """Random slopes held over L: zg' one-sided PSD 2q sinc^2(f L / v) (docs/model.md section 5); flat in band,
     half power at f_flat."""
     v = 17.78
     road = roads.redfield_karnopp(1_000_000, DT, v, GD, seed=3, f_flat=30.0)

@@ -18,7 +18,8 @@ from suspsweep import linear
 from suspsweep.cli import app
 from suspsweep.sweep import SweepError, expand_points, parts_dir, run_sweep, sweep_size
 
-from conftest import make_config
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
 
 runner = CliRunner()
 SUSPSWEEP = str(Path(sys.executable).with_name("suspsweep"))
@@ -30,11 +31,16 @@ SMALL_MODELS = [
 ]
 
 
-def small_cfg(**over):
-    sections = {"models": SMALL_MODELS, "simulation": {"dt": 0.001, "duration": 6, "t_settle": 1},
-                "execution": {"jobs": 1, "chunk_size": 4}}
-    sections.update(over)
-    return make_config(**sections)
+@pytest.fixture
+def small_cfg(make_config):
+    """``small_cfg(**sections)``: the small three-model sweep with sections replaced."""
+    def build(**over):
+        sections = {"models": SMALL_MODELS, "simulation": {"dt": 0.001, "duration": 6, "t_settle": 1},
+                    "execution": {"jobs": 1, "chunk_size": 4}}
+        sections.update(over)
+        return make_config(**sections)
+
+    return build
 
 
 def write_cfg(tmp_path, raw, name="sweep.yaml"):
@@ -43,7 +49,7 @@ def write_cfg(tmp_path, raw, name="sweep.yaml"):
     return p
 
 
-def test_grid_expansion_is_a_cartesian_product_per_model():
+def test_grid_expansion_is_a_cartesian_product_per_model(small_cfg):
     cfg = small_cfg()
     pts = expand_points(cfg)
     assert sweep_size(cfg) == {"standard": 6, "type2": 6, "sa_force": 3, "total": 15}
@@ -59,13 +65,13 @@ def test_grid_expansion_is_a_cartesian_product_per_model():
     np.testing.assert_allclose(sa["Ba"], sa["Ba_ratio"] * sa["Bp"])
 
 
-def test_left_out_parameters_take_the_passive_values():
+def test_left_out_parameters_take_the_passive_values(small_cfg):
     cfg = small_cfg(models=[{"kind": "type1", "grid": {"fc_low": [0.9]}}])
     pts = expand_points(cfg)
     assert pts.loc[0, "Dc_low"] == pytest.approx(0.21) and pts.loc[0, "Dc_high"] == pytest.approx(0.21)
 
 
-def test_results_do_not_depend_on_jobs_or_chunking():
+def test_results_do_not_depend_on_jobs_or_chunking(small_cfg):
     base = run_sweep(small_cfg())
     for jobs, chunk in ((2, 1), (2, 5), (1, 64)):
         other = run_sweep(small_cfg(execution={"jobs": jobs, "chunk_size": chunk}))
@@ -73,7 +79,7 @@ def test_results_do_not_depend_on_jobs_or_chunking():
     assert (base["status"] == "ok").all()
 
 
-def test_results_columns_and_provenance(tmp_path):
+def test_results_columns_and_provenance(tmp_path, small_cfg):
     out = tmp_path / "r.parquet"
     df = run_sweep(small_cfg(), out=out)
     table = pq.read_table(out)  # plain pyarrow, no suspsweep involved
@@ -89,7 +95,7 @@ def test_results_columns_and_provenance(tmp_path):
     assert not parts_dir(out).exists()
 
 
-def test_exact_agrees_with_rk4_on_a_linear_sweep():
+def test_exact_agrees_with_rk4_on_a_linear_sweep(small_cfg):
     """Same small linear sweep, 1500 s of road: RK4 within 4 standard errors (+0.2 %) of Lyapunov."""
     models = [{"kind": "standard", "grid": {"fc": [0.9, 1.4], "Dc": [0.25, 0.6]}},
               {"kind": "type1", "grid": {"fc_low": [1.0], "Dc_low": [0.5], "Dc_high": [0.1]}},
@@ -182,7 +188,7 @@ def test_bad_configs_exit_2_with_one_line_and_write_nothing(tmp_path, base_raw, 
 
 
 def test_validate_prints_the_sweep_size(tmp_path):
-    res = runner.invoke(app, ["validate", "configs/paper_fig4.yaml"])
+    res = runner.invoke(app, ["validate", str(CONFIGS / "paper_fig4.yaml")])
     assert res.exit_code == 0, res.output
     assert "3906 points (standard 126, type1 1890, type2 1890)" in res.output
 
@@ -193,7 +199,7 @@ def test_bad_override_exit_2(tmp_path, base_raw):
     assert res.exit_code == 2 and "expected KEY=VALUE" in res.output
 
 
-def test_leftover_parts_need_resume_or_force(tmp_path):
+def test_leftover_parts_need_resume_or_force(tmp_path, small_cfg):
     out = tmp_path / "r.parquet"
     parts_dir(out).mkdir()
     (parts_dir(out) / "manifest.json").write_text(json.dumps({"fingerprint": "x"}))
@@ -238,7 +244,7 @@ def test_kill_and_resume_a_real_run(tmp_path, base_raw):
     assert not pdir.exists()
 
 
-def test_dask_backend_equals_loky():
+def test_dask_backend_equals_loky(small_cfg):
     """execution.backend: dask on a small local cluster (2 worker processes) gives the loky numbers."""
     pytest.importorskip("dask.distributed")
     loky = run_sweep(small_cfg(execution={"jobs": 2, "chunk_size": 4}))

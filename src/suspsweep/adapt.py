@@ -110,7 +110,7 @@ class Map1D:
         return {name: {"q": kq.tolist(), "value": kv.tolist()} for name, (kq, kv) in self.knots.items()}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Map1D":
+    def from_dict(cls, d: dict) -> Map1D:
         return cls({name: (np.array(k["q"]), np.array(k["value"])) for name, k in d.items()})
 
 
@@ -209,7 +209,7 @@ class AdaptationMaps:
         return write_text_atomic(path, json.dumps(self.to_dict(), indent=2, default=float))
 
     @classmethod
-    def load(cls, path: str | Path) -> "AdaptationMaps":
+    def load(cls, path: str | Path) -> AdaptationMaps:
         try:
             d = json.loads(Path(path).read_text())
             return cls(d["model"], Map1D.from_dict(d["qfdyn"]), Map1D.from_dict(d["qsusp"]), d["comfort"],

@@ -12,7 +12,7 @@ import sys
 import time
 from enum import Enum
 from pathlib import Path
-from typing import List, Optional
+from typing import Optional
 
 import typer
 
@@ -157,7 +157,7 @@ def _written(paths: dict) -> None:
 def simulate(
     config: Path = typer.Argument(..., help="YAML config (vehicle, road, simulation); - reads standard input."),
     model: ModelKind = typer.Option("passive", "--model", help="Model kind."),
-    set_: List[str] = typer.Option([], "--set", help="fc_low=0.8 (model parameter) or simulation.dt=0.0005 (config key)."),
+    set_: list[str] = typer.Option([], "--set", help="fc_low=0.8 (model parameter) or simulation.dt=0.0005 (config key)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the time series to this Parquet file."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Plot the time series (PNG/SVG/PDF)."),
     force: bool = _force(),
@@ -205,7 +205,7 @@ def run(
     jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Worker processes (default: execution.jobs or all cores)."),
     resume: bool = _flag("--resume", "Continue an interrupted run: compute only the missing points."),
     force: bool = _force(),
-    set_: List[str] = typer.Option([], "--set", help="Override any config key: simulation.dt=0.0005."),
+    set_: list[str] = typer.Option([], "--set", help="Override any config key: simulation.dt=0.0005."),
     method: Optional[Method] = typer.Option(None, "--method", help="Overrides simulation.method."),
     quiet: bool = _quiet(),
 ) -> None:
@@ -235,7 +235,7 @@ def run(
             kept = progress.done if pdir.exists() else 0
             typer.echo(f"suspsweep: {'terminated' if code == 143 else 'interrupted'}: {kept} of {size['total']} points "
                        f"are kept in {pdir}; continue with: {_resume_command(config, out, overrides)}", err=True)
-            raise typer.Exit(code)
+            raise typer.Exit(code) from None
     except BAD_INPUT as exc:  # SweepError is a ValueError
         _fail(str(exc))
     except EnvironmentFailure as exc:
@@ -249,7 +249,7 @@ def run(
 
 @app.command()
 def validate(config: Path = typer.Argument(..., help="YAML sweep config; - reads standard input."),
-             set_: List[str] = typer.Option([], "--set", help="Override any config key.")) -> None:
+             set_: list[str] = typer.Option([], "--set", help="Override any config key.")) -> None:
     """Check a config without running it (the checks of `run`: every point's step size, the road
     file); print the size of the sweep."""
     from .sweep import preflight, sweep_size
@@ -278,7 +278,7 @@ def pareto(
     x: str = typer.Option("fdyn_rms", "--x", help="First objective (minimised)."),
     y: str = typer.Option("zc_iso_rms", "--y", help="Second objective (minimised)."),
     by: str = typer.Option("model", "--by", help="One front per value of this column."),
-    objective: List[str] = typer.Option([], "--objective", help="Further objectives, e.g. zcw_rms."),
+    objective: list[str] = typer.Option([], "--objective", help="Further objectives, e.g. zcw_rms."),
     feasible_only: bool = _flag("--feasible-only", "Drop points failing safety_ok or travel_ok."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the front points to this Parquet file."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Plot the fronts (PNG/SVG/PDF)."),
@@ -342,8 +342,8 @@ def plot_carpet_cmd(
 
 @plot_app.command("fronts")
 def plot_fronts_cmd(
-    results: List[Path] = typer.Argument(..., help="One or more results Parquet files."),
-    model: List[str] = typer.Option([], "--model", help="Models to show (default: all)."),
+    results: list[Path] = typer.Argument(..., help="One or more results Parquet files."),
+    model: list[str] = typer.Option([], "--model", help="Models to show (default: all)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file (default: next to the first results)."),
     force: bool = _force(),
 ) -> None:
@@ -378,7 +378,7 @@ def plot_fronts_cmd(
 def plot_freqresp_cmd(
     config: Path = typer.Argument(..., help="YAML config (its vehicle and models)."),
     results: Optional[Path] = typer.Option(None, "--results", help="Take q=0 / q=2 settings from this sweep's fronts."),
-    set_: List[str] = typer.Option([], "--set", help="MODEL.PARAM=VALUE, e.g. type2.fc_low=0.8 (one setting per model)."),
+    set_: list[str] = typer.Option([], "--set", help="MODEL.PARAM=VALUE, e.g. type2.fc_low=0.8 (one setting per model)."),
     f_max: float = typer.Option(30.0, "--f-max", help="Upper frequency [Hz]."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file."),
     force: bool = _force(),
@@ -515,7 +515,7 @@ def adapt(
 def compare_cmd(
     config: Path = typer.Argument(..., help="Closed-loop config (e.g. configs/table1_country_road.yaml)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Output prefix for .md, .csv and _fig6.png (default: compare.output)."),
-    set_: List[str] = typer.Option([], "--set", help="Override any config key: hybrid.damper.band_scale=2."),
+    set_: list[str] = typer.Option([], "--set", help="Override any config key: hybrid.damper.band_scale=2."),
     force: bool = _force(),
     quiet: bool = _quiet(),
 ) -> None:

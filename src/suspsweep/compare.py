@@ -16,7 +16,8 @@ from . import closedloop as cl
 from . import iso2631
 from .adapt import AdaptationMaps, build_maps
 from .config import ConfigError, SweepConfig, load_config
-from .models import LAW_FIRST_DAMPER, REFERENCE_MODELS, REGISTRY, SCHEDULED, label, resolve_params, style, vehicle_vector
+from .models import LAW_FIRST_DAMPER, REFERENCE_MODELS, REGISTRY, SCHEDULED, resolve_params, style, vehicle_vector
+from .models import label as model_label
 from .pareto import pareto_fronts
 from .kernel import STATUS_NAMES
 from .simulate import build_road, named_metrics
@@ -214,7 +215,7 @@ def fig6_panels(runs: list[ClosedLoopResult], kinds=("standard", "type2")) -> li
         for r in runs:
             if r.speed_kmh == v and r.controller in kinds and r.record is not None:
                 share = r.metrics["inside_band"]
-                series.append((f"{label(r.controller)} ({share:.0%} inside)",
+                series.append((f"{model_label(r.controller)} ({share:.0%} inside)",
                                r.record["vcw"].to_numpy(), r.record["f_des"].to_numpy(), style(r.controller)[0]))
         panels.append({"title": f"v_veh = {v:g} km/h", "series": series})
     return panels

@@ -59,10 +59,10 @@ class VehicleConfig(_Frozen):
 
 
 class _StochasticRoad(_Frozen):
-    iso_class: str | None = None
+    iso_class: str | None = Field(None, description="ISO 8608 class A..H (or give gd_n0)")
     gd_n0: float | None = Field(None, gt=0, le=1.0, description="displacement PSD at n0 = 0.1 1/m [m^3]")
     speed_kmh: float = Field(..., gt=0, le=1000.0, description="vehicle speed [km/h]")
-    seed: int = 1
+    seed: int = Field(1, description="seed of the road realisation")
 
     @property
     def speed(self) -> float:
@@ -78,22 +78,22 @@ class WhiteVelocityRoad(_StochasticRoad):
 class Iso8608Road(_StochasticRoad):
     kind: Literal["iso8608"]
     waviness: float = Field(2.0, ge=1.0, le=4.0, description="ISO 8608 waviness w in Gd(n0) (n/n0)^-w [-]")
-    n_min: float = Field(0.011, gt=0)
-    n_max: float = Field(2.83, gt=0)
+    n_min: float = Field(0.011, gt=0, description="lowest spatial frequency of the harmonics [cycle/m]")
+    n_max: float = Field(2.83, gt=0, description="highest spatial frequency of the harmonics [cycle/m]")
 
 
 class RedfieldKarnoppRoad(_StochasticRoad):
     kind: Literal["redfield_karnopp"]
     waviness: float = Field(2.0, ge=1.0, le=4.0, description="ISO 8608 waviness w in Gd(n0) (n/n0)^-w [-]")
-    step_length: float | None = Field(None, gt=0)
-    f_flat: float = Field(30.0, gt=0)
+    step_length: float | None = Field(None, gt=0, description="distance a random slope is held [m]")
+    f_flat: float = Field(30.0, gt=0, description="half-power frequency of the held slopes, sets step_length [Hz]")
 
 
 class ProfileRoad(_Frozen):
     kind: Literal["profile"]
-    file: str
-    speed_kmh: float | None = Field(None, gt=0)
-    seed: int = 0
+    file: str = Field(..., description="CSV or Parquet with x,z [m] or t,z [s, m], relative to the config")
+    speed_kmh: float | None = Field(None, gt=0, description="vehicle speed over an x,z profile [km/h]")
+    seed: int = Field(0, description="unused (a measured profile has no seed)")
 
     @property
     def speed(self) -> float | None:
@@ -104,7 +104,7 @@ class SineRoad(_Frozen):
     kind: Literal["sine"]
     amplitude: float = Field(..., ge=-10.0, le=10.0, description="road height amplitude [m]")
     frequency: float = Field(..., gt=0, le=1000.0, description="excitation frequency [Hz]")
-    seed: int = 0
+    seed: int = Field(0, description="unused (a sine has no seed)")
 
 
 RoadConfig = Annotated[Union[WhiteVelocityRoad, Iso8608Road, RedfieldKarnoppRoad, ProfileRoad, SineRoad],
@@ -112,37 +112,37 @@ RoadConfig = Annotated[Union[WhiteVelocityRoad, Iso8608Road, RedfieldKarnoppRoad
 
 
 class SimulationConfig(_Frozen):
-    method: Literal["rk4", "exact"] = "rk4"
+    method: Literal["rk4", "exact"] = Field("rk4", description="rk4 (time domain) or exact (Lyapunov, linear models on white road velocity)")
     dt: float = Field(0.001, ge=1e-6, le=0.1, description="RK4 step [s]")
     duration: float = Field(200.0, gt=0, le=1e6, description="simulated time, settling included [s]")
     t_settle: float = Field(5.0, ge=0, description="time before metrics accumulate [s]")
 
 
 class RangeStep(_Frozen):
-    start: float
-    stop: float
-    step: float = Field(..., gt=0)
+    start: float = Field(..., description="first value [unit of the parameter]")
+    stop: float = Field(..., description="last value, included up to rounding")
+    step: float = Field(..., gt=0, description="spacing")
 
 
 class RangeNum(_Frozen):
-    start: float
-    stop: float
-    num: int = Field(..., ge=1)
+    start: float = Field(..., description="first value [unit of the parameter]")
+    stop: float = Field(..., description="last value")
+    num: int = Field(..., ge=1, description="number of values, evenly spaced")
 
 
 AxisConfig = Union[float, list[float], RangeStep, RangeNum]
 
 
 class ModelConfig(_Frozen):
-    kind: Literal[MODEL_KINDS]  # type: ignore[valid-type]
-    grid: dict[str, AxisConfig] = Field(default_factory=dict)
+    kind: Literal[MODEL_KINDS] = Field(..., description="model kind (docs/model.md section 2)")  # type: ignore[valid-type]
+    grid: dict[str, AxisConfig] = Field(default_factory=dict, description="parameter -> axis (number, list, range)")
 
 
 class ExecutionConfig(_Frozen):
-    jobs: int | None = Field(None, ge=1)
-    backend: Literal["loky", "dask"] = "loky"
-    chunk_size: int = Field(64, ge=1)
-    scheduler: str | None = None
+    jobs: int | None = Field(None, ge=1, description="worker processes (default: all cores)")
+    backend: Literal["loky", "dask"] = Field("loky", description="loky processes or a dask cluster")
+    chunk_size: int = Field(64, ge=1, description="points per task")
+    scheduler: str | None = Field(None, description="address of a dask scheduler (tcp://host:port)")
     max_points: int = Field(10_000_000, ge=1, description="largest sweep accepted (refused before allocating)")
 
 
@@ -154,35 +154,35 @@ DAMPER_HARD = [-2400.0, -1600.0, -900.0, -290.0, 0.0, 580.0, 1800.0, 3200.0, 480
 
 
 class ActuatorConfig(_Frozen):
-    bandwidth_hz: float = Field(5.0, gt=0)   # .inf: ideal actuator
-    stroke: float = Field(0.08, gt=0)
+    bandwidth_hz: float = Field(5.0, gt=0, description="first-order bandwidth of the spring-mount actuator [Hz]; .inf: ideal")
+    stroke: float = Field(0.08, gt=0, description="actuator stroke limit [m]")
 
 
 class DamperConfig(_Frozen):
-    velocity: list[float] = Field(default_factory=lambda: list(DAMPER_VELOCITY))
-    soft: list[float] = Field(default_factory=lambda: list(DAMPER_SOFT))
-    hard: list[float] = Field(default_factory=lambda: list(DAMPER_HARD))
-    response_time: float = Field(0.015, ge=0)   # 0: ideal valve
-    unlimited: bool = False
-    band_scale: float = Field(1.0, gt=0)         # soft / scale, hard * scale (sensitivity studies)
+    velocity: list[float] = Field(default_factory=lambda: list(DAMPER_VELOCITY), description="damper velocities of the band [m/s]")
+    soft: list[float] = Field(default_factory=lambda: list(DAMPER_SOFT), description="softest force at each velocity [N]")
+    hard: list[float] = Field(default_factory=lambda: list(DAMPER_HARD), description="hardest force at each velocity [N]")
+    response_time: float = Field(0.015, ge=0, description="valve time constant [s]; 0: ideal valve")
+    unlimited: bool = Field(False, description="an ideal force source instead of the band")
+    band_scale: float = Field(1.0, gt=0, description="soft / scale, hard * scale [-] (sensitivity studies)")
 
 
 class BufferConfig(_Frozen):
-    gap: float = Field(0.02, ge=0)
-    k: float = Field(5.0e6, ge=0)
+    gap: float = Field(0.02, ge=0, description="buffers engage this far from a travel limit [m]")
+    k: float = Field(5.0e6, ge=0, description="progressive buffer rate, force k e^2 [N/m^2]")
 
 
 class ControllerConfig(_Frozen):
-    tau_rms: float = Field(1.0, gt=0)
-    qfdyn_start: float = Field(0.4, ge=0, lt=1)
-    qsusp_start: float = Field(0.5, ge=0, lt=1)
-    f_derivative: float = Field(100.0, gt=0)
-    tau_velocity: float = Field(2.0, gt=0)
+    tau_rms: float = Field(1.0, gt=0, description="time constant of the running rms estimates [s]")
+    qfdyn_start: float = Field(0.4, ge=0, lt=1, description="rms(Fdyn)/(Fstat/3) at which qfdyn starts rising [-]")
+    qsusp_start: float = Field(0.5, ge=0, lt=1, description="3 rms(zcw)/travel at which qsusp starts rising [-]")
+    f_derivative: float = Field(100.0, gt=0, description="low-pass of the damper-velocity estimate [Hz]")
+    tau_velocity: float = Field(2.0, gt=0, description="leak time constant of the body-velocity integral [s]")
 
 
 class AdaptationConfig(_Frozen):
-    sweep: str | None = None
-    method: Literal["rk4", "exact"] = "exact"
+    sweep: str | None = Field(None, description="sweep config whose fronts give the adaptation maps")
+    method: Literal["rk4", "exact"] = Field("exact", description="method of that sweep")
 
 
 class HybridConfig(_Frozen):
@@ -194,18 +194,18 @@ class HybridConfig(_Frozen):
 
 
 class CompareConfig(_Frozen):
-    speeds_kmh: list[float] = Field(default_factory=list)
-    output: str | None = None
+    speeds_kmh: list[float] = Field(default_factory=list, description="speeds of the comparison [km/h]")
+    output: str | None = Field(None, description="output prefix of .md, .csv, _fig6.png")
 
 
 class SweepConfig(_Frozen):
-    name: str = "sweep"
+    name: str = Field("sweep", description="name of the study")
     vehicle: VehicleConfig = Field(default_factory=VehicleConfig)
     road: RoadConfig
     simulation: SimulationConfig = Field(default_factory=SimulationConfig)
-    models: list[ModelConfig] = Field(..., min_length=1)
+    models: list[ModelConfig] = Field(..., min_length=1, description="the models and their grids (rows models[i].*)")
     execution: ExecutionConfig = Field(default_factory=ExecutionConfig)
-    output: str | None = None
+    output: str | None = Field(None, description="results Parquet, relative to the config file")
     hybrid: HybridConfig = Field(default_factory=HybridConfig)
     compare: CompareConfig = Field(default_factory=CompareConfig)
     #: folder of the config file; relative paths resolve against it (not a YAML key)
@@ -224,7 +224,7 @@ class SweepConfig(_Frozen):
         """Plain, JSON-able form (for provenance)."""
         return self.model_dump(mode="json")
 
-    def edited(self, edit) -> "SweepConfig":
+    def edited(self, edit) -> SweepConfig:
         """A re-validated copy after ``edit(raw)`` changes the plain form in place; same file and folder."""
         raw = self.to_dict()
         edit(raw)
@@ -418,7 +418,7 @@ def _check_semantics(cfg: SweepConfig) -> None:
         raise ConfigError(f"{src}: hybrid.damper: velocity, soft and hard need the same length >= 2")
     if not np.all(np.diff(d.velocity) > 0):
         raise ConfigError(f"{src}: hybrid.damper.velocity: must increase strictly")
-    for i, (vv, fs, fh) in enumerate(zip(d.velocity, d.soft, d.hard)):
+    for vv, fs, fh in zip(d.velocity, d.soft, d.hard):
         if not (abs(fs) <= abs(fh) and fs * vv >= 0 and fh * vv >= 0):
             raise ConfigError(f"{src}: hybrid.damper: at velocity {vv:g} the band must satisfy "
                               f"0 <= |soft| <= |hard| with the sign of the velocity, got soft {fs:g}, hard {fh:g}")

@@ -73,3 +73,13 @@ def tables_of(text: str) -> list[list[list[str]]]:
     if current:
         out.append(current)
     return out
+
+
+def malformed_rows(text: str) -> list[str]:
+    """Rows of the pipe tables in ``text`` whose cell count differs from their table's header
+    (an unescaped ``|`` inside a cell shifts the row); empty for well-formed tables."""
+    bad = []
+    for t in tables_of(text):
+        width = len(t[0])
+        bad += [" | ".join(row) for row in t if len(row) != width]
+    return bad

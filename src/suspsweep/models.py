@@ -254,7 +254,7 @@ class LinearGains:
 
 def type2_gains(vehicle: Vehicle, c_low: float, d_low: float, d_high: float) -> tuple[float, float]:
     """Type 2 products ``K1 = k1*dc`` and ``K2 = k2*dd`` [N/m, N s/m], computed directly so that
-    ``dc = 0`` or ``dd = 0`` need no division (SPEC 2)."""
+    ``dc = 0`` or ``dd = 0`` need no division (docs/model.md section 2)."""
     T = vehicle.T
     w = 2.0 * math.pi * vehicle.f_scale_hz
     dc = c_low - vehicle.c_phys
@@ -274,7 +274,7 @@ def linear_gains(vehicle: Vehicle, kind: str, params: dict[str, float]) -> Linea
         return LinearGains(c, d, 0.0, 0.0, c - c_phys, 0.0, False)
     if REGISTRY[kind].frequency_selective:
         c_low = stiffness_from_frequency(mc, p["fc_low"])
-        # both damping coefficients refer to the emulated low-frequency stiffness (SPEC 1)
+        # both damping coefficients refer to the emulated low-frequency stiffness (docs/model.md section 2)
         d_low = damping_from_ratio(p["Dc_low"], c_low, mc)
         d_high = damping_from_ratio(p["Dc_high"], c_phys if vehicle.d_high_ref == "c_phys" else c_low, mc)
         if kind == "type1":

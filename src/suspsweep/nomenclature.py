@@ -5,21 +5,12 @@ itself in any Arrow reader; ``docs/nomenclature.md`` lists the same table with d
 """
 from __future__ import annotations
 
+from .models import PARAMS
+
 #: column -> (unit, description); "-" is dimensionless, "" a label or flag
 COLUMNS: dict[str, tuple[str, str]] = {
     "point_id": ("", "index of the point in the sweep (0-based)"),
     "model": ("", "model kind"),
-    "fc": ("Hz", "standard: natural frequency of the chassis on the spring"),
-    "Dc": ("-", "standard: damping ratio"),
-    "fc_low": ("Hz", "Type 1/2: low-frequency natural frequency"),
-    "Dc_low": ("-", "Type 1/2: low-frequency damping ratio"),
-    "Dc_high": ("-", "Type 1/2: high-frequency damping ratio"),
-    "Ba": ("N s/m", "semi-active: skyhook (active) damping coefficient"),
-    "Ba_ratio": ("-", "semi-active: Ba / Bp"),
-    "Bp": ("N s/m", "semi-active: passive damping coefficient"),
-    "B_min": ("N s/m", "sa_resistance: smallest damping coefficient"),
-    "B_max": ("N s/m", "sa_resistance: largest damping coefficient"),
-    "F_max": ("N", "semi-active: damper force limit"),
     "zc_acc_rms": ("m/s^2", "rms chassis acceleration"),
     "zc_iso_rms": ("m/s^2", "rms ISO 2631-1 Wk weighted chassis acceleration"),
     "zc_acc_max": ("m/s^2", "largest |chassis acceleration|"),
@@ -48,6 +39,74 @@ COLUMNS: dict[str, tuple[str, str]] = {
 }
 
 
+# the model parameters' units and meanings are the registry's
+COLUMNS.update({name: (p.unit, p.description) for name, p in PARAMS.items()})
+
+
 def units_of(columns) -> dict[str, str]:
     """Column -> unit for the known columns among ``columns``."""
     return {c: COLUMNS[c][0] for c in columns if c in COLUMNS}
+
+
+def _config_rows(model, prefix: str = ""):
+    """(dotted key, default, description) of every config field, sub-models expanded."""
+    from pydantic import BaseModel
+
+    for name, field in model.model_fields.items():
+        if field.exclude:
+            continue
+        key = f"{prefix}{name}"
+        ann = field.annotation
+        subs = [a for a in (ann,) + tuple(getattr(ann, "__args__", ())) if isinstance(a, type) and issubclass(a, BaseModel)]
+        if subs and name != "models":
+            for sub in subs:
+                kind = sub.model_fields.get("kind")
+                tag = f" ({kind.annotation.__args__[0]})" if kind is not None and hasattr(kind.annotation, "__args__") else ""
+                for row in _config_rows(sub, f"{key}."):
+                    yield (row[0] + tag, row[1], row[2]) if tag and not row[0].endswith(".kind") else row
+            continue
+        default = "required" if field.is_required() else repr(field.get_default(call_default_factory=True))
+        if len(default) > 30:
+            default = default[:27] + "..."
+        yield key, default, field.description or ""
+
+
+def markdown() -> str:
+    """The nomenclature page (``docs/nomenclature.md``): every results column, model parameter
+    and config key with its unit."""
+    from . import markdown as md
+    from .config import ModelConfig, SweepConfig
+    from .models import REGISTRY
+
+    lines = ["# Nomenclature: names and units", "",
+             "Generated from the code (`make docs` writes it); `test_nomenclature_page_is_current` checks",
+             "that it is current. SI units throughout; `-` is dimensionless. Units of results columns are also",
+             "stored in each Parquet field's metadata (key `unit`).", "", "## Results columns", ""]
+    lines.append(md.table(["column", "unit", "meaning"], [[f"`{c}`", u or "", d] for c, (u, d) in COLUMNS.items()
+                                                         if c not in PARAMS], ["l", "l", "l"]))
+    lines += ["", "## Model parameters (grid axes and results columns)", ""]
+    rows = []
+    for name, p in PARAMS.items():
+        kinds = ", ".join(k for k, m in REGISTRY.items() if name in m.params)
+        low = f"{'>' if p.low_open else '>='} {p.low:g}"
+        rows.append([f"`{name}`", p.unit, f"{low}, <= {p.high:g}", kinds, p.description])
+    lines.append(md.table(["parameter", "unit", "range", "models", "meaning"], rows, ["l"] * 5))
+    lines += ["", "## Model kinds", ""]
+    lines.append(md.table(["kind", "name", "parameters", "law code", "reference model", "scheduled by the maps"],
+                          [[f"`{k}`", m.label, ", ".join(m.params) or "-", m.law, "yes" if m.reference else "no",
+                            ", ".join(m.scheduled) or "-"] for k, m in REGISTRY.items()], ["l"] * 6))
+    lines += ["", "## Config keys", "", "Units are in the meaning's brackets.", ""]
+    from .roads import ROAD_KINDS
+
+    rows, seen = [], set()
+    for k, d, desc in _config_rows(SweepConfig):
+        if k == "road.kind":
+            if k in seen:
+                continue
+            seen.add(k)
+            desc = "road generator: " + ", ".join(ROAD_KINDS) + " (the rows below say which keys each takes)"
+        rows.append([f"`{k}`", d, desc])
+    rows += [[f"`models[i].{k}`", d, desc] for k, d, desc in _config_rows(ModelConfig)]
+    lines.append(md.table(["key", "default", "meaning"], rows, ["l", "l", "l"]))
+    return "\n".join(lines) + "\n"
+

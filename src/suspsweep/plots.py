@@ -10,9 +10,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .errors import SuspsweepError  # noqa: E402
-from .models import REGISTRY, label, style  # noqa: E402
-
-label_of = label  # for the places where "label" names a legend entry
+from .models import REGISTRY, style  # noqa: E402
+from .models import label as label_of  # noqa: E402  ("label" names legend entries below)
 
 
 def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window: float | None = 10.0) -> Path:
@@ -197,7 +196,7 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
     ax.grid(alpha=0.3)
     what = ("each line: fixed $f_{c,low}$ and $D_{c,high}$, $D_{c,low}$ varying" if selective
             else "each line: fixed $f_c$, $D_c$ varying")
-    ax.set_title(f"Conflict diagram, {label(model)}\n{what}"
+    ax.set_title(f"Conflict diagram, {label_of(model)}\n{what}"
                  + (f"\n{caption}" if caption else ""), fontsize=10)
     return _save(fig, path)
 
@@ -304,7 +303,7 @@ def plot_maps(maps, path: str | Path, front=None) -> Path:
         ax.set_xlim(0, 2)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
-    fig.suptitle(f"Adaptation maps, {label(maps.model)} (applied: the larger of both maps)")
+    fig.suptitle(f"Adaptation maps, {label_of(maps.model)} (applied: the larger of both maps)")
     return _save(fig, path)
 
 

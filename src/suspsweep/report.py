@@ -146,7 +146,7 @@ def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: i
             L.append(f"| {m} | {share:.0%} | {fc:g} | {dc:g} | {dh} | {r['zc_iso_rms']:.4f} | {r['fdyn_rms']:.0f} |")
     L += ["", "## Why the numbers differ", "",
           "The paper's potential (15 % and 25 % comfort at the comfort-optimal end) does not reproduce with the "
-          "linear reference models as SPEC.md fixes them; the safety gain does (a few per cent). Candidate reasons, "
+          "linear reference models as docs/model.md defines them; the safety gain does (a few per cent). Candidate reasons, "
           "none of which this report adjusts to hit the paper: the paper simulated a \"simplified\" quarter car "
           "with an asymmetric damper linearised separately in compression and tension; its road roughness, tire "
           "stiffness and tire damping are not stated (the rms levels scale with roughness, the gains do not for a "
@@ -350,7 +350,7 @@ def _closed_loop(cl_cfg: SweepConfig, figures: Path, rel) -> list[str]:
 
         lg, _ = compare(cl_cfg.edited(edit), record_every=0, maps=maps)
         t = lg.set_index("controller")
-        ben = lambda n, col: 1 - abs(t.loc[n, col]) / abs(t.loc["passive", col])
+        ben = lambda n, col, t=t: 1 - abs(t.loc[n, col]) / abs(t.loc["passive", col])
         L.append(f"| {label} | {ben('type2', 'zc_iso_rms'):+.1%} | {ben('type2', 'fdyn_rms'):+.1%} | "
                  f"{t.loc['type2', 'inside_band']:.0%} | {ben('standard', 'zc_iso_rms'):+.1%} | {t.loc['standard', 'inside_band']:.0%} |")
     L.append("")

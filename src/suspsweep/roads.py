@@ -78,7 +78,7 @@ def _stage_times(n_steps: int, dt: float) -> np.ndarray:
 
 
 def white_velocity(n_steps: int, dt: float, speed: float, gd_n0: float, seed: int) -> Road:
-    """White road velocity held constant over each step with variance ``q/dt`` (SPEC 3)."""
+    """White road velocity held constant over each step with variance ``q/dt`` (docs/model.md section 5)."""
     q = white_velocity_intensity(gd_n0, speed)
     u = np.random.default_rng(seed).standard_normal(n_steps) * math.sqrt(q / dt)
     stages = np.ascontiguousarray(np.repeat(u[:, None], 3, axis=1))

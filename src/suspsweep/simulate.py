@@ -199,7 +199,7 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
     return PointResult(kind, params, _finish(vehicle, row), ts)
 
 
-def write_timeseries(cfg: SweepConfig, result: PointResult, path) -> "Path":
+def write_timeseries(cfg: SweepConfig, result: PointResult, path):
     """Write a recorded point's time series with its provenance (``kind: timeseries``) and units."""
     from . import __version__
     from .nomenclature import units_of

@@ -21,7 +21,7 @@ import time
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from collections.abc import Callable
 
 import joblib
 import numpy as np
@@ -409,7 +409,7 @@ class _Executor:
 
 def run_sweep(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | None = None,
               resume: bool = False, force: bool = False, progress: Progress | None = None) -> pd.DataFrame:
-    """Run every point of ``cfg``; return one row per point (SPEC 8 columns), sorted by ``point_id``.
+    """Run every point of ``cfg``; return one row per point (columns: docs/sweep.md, docs/nomenclature.md), sorted by ``point_id``.
 
     Parameters
     ----------

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-G = 9.81  # [m/s^2], SPEC 1
+G = 9.81  # [m/s^2], docs/model.md section 1
 
 
 def stiffness_from_frequency(mass: float, freq_hz: float) -> float:
@@ -119,7 +119,7 @@ class Vehicle:
         """Road-holding limit on ``rms(Fdyn)`` [N]: ``Fstat/3`` (first paper, eq. 1)."""
         return self.Fstat / 3.0
 
-    def with_(self, **changes) -> "Vehicle":
+    def with_(self, **changes) -> Vehicle:
         """Copy with some fields changed."""
         return replace(self, **changes)
 
