@@ -120,29 +120,29 @@ def _fit_map(q: np.ndarray, values: dict[str, np.ndarray]) -> Map1D:
     return Map1D({p: block_knots(q, monotone_fit(q, v[keep])) for p, v in values.items()})
 
 
-def qfdyn_map(front: pd.DataFrame, model: str) -> tuple[Map1D, pd.DataFrame]:
+def qfdyn_map(front: pd.DataFrame, kind: str) -> tuple[Map1D, pd.DataFrame]:
     """The ``qfdyn`` map of one model's front and the front annotated with its ``q``."""
-    params = SCHEDULED.get(model)
+    params = SCHEDULED.get(kind)
     if params is None:
-        raise AdaptError(f"model {model!r} has no schedulable parameters (maps exist for {', '.join(SCHEDULED)})")
-    f = front[front["model"] == model].sort_values("fdyn_rms", ascending=False)
+        raise AdaptError(f"model {kind!r} has no schedulable parameters (maps exist for {', '.join(SCHEDULED)})")
+    f = front[front["model"] == kind].sort_values("fdyn_rms", ascending=False)
     if f.empty:
-        raise AdaptError(f"no front points of model {model!r}")
+        raise AdaptError(f"no front points of model {kind!r}")
     fc, fs = f["fdyn_rms"].iloc[0], f["fdyn_rms"].iloc[-1]
     q = np.zeros(len(f)) if fc == fs else 2.0 * (fc - f["fdyn_rms"].to_numpy()) / (fc - fs)
     q[-1] = 2.0 if len(f) > 1 else 0.0
     return _fit_map(q, {p: f[p].to_numpy(dtype=float) for p in params}), f.assign(q=q)
 
 
-def qsusp_map(results: pd.DataFrame, model: str, comfort: dict[str, float], n: int = 41) -> Map1D:
+def qsusp_map(results: pd.DataFrame, kind: str, comfort: dict[str, float], n: int = 41) -> Map1D:
     """The ``qsusp`` floor map from all ok sweep points of ``model``."""
-    params = SCHEDULED[model]
-    pts = results[(results["model"] == model) & (results["status"] == "ok")].dropna(subset=["zcw_rms", "zc_iso_rms"])
+    params = SCHEDULED[kind]
+    pts = results[(results["model"] == kind) & (results["status"] == "ok")].dropna(subset=["zcw_rms", "zc_iso_rms"])
     if pts.empty:
-        raise AdaptError(f"no ok sweep points of model {model!r} for the qsusp map")
+        raise AdaptError(f"no ok sweep points of model {kind!r} for the qsusp map")
     is_comfort = np.all([np.isclose(pts[p], comfort[p]) for p in params], axis=0)
     if not is_comfort.any():
-        raise AdaptError(f"the comfort-optimal setting of {model!r} is not among the sweep points")
+        raise AdaptError(f"the comfort-optimal setting of {kind!r} is not among the sweep points")
     z0 = float(pts.loc[is_comfort, "zcw_rms"].iloc[0])
     rho = pts["zcw_rms"].to_numpy() / z0
     rho_min = float(rho.min())
@@ -162,9 +162,37 @@ def qsusp_map(results: pd.DataFrame, model: str, comfort: dict[str, float], n: i
 
 @dataclass
 class AdaptationMaps:
-    """Scheduling laws of one reference model: ``params(qfdyn, qsusp) = max(qfdyn map, qsusp floors)``."""
+    """Scheduling laws of one reference model: ``params(qfdyn, qsusp) = max(qfdyn map, qsusp floors)``.
 
-    model: str
+    Attributes
+    ----------
+    kind : str
+        The reference model (``standard``, ``type1``, ``type2``).
+    qfdyn, qsusp : Map1D
+        Monotone PCHIP maps of each scheduled parameter over ``q`` in [0, 2].
+    comfort, safety : dict
+        The parameters at ``q = 0`` (comfort-optimal front end) and ``q = 2`` (safety-optimal).
+    ranges : dict
+        Swept range of each parameter (the maps stay inside it).
+    provenance : dict
+        Source files, objectives, versions.
+
+    References
+    ----------
+    .. [1] Pletschen, Spirk, Lohmann, first paper, Sect. 3.5 (adaptation by ``qfdyn``, ``qsusp``).
+
+    Examples
+    --------
+    >>> q = np.array([0.0, 2.0])
+    >>> along = Map1D({"fc": (q, np.array([0.8, 1.2])), "Dc": (q, np.array([0.2, 0.5]))})
+    >>> floors = Map1D({"fc": (q, np.array([0.8, 0.8])), "Dc": (q, np.array([0.2, 0.7]))})
+    >>> maps = AdaptationMaps("standard", along, floors, {"fc": 0.8, "Dc": 0.2}, {"fc": 1.2, "Dc": 0.5},
+    ...                       {"fc": (0.8, 1.6), "Dc": (0.18, 0.7)})
+    >>> {k: v.round(3) for k, v in maps.evaluate(qfdyn=[0.0, 1.0, 2.0], qsusp=2.0).items()}
+    {'fc': array([0.8, 1. , 1.2]), 'Dc': array([0.7, 0.7, 0.7])}
+    """
+
+    kind: str
     qfdyn: Map1D
     qsusp: Map1D
     comfort: dict[str, float]
@@ -174,10 +202,21 @@ class AdaptationMaps:
 
     @property
     def params(self) -> tuple[str, ...]:
-        return SCHEDULED[self.model]
+        return SCHEDULED[self.kind]
 
     def evaluate(self, qfdyn, qsusp=0.0) -> dict[str, np.ndarray]:
-        """Scheduled parameters for arrays of ``qfdyn`` and ``qsusp`` (broadcast, clamped to [0, 2])."""
+        """Scheduled parameters for arrays of ``qfdyn`` and ``qsusp`` (broadcast, clamped to [0, 2]).
+
+        Parameters
+        ----------
+        qfdyn, qsusp : float or array_like
+            Criticality of the tire load and of the suspension travel [-], 0 to 2.
+
+        Returns
+        -------
+        dict
+            Parameter name -> array of values [Hz or -], the larger of both maps.
+        """
         qf, qs = np.broadcast_arrays(np.asarray(qfdyn, dtype=float), np.asarray(qsusp, dtype=float))
         a, b = self.qfdyn(qf), self.qsusp(qs)
         return {p: np.maximum(a[p], b[p]) for p in self.params}
@@ -197,7 +236,7 @@ class AdaptationMaps:
         return self.table()
 
     def to_dict(self) -> dict:
-        return {"model": self.model, "parametrisation": "qfdyn: normalised fdyn_rms along the front; "
+        return {"kind": self.kind, "parametrisation": "qfdyn: normalised fdyn_rms along the front; "
                 "qsusp: required zcw_rms ratio 1 - (q/2)(1 - rho_min)",
                 "qfdyn": self.qfdyn.to_dict(), "qsusp": self.qsusp.to_dict(), "comfort": self.comfort,
                 "safety": self.safety, "ranges": {k: list(v) for k, v in self.ranges.items()},
@@ -212,7 +251,7 @@ class AdaptationMaps:
     def load(cls, path: str | Path) -> AdaptationMaps:
         try:
             d = json.loads(Path(path).read_text())
-            return cls(d["model"], Map1D.from_dict(d["qfdyn"]), Map1D.from_dict(d["qsusp"]), d["comfort"],
+            return cls(d["kind"] if "kind" in d else d["model"], Map1D.from_dict(d["qfdyn"]), Map1D.from_dict(d["qsusp"]), d["comfort"],
                        d["safety"], {k: tuple(v) for k, v in d["ranges"].items()}, d.get("provenance", {}))
         except FileNotFoundError:
             raise AdaptError(f"{path}: no such maps file") from None
@@ -220,18 +259,18 @@ class AdaptationMaps:
             raise AdaptError(f"{path}: not a suspsweep maps file ({exc.__class__.__name__}: {exc})") from None
 
 
-def build_maps(fronts: pd.DataFrame, results: pd.DataFrame, model: str, provenance: dict | None = None) -> AdaptationMaps:
-    """Both maps of ``model`` from its front and the sweep it came from."""
-    if model not in set(results["model"]):
-        raise AdaptError(f"model {model!r} is not in the results (has: {', '.join(sorted(set(results['model'])))})")
-    qf, annotated = qfdyn_map(fronts, model)
-    params = SCHEDULED[model]
+def build_maps(fronts: pd.DataFrame, results: pd.DataFrame, kind: str, provenance: dict | None = None) -> AdaptationMaps:
+    """Both maps of model ``kind`` from its front and the sweep it came from."""
+    if kind not in set(results["model"]):
+        raise AdaptError(f"model {kind!r} is not in the results (has: {', '.join(sorted(set(results['model'])))})")
+    qf, annotated = qfdyn_map(fronts, kind)
+    params = SCHEDULED[kind]
     comfort = {p: float(annotated[p].iloc[0]) for p in params}
     safety = {p: float(annotated[p].iloc[-1]) for p in params}
-    qs = qsusp_map(results, model, comfort)
-    pts = results[results["model"] == model]
+    qs = qsusp_map(results, kind, comfort)
+    pts = results[results["model"] == kind]
     ranges = {p: (float(pts[p].min()), float(pts[p].max())) for p in params}
-    return AdaptationMaps(model, qf, qs, comfort, safety, ranges, provenance or {})
+    return AdaptationMaps(kind, qf, qs, comfort, safety, ranges, provenance or {})
 
 
 def schedule_losses(maps: AdaptationMaps, front: pd.DataFrame, simulate, q=None) -> pd.DataFrame:
@@ -246,7 +285,7 @@ def schedule_losses(maps: AdaptationMaps, front: pd.DataFrame, simulate, q=None)
     sched = maps.qfdyn(q)
     settings = [{p: float(sched[p][i]) for p in maps.params} for i in range(q.size)]
     metrics = simulate(settings)
-    f = front[front["model"] == maps.model].sort_values("fdyn_rms")
+    f = front[front["model"] == maps.kind].sort_values("fdyn_rms")
     fx, fy = f["fdyn_rms"].to_numpy(), f["zc_iso_rms"].to_numpy()  # fy falls as fx rises
     # the front as a dense polyline, for the distance of a point to it
     t = np.linspace(0.0, 1.0, 50)

@@ -602,10 +602,35 @@ def config_from_dict(raw: dict, *, base_dir: str | Path = ".", source: str = "<c
 def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> SweepConfig:
     """Read, override (``KEY=VALUE`` strings) and validate a sweep config file.
 
+    Parameters
+    ----------
+    path : str or Path
+        The YAML file; ``-`` reads standard input. Paths inside it resolve against its folder.
+    overrides : sequence of str
+        ``KEY=VALUE`` with a dotted key path (``simulation.dt=0.0005``,
+        ``models[0].grid.fc=[1.0, 1.2]``); the value is parsed as YAML.
+
+    Returns
+    -------
+    SweepConfig
+        The validated, frozen config (see ``docs/nomenclature.md`` for every key and unit).
+
     Raises
     ------
     ConfigError
         With a one-line message naming the file and the offending key, value or position.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> root = Path(__file__).resolve().parents[2]
+    >>> cfg = load_config(root / "configs" / "quick.yaml", ["simulation.duration=4", "simulation.t_settle=1"])
+    >>> cfg.road.kind, cfg.simulation.duration, [m.kind for m in cfg.models]
+    ('white_velocity', 4.0, ['standard', 'type1', 'type2'])
+    >>> load_config(root / "configs" / "quick.yaml", ["simulation.dtt=1"])
+    Traceback (most recent call last):
+    ...
+    suspsweep.config.ConfigError: ...quick.yaml: simulation.dtt: unknown key; did you mean 'dt'?
     """
     path = Path(path)
     raw = read_yaml(path)

@@ -248,7 +248,19 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
 @njit(cache=True, error_model="numpy")
 def simulate_batch(laws, coefs, veh, road, dt, n_settle, sos, out):
     """Run ``simulate_point`` for every row of ``coefs``; rows with ``out[i, M_STATUS] ==
-    STATUS_UNSTABLE`` on entry are skipped (their linear model is unstable)."""
+    STATUS_UNSTABLE`` on entry are skipped (their linear model is unstable).
+
+    Parameters
+    ----------
+    laws : int64[p]
+        Law code per point (:data:`suspsweep.models.LAW_CODES`).
+    coefs : float64[p, 8]
+        Coefficients per point (:func:`suspsweep.models.kernel_coefficients`).
+    veh, road, dt, n_settle, sos
+        As for :func:`simulate_point`.
+    out : float64[p, 13]
+        Metrics per point (written in place).
+    """
     rec = np.zeros((0, 8))
     for i in range(laws.shape[0]):
         if out[i, M_STATUS] == STATUS_UNSTABLE:
@@ -265,6 +277,24 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
     by lane, so results do not depend on which points share a batch. Expects 4 Wk sections.
     Rows whose ``out[i, M_STATUS]`` is ``STATUS_UNSTABLE`` on entry are still integrated (their
     states overflow harmlessly) but keep that status.
+
+    Parameters
+    ----------
+    coefs : float64[p, 8]
+        Linear-law coefficients per point ``[kz, kv, kl, kc, ks_z, ks_l, c_phys, kd_l]``
+        [N/m, N s/m] (:func:`suspsweep.models.kernel_coefficients`).
+    veh : float64[14]
+        Vehicle vector (:func:`suspsweep.models.vehicle_vector`).
+    road : float64[n, 3]
+        ``zg'`` [m/s] at the three RK4 stage times of every step.
+    dt : float
+        Step [s].
+    n_settle : int
+        Steps before metrics accumulate.
+    sos : float64[4, 6]
+        Wk digital biquads (:func:`suspsweep.iso2631.digital_sos`).
+    out : float64[p, 13]
+        Metrics per point, as :func:`simulate_point` writes them.
     """
     if veh.shape[0] < N_VEHICLE:
         raise ValueError("veh must be models.vehicle_vector(vehicle)")

@@ -59,23 +59,66 @@ def state_space_from_gains(vehicle: Vehicle, gains: LinearGains) -> StateSpace:
     return StateSpace(A[:n, :n].copy(), B[:n].copy(), C[:, :n].copy(), names[:n])
 
 
-def _gains(vehicle: Vehicle, model: str, params: dict | None) -> LinearGains:
-    if model not in LINEAR_KINDS:
-        raise ModelError(f"model {model!r} is not linear; linear models: {', '.join(LINEAR_KINDS)}")
-    g = linear_gains(vehicle, model, params or {})
+def _gains(vehicle: Vehicle, kind: str, params: dict | None) -> LinearGains:
+    if kind not in LINEAR_KINDS:
+        raise ModelError(f"model {kind!r} is not linear; linear models: {', '.join(LINEAR_KINDS)}")
+    g = linear_gains(vehicle, kind, params or {})
     if g is None:
-        raise ModelError(f"model {model!r} with a force limit F_max is not linear")
+        raise ModelError(f"model {kind!r} with a force limit F_max is not linear")
     return g
 
 
-def state_space(vehicle: Vehicle, model: str, params: dict | None = None) -> StateSpace:
-    """State space of a linear model (``passive``, ``standard``, ``type1``, ``type2``, ``skyhook_active``)."""
-    return state_space_from_gains(vehicle, _gains(vehicle, model, params))
+def state_space(vehicle: Vehicle, kind: str, params: dict | None = None) -> StateSpace:
+    """State space of a linear model (``passive``, ``standard``, ``type1``, ``type2``, ``skyhook_active``).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The quarter car (SI units).
+    kind : str
+        Model kind (:data:`suspsweep.models.LINEAR_KINDS`).
+    params : dict, optional
+        Model parameters (frequencies [Hz], ratios [-], coefficients [N s/m]); left out ones take
+        the passive values.
+
+    Returns
+    -------
+    StateSpace
+        ``A`` [1/s], ``B``, ``C`` for the outputs ``zc''`` [m/s^2], ``Fdyn`` [N], ``zcw`` [m],
+        driven by ``zg'`` [m/s]; 5 states for Type 1/2, 4 otherwise.
+
+    Raises
+    ------
+    ModelError
+        An unknown or nonlinear kind, or a parameter the kind does not take.
+    """
+    return state_space_from_gains(vehicle, _gains(vehicle, kind, params))
 
 
-def eigenvalues(vehicle: Vehicle, model: str, params: dict | None = None) -> np.ndarray:
-    """Eigenvalues [1/s] of a linear model, sorted by decreasing modulus."""
-    ev = np.linalg.eigvals(state_space(vehicle, model, params).A)
+def eigenvalues(vehicle: Vehicle, kind: str, params: dict | None = None) -> np.ndarray:
+    """Eigenvalues [1/s] of a linear model, sorted by decreasing modulus.
+
+    Parameters
+    ----------
+    vehicle, kind, params
+        As for :func:`state_space`.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex eigenvalues [1/s]: wheel-hop pair first, then the body pair (and the filter).
+
+    References
+    ----------
+    .. [1] Pletschen, Spirk, Lohmann, first paper, Sect. 2.1 (the car: mc 500 kg, mw 70 kg).
+
+    Examples
+    --------
+    >>> from suspsweep.vehicle import Vehicle
+    >>> np.round(eigenvalues(Vehicle(), "passive"), 2)
+    array([-10.6 +61.26j, -10.6 -61.26j,  -1.22 +6.53j,  -1.22 -6.53j])
+    """
+    ev = np.linalg.eigvals(state_space(vehicle, kind, params).A)
     return ev[np.argsort(-np.abs(ev), kind="stable")]
 
 
@@ -120,16 +163,35 @@ def _augmented_with_weighting(ss: StateSpace) -> tuple[np.ndarray, np.ndarray, n
     return A, B, C
 
 
-def stationary_rms(vehicle: Vehicle, model: str, params: dict | None, q: float) -> dict[str, float]:
+def stationary_rms(vehicle: Vehicle, kind: str, params: dict | None, q: float) -> dict[str, float]:
     """Exact stationary rms on a white road velocity of two-sided intensity ``q`` [m^2/s].
+
+    Solves ``A P + P A^T + q B B^T = 0`` for the quarter car with the ISO 2631-1 Wk filter on
+    ``zc''`` (:func:`scipy.linalg.solve_continuous_lyapunov`); ``rms = sqrt(C P C^T)``.
+
+    Parameters
+    ----------
+    vehicle, kind, params
+        As for :func:`state_space`.
+    q : float
+        Two-sided intensity of ``zg'`` [m^2/s] (:func:`suspsweep.roads.white_velocity_intensity`).
 
     Returns
     -------
     dict
         ``zc_acc_rms`` [m/s^2], ``zc_iso_rms`` [m/s^2], ``fdyn_rms`` [N], ``zcw_rms`` [m];
         all NaN when the model is unstable.
+
+    Examples
+    --------
+    >>> from suspsweep import roads
+    >>> from suspsweep.vehicle import Vehicle
+    >>> q = roads.white_velocity_intensity(roads.iso8608_gd("B"), 50.0)   # class B, 180 km/h
+    >>> rms = stationary_rms(Vehicle(), "standard", {"fc": 1.2, "Dc": 0.3}, q)
+    >>> round(rms["fdyn_rms"]), round(rms["zc_iso_rms"], 3)
+    (876, 0.841)
     """
-    ss = state_space(vehicle, model, params)
+    ss = state_space(vehicle, kind, params)
     keys = ("zc_acc_rms", "zc_iso_rms", "fdyn_rms", "zcw_rms")
     if not is_stable(ss):
         return dict.fromkeys(keys, math.nan)
@@ -139,7 +201,7 @@ def stationary_rms(vehicle: Vehicle, model: str, params: dict | None, q: float) 
     return {k: float(math.sqrt(max(v, 0.0))) for k, v in zip(keys, var)}
 
 
-def rms_relative_std(vehicle: Vehicle, model: str, params: dict | None, q: float,
+def rms_relative_std(vehicle: Vehicle, kind: str, params: dict | None, q: float,
                      duration: float, f_max: float = 200.0) -> dict[str, float]:
     """Relative standard deviation of an rms estimated over ``duration`` [s] of one realisation.
 
@@ -148,7 +210,7 @@ def rms_relative_std(vehicle: Vehicle, model: str, params: dict | None, q: float
     spread is half the relative spread of the mean square. This is the tolerance that the run
     length justifies when RK4 is compared with the exact values.
     """
-    ss = state_space(vehicle, model, params)
+    ss = state_space(vehicle, kind, params)
     A, B, C = _augmented_with_weighting(ss)
     f = np.linspace(0.0, f_max, 40001)
     n = A.shape[0]
@@ -162,16 +224,36 @@ def rms_relative_std(vehicle: Vehicle, model: str, params: dict | None, q: float
 
 # --- frequency responses ---------------------------------------------------------------------
 
-def frequency_response(vehicle: Vehicle, model: str, params: dict | None, freq_hz,
+def frequency_response(vehicle: Vehicle, kind: str, params: dict | None, freq_hz,
                        output: str = "zc_acc") -> np.ndarray:
     """Complex frequency response from road height ``zg`` to ``output`` at ``freq_hz`` [Hz].
 
     ``output``: ``"zc_acc"`` [(m/s^2)/m], ``"fdyn"`` [N/m], ``"zcw"`` [m/m]. The state space is
     driven by ``zg'``, so ``H_zg = s H_zg'``.
+
+    Parameters
+    ----------
+    vehicle, kind, params
+        As for :func:`state_space`.
+    freq_hz : float or array_like
+        Frequencies [Hz].
+    output : {"zc_acc", "fdyn", "zcw"}
+        The response.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex responses, one per frequency.
+
+    Examples
+    --------
+    >>> from suspsweep.vehicle import Vehicle
+    >>> np.abs(frequency_response(Vehicle(), "passive", {}, [1.0, 10.0], "fdyn")).round(-3)
+    array([ 61000., 730000.])
     """
     if output not in OUTPUTS:
         raise SuspsweepError(f"unknown output {output!r}; known: {', '.join(OUTPUTS)}")
-    ss = state_space(vehicle, model, params)
+    ss = state_space(vehicle, kind, params)
     c = ss.C[OUTPUTS.index(output)]
     n = ss.A.shape[0]
     f = np.atleast_1d(np.asarray(freq_hz, dtype=float))
@@ -182,10 +264,10 @@ def frequency_response(vehicle: Vehicle, model: str, params: dict | None, freq_h
     return out
 
 
-def complex_stiffness(vehicle: Vehicle, model: str, params: dict | None, freq_hz: float) -> complex:
+def complex_stiffness(vehicle: Vehicle, kind: str, params: dict | None, freq_hz: float) -> complex:
     """``-Fcw(jw)/Zcw(jw)`` [N/m] of a reference model's force law; real part = stiffness,
     imaginary part / w = damping (first paper, eq. 14)."""
-    g = _gains(vehicle, model, params)
+    g = _gains(vehicle, kind, params)
     s = 2j * math.pi * freq_hz
     hlp = 1.0 / (1.0 + vehicle.T * s)
     return g.kz + g.kv * s + g.kl * hlp
@@ -210,7 +292,7 @@ def rk4_max_dt(ev: complex) -> float:
     grid = np.linspace(0.0, h_hi, 3001)[1:]
     bad = np.nonzero(_rk4_amplification(grid * ev) > 1.0 + 1e-12)[0]
     if bad.size == 0:
-        return h_hi
+        return float(h_hi)
     lo = grid[bad[0] - 1] if bad[0] > 0 else 0.0
     hi = grid[bad[0]]
     for _ in range(60):
@@ -219,7 +301,7 @@ def rk4_max_dt(ev: complex) -> float:
             hi = mid
         else:
             lo = mid
-    return lo
+    return float(lo)
 
 
 @dataclass(frozen=True)
@@ -256,29 +338,37 @@ def step_limit_of(ss: StateSpace) -> StepLimit:
     return best if best is not None else StepLimit(math.inf, 0j, "none")
 
 
-def bounding_systems(vehicle: Vehicle, model: str, params: dict | None = None) -> list[StateSpace]:
+def bounding_systems(vehicle: Vehicle, kind: str, params: dict | None = None) -> list[StateSpace]:
     """The linear system of a linear model, or the linear systems a switching law moves between
     (:func:`suspsweep.models.damper_extremes`)."""
-    if model in LINEAR_KINDS and linear_gains(vehicle, model, params or {}) is not None:
-        return [state_space(vehicle, model, params)]
-    return [state_space_from_gains(vehicle, g) for g in damper_extremes(vehicle, model, params or {})]
+    if kind in LINEAR_KINDS and linear_gains(vehicle, kind, params or {}) is not None:
+        return [state_space(vehicle, kind, params)]
+    return [state_space_from_gains(vehicle, g) for g in damper_extremes(vehicle, kind, params or {})]
 
 
-def step_limit(vehicle: Vehicle, model: str, params: dict | None = None) -> StepLimit:
+def step_limit(vehicle: Vehicle, kind: str, params: dict | None = None) -> StepLimit:
     """Stiffest mode and largest stable RK4 step [s] of a model; switching laws are bounded by
-    the linear systems they switch between."""
-    return min((step_limit_of(ss) for ss in bounding_systems(vehicle, model, params)), key=lambda s: s.dt_max)
+    the linear systems they switch between (:func:`suspsweep.models.damper_extremes`).
+
+    Examples
+    --------
+    >>> from suspsweep.vehicle import Vehicle
+    >>> lim = step_limit(Vehicle(), "standard")
+    >>> lim.mode, round(lim.dt_max, 4)
+    ('wheel-hop', 0.0475)
+    """
+    return min((step_limit_of(ss) for ss in bounding_systems(vehicle, kind, params)), key=lambda s: s.dt_max)
 
 
-def check_point(vehicle: Vehicle, model: str, params: dict | None, dt: float) -> tuple[bool, StepLimit | None]:
+def check_point(vehicle: Vehicle, kind: str, params: dict | None, dt: float) -> tuple[bool, StepLimit | None]:
     """``(stable, limit)`` for one point at step ``dt`` [s].
 
     ``stable`` is False for a linear model with an eigenvalue in the closed right half plane.
     ``limit`` is None when RK4 is stable at ``dt`` (decided cheaply by :data:`RK4_DISK_RADIUS`
     for almost every point), else the violated :class:`StepLimit`.
     """
-    systems = bounding_systems(vehicle, model, params)
-    linear_model = model in LINEAR_KINDS and len(systems) == 1
+    systems = bounding_systems(vehicle, kind, params)
+    linear_model = kind in LINEAR_KINDS and len(systems) == 1
     worst = None
     for ss in systems:
         ev = np.linalg.eigvals(ss.A)

@@ -303,7 +303,7 @@ def plot_maps(maps, path: str | Path, front=None) -> Path:
         ax.set_xlim(0, 2)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
-    fig.suptitle(f"Adaptation maps, {label_of(maps.model)} (applied: the larger of both maps)")
+    fig.suptitle(f"Adaptation maps, {label_of(maps.kind)} (applied: the larger of both maps)")
     return _save(fig, path)
 
 

@@ -82,7 +82,7 @@ def describe_file(path: str | Path) -> dict:
             raise StorageError(f"{path}: not a JSON file ({exc.__class__.__name__})") from None
         if not isinstance(d, dict) or "qfdyn" not in d:
             raise StorageError(f"{path}: not a suspsweep maps file")
-        return {"kind": "maps", "model": d.get("model"), "provenance": d.get("provenance", {})}
+        return {"kind": "maps", "model": d.get("kind", d.get("model")), "provenance": d.get("provenance", {})}
     if path.suffix.lower() in (".csv", ".md"):
         first = path.read_text(encoding="utf-8", errors="replace").split("\n", 1)[0]
         for tag in ("# suspsweep: ", "<!-- suspsweep: "):
@@ -181,16 +181,16 @@ def freqresp_curves(vehicle: Vehicle, settings: dict[str, dict], f_max: float = 
 
     freq = np.logspace(-1.0, np.log10(f_max), n)
     curves = []
-    for i, (model, s) in enumerate(settings.items()):
-        color = style(model, i)[0]
+    for i, (kind, s) in enumerate(settings.items()):
+        color = style(kind, i)[0]
         for which, ls, q in (("comfort", "-", 0), ("safety", "--", 2)):
             if which not in s:
                 continue
             params = s[which]
-            acc = np.abs(linear.frequency_response(vehicle, model, params, freq, "zc_acc"))
-            fdyn = np.abs(linear.frequency_response(vehicle, model, params, freq, "fdyn"))
+            acc = np.abs(linear.frequency_response(vehicle, kind, params, freq, "zc_acc"))
+            fdyn = np.abs(linear.frequency_response(vehicle, kind, params, freq, "fdyn"))
             shown = ", ".join(f"{k}={v:g}" for k, v in params.items())
-            curves.append({"label": f"{label(model)}, q={q} ({shown})", "freq": freq,
+            curves.append({"label": f"{label(kind)}, q={q} ({shown})", "freq": freq,
                            "acc": acc, "fdyn": fdyn, "color": color, "ls": ls})
     return curves
 
@@ -211,7 +211,7 @@ def format_summary(table: pd.DataFrame, settings: dict[str, dict], x: str = DEFA
     return "\n".join(lines)
 
 
-def point_evaluator(meta: dict, model: str):
+def point_evaluator(meta: dict, kind: str):
     """``evaluate(list of params) -> list of metrics`` the way a results file was computed: RK4 on
     the same road realisation (a front point re-simulates to itself), or the exact path."""
     from .config import config_from_dict
@@ -225,12 +225,12 @@ def point_evaluator(meta: dict, model: str):
     vehicle = cfg.vehicle_obj
     if cfg.simulation.method == "exact":
         q = white_velocity_q(cfg)
-        return lambda settings: [exact_point(vehicle, model, p, q) for p in settings], "exact"
+        return lambda settings: [exact_point(vehicle, kind, p, q) for p in settings], "exact"
     road = build_road(cfg)
-    return lambda settings: run_points(vehicle, road, cfg.simulation.t_settle, [(model, p) for p in settings]), "rk4"
+    return lambda settings: run_points(vehicle, road, cfg.simulation.t_settle, [(kind, p) for p in settings]), "rk4"
 
 
-def adaptation_maps(fronts_path: str | Path, model: str, results_path: str | Path | None = None):
+def adaptation_maps(fronts_path: str | Path, kind: str, results_path: str | Path | None = None):
     """Maps of ``model`` from a fronts file (and the sweep it names, or ``results_path``),
     with the schedule's distance from the front. Returns ``(maps, losses, method)``."""
     from .adapt import build_maps, schedule_losses
@@ -247,8 +247,8 @@ def adaptation_maps(fronts_path: str | Path, model: str, results_path: str | Pat
             "versions": package_versions(), "fingerprint": rmeta.get("fingerprint"),
             "objectives": fmeta.get("objectives"), "version": __version__, "seed": rmeta.get("seed"),
             "config": rmeta.get("config")}
-    maps = build_maps(fronts, results, model, prov)
-    evaluate, method = point_evaluator(rmeta, model)
+    maps = build_maps(fronts, results, kind, prov)
+    evaluate, method = point_evaluator(rmeta, kind)
     losses = schedule_losses(maps, fronts, evaluate)
     maps.provenance["schedule_losses"] = {"method": method, "max_front_distance": float(losses["front_distance"].max()),
                                           "max_comfort_loss": float(losses["comfort_loss"].max()),

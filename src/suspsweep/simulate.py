@@ -177,8 +177,41 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
                  road: roads.Road | None = None) -> PointResult:
     """Simulate one point of ``cfg`` (RK4), optionally keeping its time series.
 
-    Time-series columns: ``t`` [s], ``zc_acc`` [m/s^2], ``zc_iso`` [m/s^2], ``fdyn`` [N],
-    ``zcw`` [m], ``vcw`` [m/s], ``fcw`` [N], ``p_act`` [W].
+    Parameters
+    ----------
+    cfg : SweepConfig
+        Its vehicle, road and simulation settings are used; its grids are not.
+    kind : str
+        Model kind (:data:`suspsweep.models.MODEL_KINDS`).
+    params : dict, optional
+        Model parameters; left out ones take the passive values.
+    record : bool
+        Keep the time series: ``t`` [s], ``zc_acc`` [m/s^2], ``zc_iso`` [m/s^2], ``fdyn`` [N],
+        ``zcw`` [m], ``vcw`` [m/s], ``fcw`` [N], ``p_act`` [W].
+    road : Road, optional
+        A road already built from ``cfg`` (saves building it again).
+
+    Returns
+    -------
+    PointResult
+        ``params`` (resolved), ``metrics`` (as a results row), ``timeseries`` (or None).
+
+    Raises
+    ------
+    ModelError
+        An unknown kind or a parameter it does not take.
+    StepSizeError
+        ``simulation.dt`` outside RK4's stability region for this point.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> from suspsweep import load_config
+    >>> root = Path(__file__).resolve().parents[2]
+    >>> cfg = load_config(root / "configs" / "quick.yaml", ["simulation.duration=3", "simulation.t_settle=1"])
+    >>> res = simulate_one(cfg, "type2", {"fc_low": 0.8, "Dc_low": 0.4, "Dc_high": 0.1}, record=True)
+    >>> res.metrics["status"], len(res.timeseries), list(res.timeseries.columns[:3])
+    ('ok', 3000, ['t', 'zc_acc', 'zc_iso'])
     """
     vehicle = cfg.vehicle_obj
     params = resolve_params(vehicle, kind, params or {})

@@ -426,6 +426,30 @@ def run_sweep(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | No
         Replace an existing ``out`` (and discard old parts).
     progress : callable(done, total), optional
         Called after every finished chunk.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``point_id``, ``model``, the parameter columns, the metrics and ``status``; units in
+        ``docs/nomenclature.md``. The same numbers whatever ``jobs`` or the chunking.
+
+    Raises
+    ------
+    SweepError
+        An existing output without ``force``, parts left by another config, a step too large for
+        a point, another run writing the same output (each a one-line message).
+    suspsweep.storage.EnvironmentFailure
+        The disk filled up; the finished chunks are kept for ``resume``.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> from suspsweep import load_config
+    >>> root = Path(__file__).resolve().parents[2]
+    >>> cfg = load_config(root / "configs" / "quick.yaml", ["simulation.duration=3", "simulation.t_settle=1"])
+    >>> df = run_sweep(cfg, jobs=1)
+    >>> len(df), sorted(set(df["status"]))
+    (25, ['ok'])
     """
     return run_sweep_detailed(cfg, out=out, jobs=jobs, resume=resume, force=force, progress=progress).frame
 
