@@ -1,4 +1,5 @@
 """The command line: output, files written, exit codes."""
+import re
 import signal
 import subprocess
 import time
@@ -253,9 +254,13 @@ def test_interrupted_run_says_what_is_kept_and_how_to_resume(tmp_path, base_raw,
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err
     last = err.strip().splitlines()[-1]
-    kept = 2 * len(list(pdir.glob("chunk-*.parquet")))
-    assert last.startswith(f"suspsweep: {word}: {kept} of 40 points are kept in {pdir}; continue with: "), last
-    assert last.endswith(f"suspsweep run {p} --resume --out {out}")
+    m = re.match(rf"suspsweep: {word}: (\d+) of 40 points are kept in (.+); continue with: (.+)$", last)
+    assert m and m.group(2) == str(pdir), last
+    assert m.group(3) == f"suspsweep run {p} --resume --out {out}"
+    # the promise: the command it prints reuses exactly the points it says are kept
+    res = subprocess.run([SUSPSWEEP] + m.group(3).split()[1:], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert f"reused {m.group(1)};" in res.stdout and int(m.group(1)) >= 2
 
 
 def test_resume_with_a_changed_config_names_the_keys(tmp_path, base_raw):

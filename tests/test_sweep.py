@@ -227,7 +227,7 @@ def test_kill_and_resume_a_real_run(tmp_path, base_raw):
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.005)
     proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    proc.communicate()  # also closes its pipes
     assert not out.exists()
     kept = list(pdir.glob("chunk-*.parquet"))
     assert 3 <= len(kept) < 30

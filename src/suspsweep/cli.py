@@ -210,7 +210,7 @@ def run(
     quiet: bool = _quiet(),
 ) -> None:
     """Run every point of a sweep and write one results Parquet file."""
-    from .sweep import parts_dir, run_sweep_detailed, sweep_size
+    from .sweep import kept_points, parts_dir, run_sweep_detailed, sweep_size
 
     overrides = list(set_) + ([f"simulation.method={method.value}"] if method else [])
     try:
@@ -232,7 +232,7 @@ def run(
         except KeyboardInterrupt as exc:
             code = 143 if isinstance(exc, Terminated) else 130
             pdir = parts_dir(Path(target))
-            kept = progress.done if pdir.exists() else 0
+            kept = kept_points(pdir)
             typer.echo(f"suspsweep: {'terminated' if code == 143 else 'interrupted'}: {kept} of {size['total']} points "
                        f"are kept in {pdir}; continue with: {_resume_command(config, out, overrides)}", err=True)
             raise typer.Exit(code) from None

@@ -313,6 +313,13 @@ def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: pd.
     return frames
 
 
+def kept_points(pdir: Path) -> int:
+    """Points that a ``resume`` of ``pdir`` will reuse: those of the recorded chunks still there."""
+    if not pdir.is_dir():
+        return 0
+    return sum(len(r["point_ids"]) for r in _chunk_records(pdir).values() if (pdir / r["file"]).is_file())
+
+
 def _append_record(pdir: Path, record: dict) -> None:
     with open(pdir / CHUNK_LOG, "a", encoding="utf-8") as fh:
         fh.write(json.dumps(record) + "\n")
