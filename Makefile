@@ -10,6 +10,7 @@ export NUMBA_CACHE_DIR ?= $(CURDIR)/.venv/numba-cache
 REPORT ?= docs/reproduction.md
 REPORT_CONFIG ?= configs/paper_fig4.yaml
 CLOSED_LOOP_CONFIG ?= configs/table1_country_road.yaml
+SECOND_PAPER_CONFIG ?= configs/whitlock_semiactive.yaml
 
 # Everything `make run` writes is named after CONFIG (results/<name>...), and every step is a file
 # rule: a second `make run` redoes only what is older than its inputs (config, sources, install).
@@ -77,7 +78,8 @@ docs: $(STAMP)
 	$(BIN)/python -c "from suspsweep.nomenclature import markdown; print(markdown(), end='')" > docs/nomenclature.md
 
 report: $(STAMP)
-	$(BIN)/suspsweep report $(REPORT_CONFIG) --out $(REPORT) --closed-loop $(CLOSED_LOOP_CONFIG) --force
+	$(BIN)/suspsweep report $(REPORT_CONFIG) --out $(REPORT) --closed-loop $(CLOSED_LOOP_CONFIG) \
+		--second-paper $(SECOND_PAPER_CONFIG) --force
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build src/*.egg-info

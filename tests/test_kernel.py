@@ -13,7 +13,7 @@ LINEAR_POINTS = [
     ("type1", {"fc_low": 0.9, "Dc_low": 0.5, "Dc_high": 0.1}),
     ("type2", {"fc_low": 0.9, "Dc_low": 0.5, "Dc_high": 0.1}),
 ]
-RMS_KEYS = ("zc_acc_rms", "zc_iso_rms", "fdyn_rms", "zcw_rms")
+RMS_KEYS = ("zc_acc_rms", "zc_iso_rms", "fdyn_rms", "zcw_rms", "vc_rms", "vw_rms", "vcw_rms")
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +51,9 @@ def _amplitude(t, y, f):
 @pytest.mark.parametrize("kind, params", [("passive", {})] + LINEAR_POINTS)
 def test_sine_steady_state_matches_frequency_response(kind, params, make_config):
     """Sine road: simulated steady-state amplitudes equal |H(jw)| within 0.5 % from 0.5 to 20 Hz for
-    zc'', Fdyn and zcw; the Wk-weighted acceleration equals |H_acc| * Wk(f) within 0.5 %."""
+    zc'', Fdyn, zcw and the body and wheel positions and velocities (and the damper velocity), whose
+    rms metrics are the amplitude / sqrt 2 within 1 %; the Wk-weighted acceleration equals
+    |H_acc| * Wk(f) within 0.5 %."""
     v = Vehicle()
     amp = 0.005
     for f in (0.5, 1.0, 2.0, 5.0, 10.0, 20.0):
@@ -60,12 +62,14 @@ def test_sine_steady_state_matches_frequency_response(kind, params, make_config)
         dur = settle + periods / f
         cfg = make_config(road={"kind": "sine", "amplitude": amp, "frequency": f},
                           simulation={"dt": 0.0005, "duration": dur, "t_settle": settle})
-        ts = simulate_one(cfg, kind, params, record=True).timeseries
-        ts = ts[ts["t"] >= settle]
-        for col, out in (("zc_acc", "zc_acc"), ("fdyn", "fdyn"), ("zcw", "zcw")):
-            h = abs(linear.frequency_response(v, kind, params, [f], out)[0]) * amp
+        res = simulate_one(cfg, kind, params, record=True)
+        ts = res.timeseries[res.timeseries["t"] >= settle]
+        for col in ("zc_acc", "fdyn", "zcw", "zc", "vc", "zw", "vw", "vcw"):
+            h = abs(linear.frequency_response(v, kind, params, [f], col)[0]) * amp
             got = _amplitude(ts["t"].to_numpy(), ts[col].to_numpy(), f)
             assert got == pytest.approx(h, rel=0.005), (kind, f, col, got, h)
+            if col in ("zc", "vc", "zw", "vw", "vcw"):  # the metric over whole periods: amplitude / sqrt 2
+                assert res.metrics[f"{col}_rms"] == pytest.approx(h / math.sqrt(2), rel=0.01), (kind, f, col)
         h_iso = abs(linear.frequency_response(v, kind, params, [f], "zc_acc")[0]) * amp * iso2631.weighting_gain(f)
         got_iso = _amplitude(ts["t"].to_numpy(), ts["zc_iso"].to_numpy(), f)
         assert got_iso == pytest.approx(h_iso, rel=0.005), (kind, f, "zc_iso", got_iso, h_iso)
@@ -79,7 +83,7 @@ def _bare_run(vehicle, kind, params, road, n_settle=0, lanes=False):
     if lanes:
         kernel.simulate_linear_lanes(coef[None, :].copy(), veh, road.stages, road.dt, n_settle, sos, out)
     else:
-        kernel.simulate_point(law, coef, veh, road.stages, road.dt, n_settle, sos, out[0], np.zeros((0, 8)))
+        kernel.simulate_point(law, coef, veh, road.stages, road.dt, n_settle, sos, out[0], np.zeros((0, len(kernel.REC_CHANNELS))))
     return out[0]
 
 
@@ -166,3 +170,19 @@ def test_resistance_law_step_check_uses_the_clipped_coefficient():
     assert got["status"] == "ok" and got["zcw_rms"] < 0.05
     with pytest.raises(StepSizeError):
         check_step(v, "sa_resistance", {"Ba": ba}, 1e-3)
+
+
+@pytest.mark.parametrize("road, positions", [
+    ({"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": 1}, False),
+    ({"kind": "redfield_karnopp", "iso_class": "C", "speed_kmh": 64, "seed": 1}, False),
+    ({"kind": "iso8608", "iso_class": "C", "speed_kmh": 64, "seed": 1}, True),
+    ({"kind": "sine", "amplitude": 0.01, "frequency": 1.0}, True),
+])
+def test_positions_only_where_the_road_height_is_stationary(road, positions, make_config):
+    """A white road velocity (and white random slopes) make the road height a random walk: absolute
+    body and wheel positions have no stationary rms there (NaN); velocities always have one."""
+    cfg = make_config(road=road, simulation={"dt": 0.001, "duration": 20, "t_settle": 5})
+    for kind in ("standard", "sa_force"):
+        m = simulate_one(cfg, kind, {}).metrics
+        assert all(np.isfinite(m[k]) and m[k] > 0 for k in ("vc_rms", "vw_rms", "vcw_rms"))
+        assert np.isfinite(m["zc_rms"]) == positions and np.isfinite(m["zw_rms"]) == positions

@@ -191,3 +191,32 @@ def test_post_processors_check_the_schema_of_what_they_read(quick_results, tmp_p
     res = runner.invoke(app, ["plot", "timeseries", str(quick_results)])
     assert res.exit_code == 2 and "not a suspsweep time series" in res.output
     assert not list(tmp_path.glob("*.png"))
+
+
+def test_several_runs_overlaid_like_fig_s4(tmp_path, figures):
+    """`simulate --set Ba_ratio=0,1,2` writes one time series with a run column; `plot timeseries`
+    overlays the runs (body and wheel position and velocity), also from several files."""
+    ts = tmp_path / "runs.parquet"
+    res = runner.invoke(app, ["simulate", str(CONFIGS / "whitlock_semiactive.yaml"), "--model", "sa_force",
+                              "--set", "Ba_ratio=0,1,2", "--set", "simulation.duration=14", "--set", "simulation.t_settle=2",
+                              "--out", str(ts)])
+    assert res.exit_code == 0, res.output
+    assert res.output.count("Ba_ratio=") == 3
+    df = pd.read_parquet(ts)
+    assert list(dict.fromkeys(df["run"])) == ["Ba_ratio=0", "Ba_ratio=1", "Ba_ratio=2"]
+    assert {"zc", "vc", "zw", "vw", "zg"} <= set(df.columns)
+    assert [r["params"]["Ba_ratio"] for r in read_metadata(ts)["runs"]] == [0.0, 1.0, 2.0]
+    png = tmp_path / "s4.png"
+    assert runner.invoke(app, ["plot", "timeseries", str(ts), "--out", str(png)]).exit_code == 0
+    fig = figures[-1]
+    labels = [line.get_label() for line in fig.axes[0].get_lines()]
+    assert labels == ["Ba_ratio=0", "Ba_ratio=1", "Ba_ratio=2"]
+    assert "body position about its mean (cm)" == fig.axes[0].get_ylabel()  # random-slope road: no stationary height
+    one = tmp_path / "one.parquet"
+    assert runner.invoke(app, ["simulate", str(CONFIGS / "whitlock_semiactive.yaml"), "--model", "sa_force",
+                               "--set", "simulation.duration=14", "--set", "simulation.t_settle=2",
+                               "--out", str(one)]).exit_code == 0
+    res = runner.invoke(app, ["plot", "timeseries", str(one), str(ts), "--out", str(tmp_path / "two.png"),
+                              "--window", "5"])
+    assert res.exit_code == 0, res.output
+    assert len(figures[-1].axes[0].get_lines()) == 4

@@ -17,11 +17,14 @@ def test_make_report_on_quick_config(tmp_path):
     text = out.read_text()
     assert md.malformed_rows(text) == [] and len(md.tables_of(text)) >= 4
     assert text.startswith("<!-- suspsweep: {")
-    for heading in ("## Claims and numbers", "## Figures", "## Sensitivity to what the paper does not state"):
+    for heading in ("## Claims and numbers", "## Figures", "## Sensitivity to what the paper does not state",
+                    "## Second paper: force-controlled semi-active damping (Whitlock, Sect. S)"):
         assert heading in text
     assert "| Type 2 comfort-optimal `zc_iso_rms` vs standard | about -25% |" in text
     assert "asymmetric damper, d_tension/d_compression = 3 (RK4)" in text and "waviness w = 2.5 (RK4)" in text
-    for fig in ("carpet_type1.png", "fronts.png", "freqresp.png"):
+    assert "| Fig. S-4a: a smoother body velocity as Ba rises | monotone |" in text
+    assert "| Hence suspension travel attenuated as Ba rises |" in text
+    for fig in ("carpet_type1.png", "fronts.png", "freqresp.png", "whitlock_fig_s4.png"):
         assert (tmp_path / "figures" / fig).stat().st_size > 15_000
         assert f"figures/{fig}" in text
 

@@ -118,9 +118,10 @@ class Progress:
             typer.echo(f"{self.label}: {done}/{total} ({done / max(total, 1):.0%}){eta}", err=True)
 
 
-def _split_sets(sets: list[str]) -> tuple[list[str], dict[str, float]]:
-    """``--set`` items with a dot are config overrides, the others model parameters."""
-    overrides, params = [], {}
+def _split_sets(sets: list[str]) -> tuple[list[str], dict[str, float], tuple[str, list[float]] | None]:
+    """``--set`` items with a dot are config overrides, the others model parameters; one parameter
+    may take several comma-separated values (one run each)."""
+    overrides, params, sweep = [], {}, None
     for item in sets:
         if "=" not in item:
             _fail(f"--set {item!r}: expected KEY=VALUE")
@@ -129,10 +130,16 @@ def _split_sets(sets: list[str]) -> tuple[list[str], dict[str, float]]:
             overrides.append(item)
             continue
         try:
-            params[key.strip()] = float(value)
+            values = [float(v) for v in value.split(",")]
         except ValueError:
-            _fail(f"--set {key}: expected a number, got {value!r}")
-    return overrides, params
+            _fail(f"--set {key}: expected a number (or numbers separated by commas), got {value!r}")
+        if len(values) > 1:
+            if sweep is not None:
+                _fail(f"--set {key}: only one parameter may take several values ({sweep[0]} does already)")
+            sweep = (key.strip(), values)
+        else:
+            params[key.strip()] = values[0]
+    return overrides, params, sweep
 
 
 def _print_metrics(title: str, metrics: dict, params: dict) -> None:
@@ -168,22 +175,32 @@ def simulate(
     kind = model.value
     try:
         check_outputs([out, plot], force)
-        overrides, params = _split_sets(set_)
+        overrides, params, several = _split_sets(set_)
         cfg = load_config(config, overrides)
-        result = simulate_one(cfg, kind, params, record=out is not None or plot is not None)
+        from .simulate import build_road
+
+        road = build_road(cfg)
+        runs = [({}, None)] if several is None else [({several[0]: v}, f"{several[0]}={v:g}") for v in several[1]]
+        results = [(simulate_one(cfg, kind, {**params, **extra}, record=out is not None or plot is not None, road=road),
+                    label) for extra, label in runs]
     except BAD_INPUT as exc:
         _fail(str(exc))
-    _print_metrics(f"{kind} on {cfg.road.kind} road, {cfg.simulation.duration:g} s (after {cfg.simulation.t_settle:g} s settling):",
-                   result.metrics, result.params)
+    where = f"{kind} on {cfg.road.kind} road, {cfg.simulation.duration:g} s (after {cfg.simulation.t_settle:g} s settling)"
+    for result, label in results:
+        _print_metrics(f"{where}{', ' + label if label else ''}:", result.metrics, result.params)
     if out is not None:
         from .simulate import write_timeseries
 
-        write_timeseries(cfg, result, out)
+        write_timeseries(cfg, results, out)
         typer.echo(f"time series: {out}")
     if plot is not None:
         from .plots import plot_timeseries
+        from .simulate import stacked_timeseries
 
-        plot_timeseries(result.timeseries, plot, title=f"{kind}: " + ", ".join(f"{k}={v:g}" for k, v in result.params.items()))
+        title = f"{kind}: " + ", ".join(f"{k}={v:g}" for k, v in results[0][0].params.items()
+                                        if several is None or k != several[0])
+        plot_timeseries(stacked_timeseries(results), plot, title=title,
+                        layout="motion" if several is not None else "ride")
         typer.echo(f"plot: {plot}")
 
 
@@ -421,25 +438,46 @@ def plot_freqresp_cmd(
     typer.echo(f"plot: {path}")
 
 
+class Layout(str, Enum):
+    ride = "ride"
+    motion = "motion"
+
+
 @plot_app.command("timeseries")
 def plot_timeseries_cmd(
-    timeseries: Path = typer.Argument(..., help="Time-series Parquet from `suspsweep simulate --out`."),
+    timeseries: list[Path] = typer.Argument(..., help="Time-series Parquet files from `suspsweep simulate --out`."),
     window: float = typer.Option(10.0, "--window", help="Show the last WINDOW seconds."),
+    layout: Optional[Layout] = typer.Option(None, "--layout", help="ride: zc'', Fdyn, zcw; motion: body and wheel "
+                                            "position and velocity (second paper, Fig. S-4). Default: motion for "
+                                            "several runs."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file."),
     force: bool = _force(),
 ) -> None:
-    """zc'' (raw and Wk), Fdyn and zcw over time of a simulated point."""
+    """A simulated point over time; several runs (one file with runs, or several files) overlaid."""
+    import pandas as pd
+
     from .plots import plot_timeseries
     from .postprocess import load_timeseries
 
-    target = out or _default_png(timeseries, "plot")
+    target = out or _default_png(timeseries[0], "plot")
+    frames = []
     try:
         check_output(target, force)
-        ts, meta = load_timeseries(timeseries)
+        for path in timeseries:
+            ts, meta = load_timeseries(path)
+            if "run" not in ts.columns:
+                ts = ts.assign(run=path.stem if len(timeseries) > 1 else "")
+            elif len(timeseries) > 1:
+                ts = ts.assign(run=path.stem + ": " + ts["run"].astype(str))
+            frames.append(ts)
     except BAD_INPUT as exc:
         _fail(str(exc))
-    title = f"{meta.get('model', '')}: " + ", ".join(f"{k}={v:g}" for k, v in meta.get("params", {}).items())
-    path = plot_timeseries(ts, target, title=title, window=window)
+    ts = pd.concat(frames, ignore_index=True)
+    several = ts["run"].nunique() > 1
+    title = f"{meta.get('model', '')}: " + ", ".join(f"{k}={v:g}" for k, v in meta.get("params", {}).items()
+                                                     if not several or k not in str(ts["run"].iloc[0]))
+    path = plot_timeseries(ts, target, title=title, window=window,
+                           layout=(layout.value if layout else ("motion" if several else "ride")))
     typer.echo(f"plot: {path}")
 
 
@@ -451,6 +489,8 @@ def report(
     jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Worker processes for the sweep."),
     no_sensitivity: bool = _flag("--no-sensitivity", "Skip the sensitivity study."),
     closed_loop: Optional[Path] = typer.Option(None, "--closed-loop", help="Closed-loop config for the Table 1 section."),
+    second_paper: Optional[Path] = typer.Option(None, "--second-paper", help="Semi-active config for the second paper's "
+                                                "section (e.g. configs/whitlock_semiactive.yaml)."),
     force: bool = _force(),
     quiet: bool = _quiet(),
 ) -> None:
@@ -461,9 +501,10 @@ def report(
         check_output(out, force)
         cfg = load_config(config)
         cl_cfg = load_config(closed_loop) if closed_loop is not None else None
+        sp_cfg = load_config(second_paper) if second_paper is not None else None
         t0 = time.monotonic()
         path = build_report(cfg, out, figures or out.parent / "figures", jobs=jobs, sensitivity=not no_sensitivity,
-                            closed_loop=cl_cfg,
+                            closed_loop=cl_cfg, second_paper=sp_cfg,
                             progress=lambda msg: _say(f"report: {msg} ({time.monotonic() - t0:.0f} s)", quiet))
     except BAD_INPUT as exc:
         _fail(str(exc))

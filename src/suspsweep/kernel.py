@@ -26,13 +26,14 @@ for _opt in ("-runtime-memory-check-threshold=4096", "-memory-check-merge-thresh
 
 # indices into the metrics row written by the kernel
 M_ACC_MS, M_ISO_MS, M_ACC_MAX, M_FDYN_MS, M_FDYN_MIN, M_ZCW_MS, M_ZCW_MIN, M_ZCW_MAX, \
-    M_PPLUS_SUM, M_FA_MS, M_FA_MAX, M_STATUS, M_SAMPLES = range(13)
-N_METRICS = 13
+    M_PPLUS_SUM, M_FA_MS, M_FA_MAX, M_STATUS, M_SAMPLES, \
+    M_ZC_MS, M_VC_MS, M_ZW_MS, M_VW_MS, M_VCW_MS = range(18)
+N_METRICS = 18
 STATUS_OK, STATUS_UNSTABLE, STATUS_DIVERGED = 0, 1, 2
 STATUS_NAMES = ("ok", "unstable", "diverged")
 
 # time-series channels written when a record array is given
-REC_CHANNELS = ("t", "zc_acc", "zc_iso", "fdyn", "zcw", "vcw", "fcw", "p_act")
+REC_CHANNELS = ("t", "zc_acc", "zc_iso", "fdyn", "zcw", "vcw", "fcw", "p_act", "zc", "vc", "zw", "vw", "zg")
 DIVERGED_BOUND = 1.0e3  # [m], [m/s]: no quarter car state reaches this and stays physical
 
 
@@ -136,18 +137,19 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
     veh : float64[14]
         Vehicle vector (:func:`suspsweep.models.vehicle_vector`): ``mc`` [kg], ``mw`` [kg], ``cw``
         [N/m], ``dw`` [N s/m], ``T`` [s], ..., damper asymmetry ``s - 1`` in tension and compression.
-    road : float64[n, 3]
-        ``zg'`` [m/s] at ``t_k``, ``t_k + dt/2``, ``t_k + dt``.
+    road : float64[n, 4]
+        ``zg'`` [m/s] at ``t_k``, ``t_k + dt/2``, ``t_k + dt``; ``zg`` [m] at ``t_k``.
     dt : float
         Step [s].
     n_settle : int
         Steps skipped before metrics accumulate.
     sos : float64[ns, 6]
         Wk digital biquads.
-    metrics : float64[13]
-        Output: mean squares, extrema, power sum, status, sample count.
-    rec : float64[m, 8]
-        Time series output when ``m == n``; pass a ``(0, 8)`` array to keep none.
+    metrics : float64[18]
+        Output: mean squares, extrema, power sum, status, sample count, then the mean squares of
+        body and wheel position and velocity and of the damper velocity.
+    rec : float64[m, 13]
+        Time series output when ``m == n``; pass a ``(0, 13)`` array to keep none.
     """
     if veh.shape[0] < N_VEHICLE:  # numba does not check bounds: refuse a short vector
         raise ValueError("veh must be models.vehicle_vector(vehicle)")
@@ -165,6 +167,7 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
     h6 = dt / 6.0
     zcw = vc = zwg = vw = zl = 0.0
     acc_ms = iso_ms = fdyn_ms = zcw_ms = fa_ms = p_sum = 0.0
+    zc_ms = vc_ms = zw_ms = vw_ms = vcw_ms = 0.0
     acc_max = fa_max = 0.0
     fdyn_min = zcw_min = np.inf
     zcw_max = -np.inf
@@ -186,7 +189,14 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
         else:
             p_act = -fd * d0
             fa = fd - bp * d0
+        zw_abs = zwg + road[k, 3]
+        zc_abs = zcw + zw_abs
         if record:
+            rec[k, 8] = zc_abs
+            rec[k, 9] = vc
+            rec[k, 10] = zw_abs
+            rec[k, 11] = vw
+            rec[k, 12] = road[k, 3]
             rec[k, 0] = k * dt
             rec[k, 1] = d1
             rec[k, 2] = iso
@@ -201,6 +211,11 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
             fdyn_ms += fdyn * fdyn
             zcw_ms += zcw * zcw
             fa_ms += fa * fa
+            zc_ms += zc_abs * zc_abs
+            vc_ms += vc * vc
+            zw_ms += zw_abs * zw_abs
+            vw_ms += vw * vw
+            vcw_ms += d0 * d0
             if p_act > 0.0:
                 p_sum += p_act
             if abs(d1) > acc_max:
@@ -243,6 +258,11 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
     metrics[M_FA_MAX] = fa_max
     metrics[M_STATUS] = status
     metrics[M_SAMPLES] = n - n_settle
+    metrics[M_ZC_MS] = zc_ms / m
+    metrics[M_VC_MS] = vc_ms / m
+    metrics[M_ZW_MS] = zw_ms / m
+    metrics[M_VW_MS] = vw_ms / m
+    metrics[M_VCW_MS] = vcw_ms / m
 
 
 @njit(cache=True, error_model="numpy")
@@ -261,7 +281,7 @@ def simulate_batch(laws, coefs, veh, road, dt, n_settle, sos, out):
     out : float64[p, 13]
         Metrics per point (written in place).
     """
-    rec = np.zeros((0, 8))
+    rec = np.zeros((0, len(REC_CHANNELS)))
     for i in range(laws.shape[0]):
         if out[i, M_STATUS] == STATUS_UNSTABLE:
             continue
@@ -285,8 +305,8 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
         [N/m, N s/m] (:func:`suspsweep.models.kernel_coefficients`).
     veh : float64[14]
         Vehicle vector (:func:`suspsweep.models.vehicle_vector`).
-    road : float64[n, 3]
-        ``zg'`` [m/s] at the three RK4 stage times of every step.
+    road : float64[n, 4]
+        ``zg'`` [m/s] at the three RK4 stage times of every step, ``zg`` [m] at ``t_k``.
     dt : float
         Step [s].
     n_settle : int
@@ -333,6 +353,11 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
     fdyn_ms = np.zeros(p)
     zcw_ms = np.zeros(p)
     p_sum = np.zeros(p)
+    zc_ms = np.zeros(p)
+    vc_ms = np.zeros(p)
+    zw_ms = np.zeros(p)
+    vw_ms = np.zeros(p)
+    vcw_ms = np.zeros(p)
     acc_max = np.zeros(p)
     fdyn_min = np.full(p, np.inf)
     zcw_min = np.full(p, np.inf)
@@ -346,6 +371,7 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
         u0 = road[k, 0]
         um = road[k, 1]
         u1 = road[k, 2]
+        zg = road[k, 3]
         sample = 1.0 if k >= n_settle else 0.0
         off = 0.0 if k >= n_settle else np.inf
         for j in range(p):
@@ -376,6 +402,13 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
             fdyn_ms[j] += sample * (fdyn * fdyn)
             zcw_ms[j] += sample * (x0 * x0)
             p_sum[j] += sample * max(p_act, 0.0)
+            zw_abs = x2 + zg
+            zc_abs = x0 + zw_abs
+            zc_ms[j] += sample * (zc_abs * zc_abs)
+            vc_ms[j] += sample * (x1 * x1)
+            zw_ms[j] += sample * (zw_abs * zw_abs)
+            vw_ms[j] += sample * (x3 * x3)
+            vcw_ms[j] += sample * (d0 * d0)
             acc_max[j] = max(acc_max[j], sample * abs(d1))
             fdyn_min[j] = min(fdyn_min[j], fdyn + off)
             zcw_min[j] = min(zcw_min[j], x0 + off)
@@ -412,3 +445,8 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
         out[j, M_FA_MAX] = 0.0
         out[j, M_STATUS] = STATUS_OK if bad[j] < DIVERGED_BOUND else STATUS_DIVERGED
         out[j, M_SAMPLES] = n - n_settle
+        out[j, M_ZC_MS] = zc_ms[j] / m
+        out[j, M_VC_MS] = vc_ms[j] / m
+        out[j, M_ZW_MS] = zw_ms[j] / m
+        out[j, M_VW_MS] = vw_ms[j] / m
+        out[j, M_VCW_MS] = vcw_ms[j] / m

@@ -25,6 +25,11 @@ from .models import LinearGains, linear_gains, damper_extremes, LINEAR_KINDS, Mo
 from .vehicle import Vehicle
 
 OUTPUTS = ("zc_acc", "fdyn", "zcw")
+#: further outputs of :func:`frequency_response`: (state weights on [zcw, vc, zwg, vw], feed-through
+#: of zg): absolute positions include the road height itself
+MOTION_OUTPUTS = {"zc": ((1.0, 0.0, 1.0, 0.0), 1.0), "zw": ((0.0, 0.0, 1.0, 0.0), 1.0),
+                  "vc": ((0.0, 1.0, 0.0, 0.0), 0.0), "vw": ((0.0, 0.0, 0.0, 1.0), 0.0),
+                  "vcw": ((0.0, 1.0, 0.0, -1.0), 0.0)}
 
 
 @dataclass(frozen=True)
@@ -163,6 +168,18 @@ def _augmented_with_weighting(ss: StateSpace) -> tuple[np.ndarray, np.ndarray, n
     return A, B, C
 
 
+#: the rms values of the exact path, in the row order of :func:`_rms_outputs`
+RMS_KEYS = ("zc_acc_rms", "zc_iso_rms", "fdyn_rms", "zcw_rms", "vc_rms", "vw_rms", "vcw_rms")
+
+
+def _rms_outputs(ss: StateSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Quarter car + Wk with output rows for :data:`RMS_KEYS` (velocities: vc, vw, vc - vw)."""
+    A, B, C = _augmented_with_weighting(ss)
+    vel = np.zeros((3, A.shape[0]))
+    vel[0, 1], vel[1, 3], vel[2, 1], vel[2, 3] = 1.0, 1.0, 1.0, -1.0
+    return A, B, np.vstack([C, vel])
+
+
 def stationary_rms(vehicle: Vehicle, kind: str, params: dict | None, q: float) -> dict[str, float]:
     """Exact stationary rms on a white road velocity of two-sided intensity ``q`` [m^2/s].
 
@@ -179,8 +196,9 @@ def stationary_rms(vehicle: Vehicle, kind: str, params: dict | None, q: float) -
     Returns
     -------
     dict
-        ``zc_acc_rms`` [m/s^2], ``zc_iso_rms`` [m/s^2], ``fdyn_rms`` [N], ``zcw_rms`` [m];
-        all NaN when the model is unstable.
+        ``zc_acc_rms`` [m/s^2], ``zc_iso_rms`` [m/s^2], ``fdyn_rms`` [N], ``zcw_rms`` [m],
+        ``vc_rms``, ``vw_rms``, ``vcw_rms`` [m/s] (body, wheel and damper velocity); all NaN
+        when the model is unstable.
 
     Examples
     --------
@@ -192,13 +210,12 @@ def stationary_rms(vehicle: Vehicle, kind: str, params: dict | None, q: float) -
     (876, 0.841)
     """
     ss = state_space(vehicle, kind, params)
-    keys = ("zc_acc_rms", "zc_iso_rms", "fdyn_rms", "zcw_rms")
     if not is_stable(ss):
-        return dict.fromkeys(keys, math.nan)
-    A, B, C = _augmented_with_weighting(ss)
+        return dict.fromkeys(RMS_KEYS, math.nan)
+    A, B, C = _rms_outputs(ss)
     P = linalg.solve_continuous_lyapunov(A, -q * (B @ B.T))
     var = np.einsum("ij,jk,ik->i", C, P, C)
-    return {k: float(math.sqrt(max(v, 0.0))) for k, v in zip(keys, var)}
+    return {k: float(math.sqrt(max(v, 0.0))) for k, v in zip(RMS_KEYS, var)}
 
 
 def rms_relative_std(vehicle: Vehicle, kind: str, params: dict | None, q: float,
@@ -211,15 +228,14 @@ def rms_relative_std(vehicle: Vehicle, kind: str, params: dict | None, q: float,
     length justifies when RK4 is compared with the exact values.
     """
     ss = state_space(vehicle, kind, params)
-    A, B, C = _augmented_with_weighting(ss)
+    A, B, C = _rms_outputs(ss)
     f = np.linspace(0.0, f_max, 40001)
     n = A.shape[0]
     h = np.array([(C @ np.linalg.solve(2j * math.pi * fk * np.eye(n) - A, B))[:, 0] for fk in f])
     S = q * np.abs(h) ** 2                          # two-sided PSD per Hz, f >= 0 half
     var = 2.0 * integrate.trapezoid(S, f, axis=0)
     var_of_ms = 2.0 / duration * 2.0 * integrate.trapezoid(S ** 2, f, axis=0)
-    keys = ("zc_acc_rms", "zc_iso_rms", "fdyn_rms", "zcw_rms")
-    return {k: float(0.5 * math.sqrt(vm) / v) for k, v, vm in zip(keys, var, var_of_ms)}
+    return {k: float(0.5 * math.sqrt(vm) / v) for k, v, vm in zip(RMS_KEYS, var, var_of_ms)}
 
 
 # --- frequency responses ---------------------------------------------------------------------
@@ -228,8 +244,10 @@ def frequency_response(vehicle: Vehicle, kind: str, params: dict | None, freq_hz
                        output: str = "zc_acc") -> np.ndarray:
     """Complex frequency response from road height ``zg`` to ``output`` at ``freq_hz`` [Hz].
 
-    ``output``: ``"zc_acc"`` [(m/s^2)/m], ``"fdyn"`` [N/m], ``"zcw"`` [m/m]. The state space is
-    driven by ``zg'``, so ``H_zg = s H_zg'``.
+    ``output``: ``"zc_acc"`` [(m/s^2)/m], ``"fdyn"`` [N/m], ``"zcw"`` [m/m]; body and wheel
+    position ``"zc"``, ``"zw"`` [m/m] and velocity ``"vc"``, ``"vw"``, damper velocity ``"vcw"``
+    [(m/s)/m]. The state space is driven by ``zg'``, so ``H_zg = s H_zg' (+ 1 for the absolute
+    positions, which contain ``zg`` itself)``.
 
     Parameters
     ----------
@@ -251,16 +269,21 @@ def frequency_response(vehicle: Vehicle, kind: str, params: dict | None, freq_hz
     >>> np.abs(frequency_response(Vehicle(), "passive", {}, [1.0, 10.0], "fdyn")).round(-3)
     array([ 61000., 730000.])
     """
-    if output not in OUTPUTS:
-        raise SuspsweepError(f"unknown output {output!r}; known: {', '.join(OUTPUTS)}")
+    if output not in OUTPUTS and output not in MOTION_OUTPUTS:
+        raise SuspsweepError(f"unknown output {output!r}; known: {', '.join(OUTPUTS + tuple(MOTION_OUTPUTS))}")
     ss = state_space(vehicle, kind, params)
-    c = ss.C[OUTPUTS.index(output)]
     n = ss.A.shape[0]
+    if output in OUTPUTS:
+        c, feed = ss.C[OUTPUTS.index(output)], 0.0
+    else:
+        weights, feed = MOTION_OUTPUTS[output]
+        c = np.zeros(n)
+        c[:4] = weights
     f = np.atleast_1d(np.asarray(freq_hz, dtype=float))
     out = np.empty(f.size, dtype=complex)
     for i, fk in enumerate(f):
         s = 2j * math.pi * fk
-        out[i] = s * (c @ np.linalg.solve(s * np.eye(n) - ss.A, ss.B[:, 0]))
+        out[i] = s * (c @ np.linalg.solve(s * np.eye(n) - ss.A, ss.B[:, 0])) + feed
     return out
 
 

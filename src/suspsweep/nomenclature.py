@@ -20,6 +20,11 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "zcw_min": ("m", "smallest suspension deflection (compression)"),
     "zcw_max": ("m", "largest suspension deflection (rebound)"),
     "p_plus": ("W", "mean positive actuator power"),
+    "zc_rms": ("m", "rms body (sprung mass) position; NaN where the road height is not stationary"),
+    "vc_rms": ("m/s", "rms body velocity"),
+    "zw_rms": ("m", "rms wheel (unsprung mass) position; NaN where the road height is not stationary"),
+    "vw_rms": ("m/s", "rms wheel velocity"),
+    "vcw_rms": ("m/s", "rms damper (relative) velocity"),
     "fa_rms": ("N", "rms actuator (controlled) damper force"),
     "fa_max": ("N", "largest |actuator damper force|"),
     "safety_ok": ("", "fdyn_rms <= static tire load / 3"),
@@ -36,6 +41,11 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "vcw": ("m/s", "suspension deflection velocity"),
     "fcw": ("N", "suspension force on the chassis"),
     "p_act": ("W", "actuator power"),
+    "zc": ("m", "body position"),
+    "vc": ("m/s", "body velocity"),
+    "zw": ("m", "wheel position"),
+    "vw": ("m/s", "wheel velocity"),
+    "zg": ("m", "road height"),
 }
 
 

@@ -14,18 +14,52 @@ from .models import REGISTRY, style  # noqa: E402
 from .models import label as label_of  # noqa: E402  ("label" names legend entries below)
 
 
-def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window: float | None = 10.0) -> Path:
-    """``zc''`` (raw and Wk-weighted), ``Fdyn`` and ``zcw`` over time; the last ``window`` [s] only."""
+def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window: float | None = 10.0,
+                    layout: str = "ride") -> Path:
+    """A time series over the last ``window`` [s]; runs (a ``run`` column) overlaid.
+
+    ``layout="ride"``: ``zc''`` (raw and Wk-weighted), ``Fdyn``, ``zcw``. ``layout="motion"``
+    (the second paper's Fig. S-4): body and wheel position [cm] and velocity [m/s], each run a line,
+    with the road height where it is stationary. Positions on a road whose height is a random walk
+    are drawn about their mean over the window (the figure's view), and the axis says so.
+    """
+    runs = list(dict.fromkeys(ts["run"])) if "run" in ts.columns else [""]
+    groups = [(r, ts[ts["run"] == r] if "run" in ts.columns else ts) for r in runs]
     if window is not None and len(ts):
-        ts = ts[ts["t"] >= ts["t"].iloc[-1] - window]
+        groups = [(r, g[g["t"] >= g["t"].iloc[-1] - window]) for r, g in groups]
+    if layout == "motion":
+        fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+        panels = (("zc", "body position", 100.0, "cm"), ("zw", "wheel position", 100.0, "cm"),
+                  ("vc", "body velocity", 1.0, "m/s"), ("vw", "wheel velocity", 1.0, "m/s"))
+        for ax, (col, name, scale, unit) in zip(axes.T.flat, panels):
+            about_mean = False
+            for i, (run, g) in enumerate(groups):
+                y = g[col].to_numpy() * scale
+                if col in ("zc", "zw") and g["zg"].isna().all():
+                    y, about_mean = y - y.mean(), True
+                ax.plot(g["t"], y, lw=0.9, color=f"C{i}", label=run or None)
+            if col in ("zc", "zw") and not groups[0][1]["zg"].isna().all():
+                g = groups[0][1]
+                ax.plot(g["t"], 100.0 * g["zg"], lw=0.7, color="0.6", ls=":", label="road height")
+            ax.set_ylabel(f"{name}{' about its mean' if about_mean else ''} ({unit})")
+            ax.grid(alpha=0.3)
+        for ax in axes[1]:
+            ax.set_xlabel("time (s)")
+        handles, labels = axes[0, 0].get_legend_handles_labels()
+        if labels:
+            fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=8, frameon=False)
+        fig.suptitle(title or "body and wheel motion")
+        return _save(fig, path, rect=(0, 0.05 if labels else 0, 1, 1))
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
-    axes[0].plot(ts["t"], ts["zc_acc"], lw=0.7, label="$\\ddot z_c$")
-    axes[0].plot(ts["t"], ts["zc_iso"], lw=0.7, label="$\\ddot z_{c,iso}$ (ISO 2631-1 Wk)")
+    for i, (run, g) in enumerate(groups):
+        suffix = f" ({run})" if run else ""
+        axes[0].plot(g["t"], g["zc_acc"], lw=0.7, color=f"C{2 * i}", label="$\\ddot z_c$" + suffix)
+        axes[0].plot(g["t"], g["zc_iso"], lw=0.7, color=f"C{2 * i + 1}", label="$\\ddot z_{c,iso}$ (ISO 2631-1 Wk)" + suffix)
+        axes[1].plot(g["t"], g["fdyn"], lw=0.7, color=f"C{i}", label=run or None)
+        axes[2].plot(g["t"], 100 * g["zcw"], lw=0.7, color=f"C{i}" if run else "C3", label=run or None)
     axes[0].set_ylabel("chassis acc. (m/s²)")
     axes[0].legend(loc="upper right", fontsize=8)
-    axes[1].plot(ts["t"], ts["fdyn"], lw=0.7, color="C2")
     axes[1].set_ylabel("$F_{dyn}$ (N)")
-    axes[2].plot(ts["t"], 100 * ts["zcw"], lw=0.7, color="C3")
     axes[2].set_ylabel("$z_{cw}$ (cm)")
     axes[2].set_xlabel("time (s)")
     for ax in axes:

@@ -63,7 +63,8 @@ def _pct(v: float) -> str:
 
 
 def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: int | None = None,
-                 sensitivity: bool = True, closed_loop: SweepConfig | None = None, progress=None) -> Path:
+                 sensitivity: bool = True, closed_loop: SweepConfig | None = None, progress=None,
+                 second_paper: SweepConfig | None = None) -> Path:
     """Write the Markdown report to ``out`` and its figures into ``figures``; returns ``out``.
 
     ``progress(message)`` is called at the start of every stage.
@@ -168,6 +169,9 @@ def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: i
     if closed_loop is not None:
         say(f"closed loop of {Path(closed_loop.source).name}")
         L += _closed_loop(closed_loop, figures, rel)
+    if second_paper is not None:
+        say(f"second paper, {Path(second_paper.source).name}")
+        L += _second_paper(second_paper, figures, rel)
     import json
 
     from .storage import write_text_atomic
@@ -354,4 +358,133 @@ def _closed_loop(cl_cfg: SweepConfig, figures: Path, rel) -> list[str]:
         L.append(f"| {label} | {ben('type2', 'zc_iso_rms'):+.1%} | {ben('type2', 'fdyn_rms'):+.1%} | "
                  f"{t.loc['type2', 'inside_band']:.0%} | {ben('standard', 'zc_iso_rms'):+.1%} | {t.loc['standard', 'inside_band']:.0%} |")
     L.append("")
+    return L
+
+
+# --- the second paper (Whitlock, force-controlled semi-active damping, Sect. S) --------------------
+
+def _zero_crossing_rate(x, dt: float) -> float:
+    """Mean frequency [Hz] of a signal by its zero crossings (about its mean)."""
+    import numpy as np
+
+    y = np.asarray(x) - np.mean(x)
+    return float(np.count_nonzero(np.diff(np.signbit(y)))) / (2.0 * len(y) * dt)
+
+
+def second_paper_study(cfg: SweepConfig, ratios=(0.0, 1.0, 2.0, 3.0, 4.0), window: float = 10.0) -> pd.DataFrame:
+    """The second paper's Sect. S quantities for ``sa_force`` at ``Ba/Bp`` in ``ratios`` on the
+    config's road: whole-run rms of body and wheel velocity, travel and damper velocity, the
+    largest actuator force ``Ba V1``, and over the last ``window`` [s] (the paper's 10 s figures)
+    the peak-to-peak body and wheel positions, their rms about the window mean, how closely the
+    wheel follows the road and the mean frequencies of wheel and body motion."""
+    import numpy as np
+
+    from .simulate import build_road, simulate_one
+
+    road = build_road(cfg)
+    rows = []
+    for r in ratios:
+        res = simulate_one(cfg, "sa_force", {"Ba_ratio": r}, record=True, road=road)
+        ts = res.timeseries
+        w = ts[ts["t"] >= ts["t"].iloc[-1] - window]
+        m = res.metrics
+        zc, zw, zg = (w[c].to_numpy() for c in ("zc", "zw", "zg"))
+        zg_known = np.isfinite(zg).all()
+        rows.append({
+            "Ba_ratio": r, "vc_rms": m["vc_rms"], "vw_rms": m["vw_rms"], "zcw_rms": m["zcw_rms"],
+            "vcw_rms": m["vcw_rms"], "zc_acc_rms": m["zc_acc_rms"], "fa_max": m["fa_max"],
+            "zc_p2p": float(np.ptp(zc)), "zw_p2p": float(np.ptp(zw)),
+            "zc_rms_window": float(np.std(zc)), "zw_rms_window": float(np.std(zw)),
+            "vc_p2p": float(np.ptp(w["vc"])), "vw_p2p": float(np.ptp(w["vw"])),
+            "wheel_off_road_rms": float(np.std(zw - zg)) if zg_known else float(np.std(w["zw"] - w["zw"].mean())) * np.nan,
+            "f_body": _zero_crossing_rate(w["vc"], road.dt), "f_wheel": _zero_crossing_rate(w["vw"], road.dt),
+            "_record": w,
+        })
+    return pd.DataFrame(rows)
+
+
+def _monotone_down(v) -> bool:
+    import numpy as np
+
+    return bool(np.all(np.diff(np.asarray(v, dtype=float)) < 0))
+
+
+def _second_paper(cfg: SweepConfig, figures: Path, rel) -> list[str]:
+    """Each claim of the second paper's Sect. S next to this tool's numbers, with a verdict."""
+    import numpy as np
+
+    from .plots import plot_timeseries
+
+    t = second_paper_study(cfg)
+    rec = pd.concat([row["_record"].assign(run=f"Ba = {row['Ba_ratio']:g} Bp") for _, row in t.iterrows()],
+                    ignore_index=True)
+    fig = plot_timeseries(rec, figures / "whitlock_fig_s4.png", layout="motion",
+                          title="Force-controlled semi-active damping, Ba = 0..4 Bp (cf. second paper, Fig. S-4)")
+    r = cfg.road
+    roughness = f"ISO 8608 class {r.iso_class}" if getattr(r, "iso_class", None) else f"Gd(n0) = {getattr(r, 'gd_n0', float('nan')):g} m^3"
+    L = ["## Second paper: force-controlled semi-active damping (Whitlock, Sect. S)", "",
+         f"`{Path(cfg.source).name}`: the paper's car (its Table 1), the force-controlled law `sa_force` (eq. 5) at "
+         f"`Ba/Bp` = 0..4 on a {r.kind.replace('_', '-')} road at {getattr(r, 'speed_kmh', float('nan')):g} km/h, "
+         f"RK4 over {cfg.simulation.duration - cfg.simulation.t_settle:g} s after settling. The paper gives no "
+         f"roughness: {roughness} is assumed (its effect is tabled below). The road height of random slopes is a "
+         "random walk, so absolute positions have no stationary rms: like the paper's figures, positions are "
+         "taken over the last 10 s (peak-to-peak and rms about that window's mean); velocities, travel and "
+         "damper velocity are rms over the whole run.", "",
+         "| Ba/Bp | rms vc (m/s) | rms vw (m/s) | rms zcw (mm) | rms vcw (m/s) | p-p zc, 10 s (cm) | p-p zw, 10 s (cm) | "
+         "rms zc about mean, 10 s (cm) | rms zc'' (m/s²) | max Ba V1 (N) |",
+         "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for _, row in t.iterrows():
+        L.append(f"| {row['Ba_ratio']:g} | {row['vc_rms']:.4f} | {row['vw_rms']:.4f} | {1000 * row['zcw_rms']:.2f} | "
+                 f"{row['vcw_rms']:.4f} | {100 * row['zc_p2p']:.2f} | {100 * row['zw_p2p']:.2f} | "
+                 f"{100 * row['zc_rms_window']:.2f} | {row['zc_acc_rms']:.3f} | {row['fa_max']:.0f} |")
+    vc, vw, zcw, vcw = (t[c].to_numpy() for c in ("vc_rms", "vw_rms", "zcw_rms", "vcw_rms"))
+    gains = -np.diff(vc) / vc[0]
+    vw_change = float(np.max(np.abs(vw / vw[0] - 1)))
+    zw_change = float(np.max(np.abs(t["zw_p2p"].to_numpy() / t["zw_p2p"].iloc[0] - 1)))
+    f_ratio = float(t["f_wheel"].iloc[0] / t["f_body"].iloc[0])
+    zc_drop = 1 - t["zc_rms_window"].iloc[1] / t["zc_rms_window"].iloc[0]
+    verdict = lambda ok: "holds" if ok else "does not hold"
+    best_zcw = t.loc[t["zcw_rms"].idxmin(), "Ba_ratio"]
+    best_vcw = t.loc[t["vcw_rms"].idxmin(), "Ba_ratio"]
+    fa4 = float(t.loc[t["Ba_ratio"] == 4.0, "fa_max"].iloc[0]) if (t["Ba_ratio"] == 4.0).any() else float("nan")
+    L += ["", "| claim (second paper) | paper | suspsweep | verdict |", "|---|---|---|---|",
+          f"| Fig. S-2: the wheel moves at about ten times the body's frequency | about 10x | {f_ratio:.1f}x (zero crossings of vw and vc, Ba = 0) | "
+          f"{verdict(5 <= f_ratio <= 20)} (within a factor 2) |",
+          f"| Fig. S-3: Ba = Bp attenuates the body's heave, little effect on the wheel | qualitative | body rms about the window mean "
+          f"{-zc_drop:+.1%}, wheel rms vw {vw[1] / vw[0] - 1:+.1%} | {verdict(zc_drop > 0.05 and abs(vw[1] / vw[0] - 1) < 0.05)} |",
+          f"| Fig. S-4a: a smoother body velocity as Ba rises | monotone | rms vc {', '.join(f'{v:.3f}' for v in vc)} m/s | "
+          f"{verdict(_monotone_down(vc))} |",
+          f"| Fig. S-4a: the largest gain from 0 to 1 Bp, little from 3 to 4 Bp | qualitative | rms vc steps {', '.join(f'{-g:+.1%}' for g in gains)} | "
+          f"{verdict(gains[0] == gains.max() and gains[-1] == gains.min())} |",
+          f"| Fig. S-4b: the wheel virtually unchanged | qualitative | rms vw within {vw_change:.1%} over the run (p-p of zw in "
+          f"the 10 s window within {zw_change:.1%}) | {verdict(vw_change < 0.05)} |",
+          f"| Hence suspension travel attenuated as Ba rises | monotone | rms zcw {', '.join(f'{1000 * v:.2f}' for v in zcw)} mm, "
+          f"smallest at Ba = {best_zcw:g} Bp | {verdict(_monotone_down(zcw))} |",
+          f"| Hence relative velocity attenuated as Ba rises | monotone | rms vcw {', '.join(f'{v:.3f}' for v in vcw)} m/s, "
+          f"smallest at Ba = {best_vcw:g} Bp | {verdict(_monotone_down(vcw))} |",
+          f"| Fig. S-5: the actuator force Ba V1 between 0 and about 2500 N at Ba = 4 Bp | 2500 N | {fa4:.0f} N | "
+          f"{'same order' if 0.5 <= fa4 / 2500 <= 2 else 'differs'} (depends on the roughness, not stated) |", ""]
+    L += ["Where a claim does not hold, why: the force-controlled law adds `Ba V1` when the body velocity and the "
+          "damper velocity share a sign, which pulls the body towards its own inertial path (skyhook). That keeps "
+          "lowering the body velocity, and the relative velocity with it, but a body that follows the road's slow "
+          "height changes less leaves them to the suspension: below the body resonance skyhook damping costs "
+          "deflection, the textbook trade-off of skyhook control. So travel falls from 0 to about 2 `Bp` and rises "
+          "again. The paper inferred travel from position plots of 10 s; the rms here covers the whole run, and "
+          "the table shows the same trend for every roughness.", ""]
+    # roughness: sa_force without F_max is positively homogeneous (F(k x) = k F(x)) and the road scales with
+    # sqrt(Gd): every trend is the same on every class
+    L += ["### The unstated roughness", "",
+          "`sa_force` without a force limit is positively homogeneous (doubling every state doubles its force), and "
+          "the road of one seed scales with `sqrt(Gd(n0))`; so every ratio in the table is the same on every class. "
+          "Checked by rerunning classes B and D:", "",
+          "| class | rms vc at Ba/Bp = 0, 1, 2, 3, 4 relative to Ba = 0 | rms zcw relative to Ba = 0 | max Ba V1 at 4 Bp (N) |",
+          "|---|---|---|---:|"]
+    for cls in ("B", getattr(r, "iso_class", None) or "C", "D"):
+        other = cfg.edited(lambda raw, cls=cls: raw["road"].update(iso_class=cls, gd_n0=None)) if hasattr(r, "iso_class") else cfg
+        tt = t if cls == getattr(r, "iso_class", None) else second_paper_study(other)
+        L.append(f"| {cls} | {', '.join(f'{v:.3f}' for v in tt['vc_rms'] / tt['vc_rms'].iloc[0])} | "
+                 f"{', '.join(f'{v:.3f}' for v in tt['zcw_rms'] / tt['zcw_rms'].iloc[0])} | {tt['fa_max'].iloc[-1]:.0f} |")
+    L += ["", "With a force limit (`F_max`, the solenoid's) the law is no longer homogeneous and the verdicts can move "
+          "with roughness; the paper states none.", "",
+          f"![Body and wheel motion, Ba = 0..4 Bp]({rel(fig)})", ""]
     return L

@@ -38,16 +38,26 @@ RK_HALF_POWER = 1.39156  # x where sinc^2(x) = 1/2, x = Omega*L/2
 
 @dataclass(frozen=True)
 class Road:
-    """A sampled road: ``stages[k] = zg'`` at ``(t_k, t_k + dt/2, t_k + dt)`` [m/s]."""
+    """A sampled road: ``stages[k, :3] = zg'`` at ``(t_k, t_k + dt/2, t_k + dt)`` [m/s] and
+    ``stages[k, 3] = zg(t_k)`` [m], the road height (0 where it is not stationary: see
+    ``stationary_height``)."""
 
     kind: str
     dt: float
     stages: np.ndarray
     info: dict = field(default_factory=dict)
+    #: False where the height is a random walk (white road velocity, white random slopes): there
+    #: absolute positions have no stationary rms, and the kernels' position metrics are NaN
+    stationary_height: bool = True
 
     @property
     def n_steps(self) -> int:
         return self.stages.shape[0]
+
+    @property
+    def heights(self) -> np.ndarray:
+        """``zg(t_k)`` [m]."""
+        return self.stages[:, 3]
 
     @property
     def duration(self) -> float:
@@ -72,6 +82,15 @@ def white_velocity_intensity(gd_n0: float, speed: float) -> float:
     return 2.0 * math.pi ** 2 * gd_n0 * N0 ** 2 * speed
 
 
+def _with_heights(velocities: np.ndarray, heights: np.ndarray | None) -> np.ndarray:
+    """The (n, 4) stage array: ``zg'`` at the three stage times and ``zg`` at ``t_k``."""
+    out = np.zeros((velocities.shape[0], 4))
+    out[:, :3] = velocities
+    if heights is not None:
+        out[:, 3] = heights
+    return out
+
+
 def _stage_times(n_steps: int, dt: float) -> np.ndarray:
     k = np.arange(n_steps, dtype=float)[:, None]
     return (k + np.array([0.0, 0.5, 1.0])[None, :]) * dt
@@ -81,8 +100,9 @@ def white_velocity(n_steps: int, dt: float, speed: float, gd_n0: float, seed: in
     """White road velocity held constant over each step with variance ``q/dt`` (docs/model.md section 5)."""
     q = white_velocity_intensity(gd_n0, speed)
     u = np.random.default_rng(seed).standard_normal(n_steps) * math.sqrt(q / dt)
-    stages = np.ascontiguousarray(np.repeat(u[:, None], 3, axis=1))
-    return Road("white_velocity", dt, stages, {"q": q, "speed_m_s": speed, "gd_n0": gd_n0, "seed": seed})
+    stages = _with_heights(np.repeat(u[:, None], 3, axis=1), None)  # the height is a random walk
+    return Road("white_velocity", dt, stages, {"q": q, "speed_m_s": speed, "gd_n0": gd_n0, "seed": seed},
+                stationary_height=False)
 
 
 def _harmonic_profile(n_samples: int, dx: float, gd_n0: float, seed: int, n_min: float, n_max: float,
@@ -120,7 +140,8 @@ def iso8608(n_steps: int, dt: float, speed: float, gd_n0: float, seed: int,
     slope, n_harm = _harmonic_profile(2 * n_steps + 1, speed * dt / 2.0, gd_n0, seed, n_min, n_max, True,
                                       waviness)
     vel = speed * slope
-    stages = np.ascontiguousarray(np.stack([vel[0:-1:2], vel[1::2], vel[2::2]], axis=1))
+    height, _ = _harmonic_profile(2 * n_steps + 1, speed * dt / 2.0, gd_n0, seed, n_min, n_max, False, waviness)
+    stages = _with_heights(np.stack([vel[0:-1:2], vel[1::2], vel[2::2]], axis=1), height[0:-1:2])
     return Road("iso8608", dt, stages, {"speed_m_s": speed, "gd_n0": gd_n0, "seed": seed,
                                         "n_min": n_min, "n_max": n_max, "n_harmonics": n_harm,
                                         "waviness": waviness})
@@ -165,15 +186,23 @@ def redfield_karnopp(n_steps: int, dt: float, speed: float, gd_n0: float, seed: 
         gain = np.zeros_like(n)
         gain[1:] = (n[1:] / N0) ** ((2.0 - waviness) / 2.0)
         slopes = np.fft.irfft(np.fft.rfft(slopes) * gain, n=m)
-    stages = np.ascontiguousarray(speed * slopes[idx])
+    # the height, the integral of the held slopes (piecewise linear): a random walk for white slopes
+    # (w = 2), and for shaped ones a 1/n^w process with no low-frequency cut-off; either way the
+    # absolute positions have no stationary rms (only the car's motion relative to the road has)
+    x0, i0 = x[:, 0], idx[:, 0]
+    cum = np.concatenate([[0.0], np.cumsum(slopes * L)])
+    height = cum[i0] + slopes[i0] * (x0 - i0 * L)
+    stages = _with_heights(speed * slopes[idx], height)
     return Road("redfield_karnopp", dt, stages, {"speed_m_s": speed, "gd_n0": gd_n0, "seed": seed,
-                                                 "step_length": L, "slope_std": sigma, "waviness": waviness})
+                                                 "step_length": L, "slope_std": sigma, "waviness": waviness},
+                stationary_height=False)
 
 
 def sine(n_steps: int, dt: float, amplitude: float, frequency: float) -> Road:
     """``zg = A sin(2 pi f t)``: ``zg' = A 2 pi f cos(2 pi f t)`` [m/s]."""
     w = 2.0 * math.pi * frequency
-    stages = np.ascontiguousarray(amplitude * w * np.cos(w * _stage_times(n_steps, dt)))
+    times = _stage_times(n_steps, dt)
+    stages = _with_heights(amplitude * w * np.cos(w * times), amplitude * np.sin(w * times[:, 0]))
     return Road("sine", dt, stages, {"amplitude": amplitude, "frequency": frequency})
 
 
@@ -205,5 +234,5 @@ def profile(n_steps: int, dt: float, z: np.ndarray, *, x: np.ndarray | None = No
                          f"{need:.3f} {unit} (shorten simulation.duration or use a longer profile)")
     spline = CubicSpline(axis, z)
     pos = axis[0] + scale * _stage_times(n_steps, dt)
-    stages = np.ascontiguousarray(scale * spline(pos, 1))
+    stages = _with_heights(scale * spline(pos, 1), spline(pos[:, 0]))
     return Road("profile", dt, stages, {"speed_m_s": speed, "source": source})

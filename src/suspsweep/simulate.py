@@ -19,7 +19,10 @@ from .models import LAW_FIRST_DAMPER, LINEAR_KINDS, kernel_coefficients, linear_
 from .vehicle import Vehicle
 
 METRICS = ("zc_acc_rms", "zc_iso_rms", "zc_acc_max", "fdyn_rms", "fdyn_min", "zcw_rms", "zcw_min",
-           "zcw_max", "p_plus", "fa_rms", "fa_max", "safety_ok", "travel_ok", "status")
+           "zcw_max", "p_plus", "fa_rms", "fa_max", "zc_rms", "vc_rms", "zw_rms", "vw_rms", "vcw_rms",
+           "safety_ok", "travel_ok", "status")
+#: absolute positions: NaN on a road whose height is not stationary (white velocity, random slopes)
+POSITION_METRICS = ("zc_rms", "zw_rms")
 
 
 class StepSizeError(SuspsweepError):
@@ -74,6 +77,8 @@ SWEEP_METRIC_INDEX = {
     "fdyn_min": (kernel.M_FDYN_MIN, False), "zcw_rms": (kernel.M_ZCW_MS, True),
     "zcw_min": (kernel.M_ZCW_MIN, False), "zcw_max": (kernel.M_ZCW_MAX, False),
     "p_plus": (kernel.M_PPLUS_SUM, False), "fa_rms": (kernel.M_FA_MS, True), "fa_max": (kernel.M_FA_MAX, False),
+    "zc_rms": (kernel.M_ZC_MS, True), "vc_rms": (kernel.M_VC_MS, True), "zw_rms": (kernel.M_ZW_MS, True),
+    "vw_rms": (kernel.M_VW_MS, True), "vcw_rms": (kernel.M_VCW_MS, True),
 }
 
 
@@ -83,10 +88,12 @@ def named_metrics(row: np.ndarray, index: dict, ok: bool = True) -> dict:
             for name, (i, root) in index.items()}
 
 
-def _finish(vehicle: Vehicle, row: np.ndarray) -> dict:
+def _finish(vehicle: Vehicle, row: np.ndarray, stationary_height: bool = True) -> dict:
     status = kernel.STATUS_NAMES[int(row[kernel.M_STATUS])]
     ok = status == "ok"
     out = named_metrics(row, SWEEP_METRIC_INDEX, ok)
+    if not stationary_height:
+        out.update(dict.fromkeys(POSITION_METRICS, math.nan))
     out["safety_ok"] = bool(ok and out["fdyn_rms"] <= vehicle.fdyn_limit)
     out["travel_ok"] = bool(ok and vehicle.zcw_min <= out["zcw_min"] and out["zcw_max"] <= vehicle.zcw_max)
     out["status"] = status
@@ -138,7 +145,7 @@ def run_points(vehicle: Vehicle, road: roads.Road, t_settle: float,
         kernel.simulate_batch(laws[other], np.ascontiguousarray(coefs[other]), veh, road.stages, dt,
                               n_settle, sos, sub)
         out[other] = sub
-    return [_finish(vehicle, row) for row in out]
+    return [_finish(vehicle, row, road.stationary_height) for row in out]
 
 
 def exact_point(vehicle: Vehicle, kind: str, params: dict, q: float) -> dict:
@@ -146,6 +153,8 @@ def exact_point(vehicle: Vehicle, kind: str, params: dict, q: float) -> dict:
 
     Only the rms values exist in closed form; extrema, ``p_plus`` and ``fa_*`` are NaN, and
     ``travel_ok`` uses the Gaussian 3-sigma band ``+-3 zcw_rms`` against the travel limits.
+    Absolute positions (``zc_rms``, ``zw_rms``) are NaN: on a white road velocity the road height
+    is a random walk.
     """
     nan = math.nan
     out = dict.fromkeys(METRICS, nan)
@@ -224,21 +233,38 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
     row = np.zeros(kernel.N_METRICS)
     if not check_step(vehicle, kind, params, dt):
         row[kernel.M_STATUS] = kernel.STATUS_UNSTABLE
-        return PointResult(kind, params, _finish(vehicle, row))
+        return PointResult(kind, params, _finish(vehicle, row, road.stationary_height))
     rec = np.zeros((road.n_steps, len(kernel.REC_CHANNELS)))
     veh = vehicle_vector(vehicle)
     kernel.simulate_point(law, coef, veh, road.stages, dt, n_settle, iso2631.digital_sos(dt), row, rec)
     ts = pd.DataFrame(rec, columns=list(kernel.REC_CHANNELS))
-    return PointResult(kind, params, _finish(vehicle, row), ts)
+    if not road.stationary_height:  # positions on a random-walk road: the road's own wander
+        ts["zg"] = np.nan
+    return PointResult(kind, params, _finish(vehicle, row, road.stationary_height), ts)
 
 
-def write_timeseries(cfg: SweepConfig, result: PointResult, path):
-    """Write a recorded point's time series with its provenance (``kind: timeseries``) and units."""
+def stacked_timeseries(results) -> pd.DataFrame:
+    """The time series of ``[(PointResult, label)]`` one below the other, with a ``run`` column
+    (the label; empty for a single unlabelled run)."""
+    return pd.concat([r.timeseries.assign(run=label or "") for r, label in results], ignore_index=True)
+
+
+def write_timeseries(cfg: SweepConfig, results, path):
+    """Write recorded points' time series with provenance (``kind: timeseries``) and units.
+
+    ``results``: a :class:`PointResult`, or ``[(PointResult, label)]`` for several runs stacked
+    with a ``run`` column; the provenance keeps each run's parameters and metrics.
+    """
     from . import __version__
     from .nomenclature import units_of
 
+    if isinstance(results, PointResult):
+        results = [(results, None)]
+    first = results[0][0]
     meta = {"kind": "timeseries", "config": cfg.to_dict(), "version": __version__,
-            "versions": storage.package_versions(), "model": result.kind, "params": result.params,
-            "metrics": result.metrics, "seed": getattr(cfg.road, "seed", None),
-            "source": storage.display_path(cfg.source)}
-    return storage.write_parquet_atomic(result.timeseries, path, meta, units_of(result.timeseries.columns))
+            "versions": storage.package_versions(), "model": first.kind, "params": first.params,
+            "metrics": first.metrics, "seed": getattr(cfg.road, "seed", None),
+            "source": storage.display_path(cfg.source),
+            "runs": [{"run": label or "", "params": r.params, "metrics": r.metrics} for r, label in results]}
+    ts = stacked_timeseries(results) if len(results) > 1 else first.timeseries
+    return storage.write_parquet_atomic(ts, path, meta, units_of(ts.columns))
