@@ -430,13 +430,14 @@ def _second_paper(cfg: SweepConfig, figures: Path, rel) -> list[str]:
          "random walk, so absolute positions have no stationary rms: like the paper's figures, positions are "
          "taken over the last 10 s (peak-to-peak and rms about that window's mean); velocities, travel and "
          "damper velocity are rms over the whole run.", "",
-         "| Ba/Bp | rms vc (m/s) | rms vw (m/s) | rms zcw (mm) | rms vcw (m/s) | p-p zc, 10 s (cm) | p-p zw, 10 s (cm) | "
-         "rms zc about mean, 10 s (cm) | rms zc'' (m/s²) | max Ba V1 (N) |",
-         "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+         "| Ba/Bp | rms vc (m/s) | rms vw (m/s) | rms zcw (mm) | rms vcw (m/s) | 10 s: p-p zc (cm) | p-p zw (cm) | "
+         "rms zc, zw about mean (cm) | p-p vc, vw (m/s) | rms zc'' (m/s²) | max Ba V1 (N) |",
+         "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for _, row in t.iterrows():
         L.append(f"| {row['Ba_ratio']:g} | {row['vc_rms']:.4f} | {row['vw_rms']:.4f} | {1000 * row['zcw_rms']:.2f} | "
                  f"{row['vcw_rms']:.4f} | {100 * row['zc_p2p']:.2f} | {100 * row['zw_p2p']:.2f} | "
-                 f"{100 * row['zc_rms_window']:.2f} | {row['zc_acc_rms']:.3f} | {row['fa_max']:.0f} |")
+                 f"{100 * row['zc_rms_window']:.2f}, {100 * row['zw_rms_window']:.2f} | {row['vc_p2p']:.3f}, {row['vw_p2p']:.3f} | "
+                 f"{row['zc_acc_rms']:.3f} | {row['fa_max']:.0f} |")
     vc, vw, zcw, vcw = (t[c].to_numpy() for c in ("vc_rms", "vw_rms", "zcw_rms", "vcw_rms"))
     gains = -np.diff(vc) / vc[0]
     vw_change = float(np.max(np.abs(vw / vw[0] - 1)))
