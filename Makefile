@@ -28,6 +28,12 @@ RUN_FILES := $(OUT).parquet $(OUT)_fronts.parquet $(OUT)_fronts.png \
 
 .PHONY: run test torture lint docs bench report clean
 
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test,dask]'
+	touch $(STAMP)
+
 RUN_START := $(shell date +%s)
 
 run: $(RUN_FILES)
