@@ -371,7 +371,8 @@ def _zero_crossing_rate(x, dt: float) -> float:
     return float(np.count_nonzero(np.diff(np.signbit(y)))) / (2.0 * len(y) * dt)
 
 
-def second_paper_study(cfg: SweepConfig, ratios=(0.0, 1.0, 2.0, 3.0, 4.0), window: float = 10.0) -> pd.DataFrame:
+def second_paper_study(cfg: SweepConfig, ratios=(0.0, 1.0, 2.0, 3.0, 4.0), window: float = 10.0,
+                       f_max: float = float("inf")) -> pd.DataFrame:
     """The second paper's Sect. S quantities for ``sa_force`` at ``Ba/Bp`` in ``ratios`` on the
     config's road: whole-run rms of body and wheel velocity, travel and damper velocity, the
     largest actuator force ``Ba V1``, and over the last ``window`` [s] (the paper's 10 s figures)
@@ -384,7 +385,7 @@ def second_paper_study(cfg: SweepConfig, ratios=(0.0, 1.0, 2.0, 3.0, 4.0), windo
     road = build_road(cfg)
     rows = []
     for r in ratios:
-        res = simulate_one(cfg, "sa_force", {"Ba_ratio": r}, record=True, road=road)
+        res = simulate_one(cfg, "sa_force", {"Ba_ratio": r, "F_max": f_max}, record=True, road=road)
         ts = res.timeseries
         w = ts[ts["t"] >= ts["t"].iloc[-1] - window]
         m = res.metrics
@@ -485,7 +486,19 @@ def _second_paper(cfg: SweepConfig, figures: Path, rel) -> list[str]:
         tt = t if cls == getattr(r, "iso_class", None) else second_paper_study(other)
         L.append(f"| {cls} | {', '.join(f'{v:.3f}' for v in tt['vc_rms'] / tt['vc_rms'].iloc[0])} | "
                  f"{', '.join(f'{v:.3f}' for v in tt['zcw_rms'] / tt['zcw_rms'].iloc[0])} | {tt['fa_max'].iloc[-1]:.0f} |")
-    L += ["", "With a force limit (`F_max`, the solenoid's) the law is no longer homogeneous and the verdicts can move "
-          "with roughness; the paper states none.", "",
+    f_lim = 1500.0
+    L += ["", f"With a force limit the law is no longer homogeneous, and the trends move with the roughness. Here the "
+          f"damper force is clipped at `F_max` = {f_lim:g} N (a solenoid of that size; the paper states none):", "",
+          "| class | rms vc relative to Ba = 0 | rms zcw relative to Ba = 0 | travel smallest at | largest F - Bp vcw in size at 4 Bp (N) |",
+          "|---|---|---|---:|---:|"]
+    for cls in ("B", "C", "D"):
+        other = cfg.edited(lambda raw, cls=cls: raw["road"].update(iso_class=cls, gd_n0=None)) if hasattr(r, "iso_class") else cfg
+        tt = second_paper_study(other, f_max=f_lim)
+        L.append(f"| {cls} | {', '.join(f'{v:.3f}' for v in tt['vc_rms'] / tt['vc_rms'].iloc[0])} | "
+                 f"{', '.join(f'{v:.3f}' for v in tt['zcw_rms'] / tt['zcw_rms'].iloc[0])} | "
+                 f"Ba = {tt.loc[tt['zcw_rms'].idxmin(), 'Ba_ratio']:g} Bp | {tt['fa_max'].iloc[-1]:.0f} |")
+    L += ["", "The clip takes away more of the controlled force on rougher roads, so the body-velocity gains shrink "
+          "with roughness; the verdicts above stay (the body still gets smoother, travel is still smallest near 2 Bp). "
+          "The last column is the damper force beyond its passive part, which the clip can turn against it.", "",
           f"![Body and wheel motion, Ba = 0..4 Bp]({rel(fig)})", ""]
     return L
