@@ -140,7 +140,7 @@ def _alive(pid: int) -> bool:
 def test_workers_exit_soon_after_their_parent_dies(tmp_path, sig):
     """2 loky workers (and loky's resource tracker) must be gone within 10 s of the parent's death,
     so that `suspsweep run ... | tee log` ends."""
-    cfg = write(tmp_path, sweep_raw(n=60, duration=120, jobs=2))
+    cfg = write(tmp_path, sweep_raw(n=60, duration=600, jobs=2))
     out = tmp_path / "r.parquet"
     proc = start(cfg, out)
     wait_for_chunks(proc, out, 2)
@@ -159,8 +159,8 @@ def test_workers_exit_soon_after_their_parent_dies(tmp_path, sig):
 def test_a_second_writer_of_the_same_output_is_refused(tmp_path):
     """While a seed-1 run writes, a seed-2 --force run on the same output exits 2 naming the holder;
     the first run then finishes with only its own rows."""
-    cfg1 = write(tmp_path, sweep_raw(n=120, duration=1000), "c1.yaml")  # runs for several seconds
-    raw2 = sweep_raw(n=120, duration=1000)
+    cfg1 = write(tmp_path, sweep_raw(n=240, duration=1000), "c1.yaml")  # runs for about 10 s
+    raw2 = sweep_raw(n=240, duration=1000)
     raw2["road"]["seed"] = 2
     cfg2 = write(tmp_path, raw2, "c2.yaml")
     out = tmp_path / "r.parquet"
