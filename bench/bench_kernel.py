@@ -38,8 +38,8 @@ def kernel_ns(vehicle, kind, params, road, batch, repeat):
     veh = models.vehicle_vector(vehicle)
     sos = iso2631.digital_sos(road.dt)
     out = np.zeros((batch, kernel.N_METRICS))
-    if law < models.LAW_FIRST_DAMPER:
-        run = lambda: kernel.simulate_linear_lanes(coefs, veh, road.stages, road.dt, 100, sos, out)
+    if batch > 1:  # every law runs in the lane kernel, one batch per law
+        run = lambda: kernel.simulate_lanes(law, coefs, veh, road.stages, road.dt, 100, sos, out)
     else:
         run = lambda: kernel.simulate_batch(laws, coefs, veh, road.stages, road.dt, 100, sos, out)
     run()  # compile / load from cache
@@ -129,7 +129,7 @@ def main() -> None:
     lines += ["", f"Target (issue 2): type2 with Wk <= 30 ns per step per point: **{t2[2]:.1f} ns** "
               f"({'met' if t2[2] <= 30 else 'not met'}); >= 1000x faster than solve_ivp at equal step: "
               f"**{t2[3] / t2[2]:,.0f}x** ({'met' if t2[3] / t2[2] >= 1000 else 'not met'}).",
-              "Linear laws run in the vectorised lane kernel (AVX2 over points), switching laws in the scalar kernel.", "",
+              "Every law runs in the vectorised lane kernel (AVX2 over points, switching laws as selects); the 1-point column is the scalar kernel.", "",
               "Closed-loop hybrid suspension (`suspsweep compare`; actuator, CVD band, estimators, online adaptation; "
               "fixed parameters here), one point, incl. Python call overhead:", "",
               "| controller | ns/step |", "|---|---:|"]

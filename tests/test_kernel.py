@@ -186,3 +186,31 @@ def test_positions_only_where_the_road_height_is_stationary(road, positions, mak
         m = simulate_one(cfg, kind, {}).metrics
         assert all(np.isfinite(m[k]) and m[k] > 0 for k in ("vc_rms", "vw_rms", "vcw_rms"))
         assert np.isfinite(m["zc_rms"]) == positions and np.isfinite(m["zw_rms"]) == positions
+
+
+DAMPER_POINTS = [
+    ("skyhook_active", {"Ba_ratio": 1.5}), ("sa_nominal", {"Ba_ratio": 2.0}), ("sa_force", {"Ba_ratio": 3.0}),
+    ("sa_force", {"Ba_ratio": 1.0, "F_max": 700.0}), ("sa_resistance", {"Ba_ratio": 2.0, "B_min": 300.0, "B_max": 5000.0}),
+    ("sa_resistance", {"Ba_ratio": 4.0}), ("sa_nominal", {"Ba_ratio": 0.0, "Bp": 0.0}),
+]
+
+
+@pytest.mark.parametrize("kind, params", DAMPER_POINTS)
+def test_damper_laws_in_lanes_equal_the_scalar_kernel_bit_for_bit(kind, params):
+    """The switching laws as selects over points give the scalar kernel's numbers exactly, alone and
+    in a batch of other settings of the same law."""
+    from suspsweep.vehicle import whitlock_vehicle
+
+    v = whitlock_vehicle()
+    road = roads.redfield_karnopp(6000, 1e-3, 17.78, roads.iso8608_gd("C"), 3, None, 30.0)
+    law, coef = models.kernel_coefficients(v, kind, params)
+    others = [models.kernel_coefficients(v, kind, {**params, "Ba_ratio": r})[1] for r in (0.0, 0.5, 2.5)]
+    coefs = np.array([coef] + others)
+    veh = models.vehicle_vector(v)
+    sos = iso2631.digital_sos(road.dt)
+    lanes = np.zeros((len(coefs), kernel.N_METRICS))
+    kernel.simulate_lanes(law, coefs, veh, road.stages, road.dt, 500, sos, lanes)
+    scalar = np.zeros(kernel.N_METRICS)
+    kernel.simulate_point(law, coef, veh, road.stages, road.dt, 500, sos, scalar, np.zeros((0, len(kernel.REC_CHANNELS))))
+    assert lanes[0, kernel.M_STATUS] == kernel.STATUS_OK
+    np.testing.assert_array_equal(lanes[0], scalar)

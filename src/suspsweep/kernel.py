@@ -15,7 +15,8 @@ import llvmlite.binding as _llvm
 import numpy as np
 from numba import njit
 
-from .models import LAW_FIRST_DAMPER, LAW_SKYHOOK, LAW_SA_NOMINAL, LAW_SA_FORCE, N_VEHICLE, V_ASYM_C, V_ASYM_T
+from .models import (LAW_FIRST_DAMPER, LAW_SA_FORCE, LAW_SA_NOMINAL, LAW_SA_RESISTANCE, LAW_SKYHOOK, LAW_STANDARD,
+                     N_VEHICLE, V_ASYM_C, V_ASYM_T)
 
 # The lane kernel touches ~30 arrays per point; LLVM's default cap of 8 runtime alias checks
 # would keep its loop scalar. Raising the caps only lets the loop vectoriser emit those checks:
@@ -62,29 +63,22 @@ def damper_force(law, bp, ba, b_min, b_max, f_max, vcw, vc):
     with ``b = Bp + Ba vc/vcw`` clipped to ``[B_min, B_max]`` when ``vc vcw > 0``, else ``Bp``;
     every law clipped to ``|F| <= F_max``.
     """
+    # written as selects (no branch on the state): the lane kernel's loop stays vectorisable, and
+    # each select picks exactly the value the if/else form computes
+    sky = bp * vcw + ba * vc
+    passive = bp * vcw
+    same_sign = vc * vcw > 0.0
     if law == LAW_SKYHOOK:
-        fd = bp * vcw + ba * vc
+        fd = sky
     elif law == LAW_SA_NOMINAL:
-        fd = bp * vcw + ba * vc
-        if fd * vcw <= 0.0:
-            fd = 0.0
+        fd = 0.0 if sky * vcw <= 0.0 else sky
     elif law == LAW_SA_FORCE:
-        fd = bp * vcw
-        if vc * vcw > 0.0:
-            fd += ba * vc
-    else:  # resistance control; vc*vcw > 0 guarantees vcw != 0
-        b = bp
-        if vc * vcw > 0.0:
-            b = bp + ba * vc / vcw
-            if b < b_min:
-                b = b_min
-            elif b > b_max:
-                b = b_max
-        fd = b * vcw
-    if fd > f_max:
-        fd = f_max
-    elif fd < -f_max:
-        fd = -f_max
+        fd = passive + ba * vc if same_sign else passive
+    else:  # resistance control; where vcw == 0 the quotient is inf/nan but never selected
+        b = bp + ba * vc / vcw
+        b = b_min if b < b_min else (b_max if b > b_max else b)
+        fd = (b if same_sign else bp) * vcw
+    fd = f_max if fd > f_max else (-f_max if fd < -f_max else fd)
     return fd
 
 
@@ -100,17 +94,26 @@ def _linear_rhs(kz, kv, kl, kc, kd, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _rhs(law, coef, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u):
-    """State derivative plus the suspension force ``Fcw`` and the damper force ``fd``."""
+def _rhs_s(law, c0, c1, c2, c3, c4, c5, c7, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u):
+    """State derivative, the suspension force ``Fcw`` and the damper force ``fd`` of any law, from
+    the coefficients as scalars (the layout of :func:`suspsweep.models.kernel_coefficients`); the
+    one right-hand side of the scalar and the lane kernel."""
     if law < LAW_FIRST_DAMPER:
-        d0, d1, d2, d3, d4, fcw = _linear_rhs(coef[0], coef[1], coef[2], coef[3], coef[7], asym_t, asym_c,
-                                              inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u)
+        d0, d1, d2, d3, d4, fcw = _linear_rhs(c0, c1, c2, c3, c7, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t,
+                                              zcw, vc, zwg, vw, zl, u)
         return d0, d1, d2, d3, d4, fcw, 0.0
     vcw = vc - vw
-    fd = damper_force(law, coef[1], coef[2], coef[3], coef[4], coef[5], vcw, vc)
-    fcw = -coef[0] * zcw - fd
+    fd = damper_force(law, c1, c2, c3, c4, c5, vcw, vc)
+    fcw = -c0 * zcw - fd
     tire = cw * zwg + dw * (vw - u)
     return vcw, fcw * inv_mc, vw - u, (-fcw - tire) * inv_mw, (zcw - zl) * inv_t, fcw, fd
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _rhs(law, coef, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u):
+    """:func:`_rhs_s` with the coefficients as a vector."""
+    return _rhs_s(law, coef[0], coef[1], coef[2], coef[3], coef[4], coef[5], coef[7], asym_t, asym_c,
+                  inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -289,20 +292,23 @@ def simulate_batch(laws, coefs, veh, road, dt, n_settle, sos, out):
 
 
 @njit(cache=True, error_model="numpy")
-def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
-    """Linear laws only: all points advance together, one step at a time (structure of arrays).
+def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
+    """Points of one law advance together, one step at a time (structure of arrays).
 
-    The inner loop over points is branch-free, so LLVM vectorises it (4 points per AVX2
-    instruction); every point still sees exactly the arithmetic of :func:`simulate_point`, lane
-    by lane, so results do not depend on which points share a batch. Expects 4 Wk sections.
+    The inner loop over points is branch-free (the law is the same for the batch; the damper laws'
+    switching is written as selects), so LLVM vectorises it (4 points per AVX2 instruction); every
+    point still sees exactly the arithmetic of :func:`simulate_point`, lane by lane, so results do
+    not depend on which points share a batch. Expects 4 Wk sections. ``law``: a linear law code
+    (any below ``LAW_FIRST_DAMPER``: they share one form) or a damper law's.
     Rows whose ``out[i, M_STATUS]`` is ``STATUS_UNSTABLE`` on entry are still integrated (their
     states overflow harmlessly) but keep that status.
 
     Parameters
     ----------
+    law : int
+        Law code of every point of the batch.
     coefs : float64[p, 8]
-        Linear-law coefficients per point ``[kz, kv, kl, kc, ks_z, ks_l, c_phys, kd_l]``
-        [N/m, N s/m] (:func:`suspsweep.models.kernel_coefficients`).
+        Coefficients per point (:func:`suspsweep.models.kernel_coefficients`).
     veh : float64[14]
         Vehicle vector (:func:`suspsweep.models.vehicle_vector`).
     road : float64[n, 4]
@@ -327,14 +333,15 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
     p = coefs.shape[0]
     h2 = 0.5 * dt
     h6 = dt / 6.0
-    kz = coefs[:, 0].copy()
-    kv = coefs[:, 1].copy()
-    kl = coefs[:, 2].copy()
-    kc = coefs[:, 3].copy()
-    ksz = coefs[:, 4].copy()
-    ksl = coefs[:, 5].copy()
-    cph = coefs[:, 6].copy()
-    kdl = coefs[:, 7].copy()
+    k0 = coefs[:, 0].copy()
+    k1 = coefs[:, 1].copy()
+    k2 = coefs[:, 2].copy()
+    k3 = coefs[:, 3].copy()
+    k4 = coefs[:, 4].copy()
+    k5 = coefs[:, 5].copy()
+    k6 = coefs[:, 6].copy()
+    k7 = coefs[:, 7].copy()
+    linear = law < LAW_FIRST_DAMPER
     zcw = np.zeros(p)
     vc = np.zeros(p)
     zwg = np.zeros(p)
@@ -353,6 +360,8 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
     fdyn_ms = np.zeros(p)
     zcw_ms = np.zeros(p)
     p_sum = np.zeros(p)
+    fa_ms = np.zeros(p)
+    fa_max = np.zeros(p)
     zc_ms = np.zeros(p)
     vc_ms = np.zeros(p)
     zw_ms = np.zeros(p)
@@ -376,9 +385,10 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
         off = 0.0 if k >= n_settle else np.inf
         for j in range(p):
             x0, x1, x2, x3, x4 = zcw[j], vc[j], zwg[j], vw[j], zl[j]
-            g0, g1, g2, g3, g4 = kz[j], kv[j], kl[j], kc[j], kdl[j]
+            g0, g1, g2, g3, g4, g5, g6, g7 = k0[j], k1[j], k2[j], k3[j], k4[j], k5[j], k6[j], k7[j]
             # stage 1 (also the sample at t_k)
-            d0, d1, d2, d3, d4, _ = _linear_rhs(g0, g1, g2, g3, g4, at, ac, inv_mc, inv_mw, cw, dw, inv_t, x0, x1, x2, x3, x4, u0)
+            d0, d1, d2, d3, d4, _, fd = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                               x0, x1, x2, x3, x4, u0)
             # Wk biquads, direct form II transposed
             y = sa0 * d1 + wa1[j]
             wa1[j] = sa1 * d1 - sa4 * y + wa2[j]
@@ -393,15 +403,21 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
             wd1[j] = sd1 * y - sd4 * iso + wd2[j]
             wd2[j] = sd2 * y - sd5 * iso
             fdyn = -cw * x2
-            c_phys = cph[j]
-            fs = -(c_phys + ksz[j]) * x0 - ksl[j] * x4
-            p_act = fs * (-(ksz[j] * d0 + ksl[j] * d4) / c_phys)
+            if linear:
+                fs = -(g6 + g4) * x0 - g5 * x4
+                p_act = fs * (-(g4 * d0 + g5 * d4) / g6)
+                fa = 0.0
+            else:
+                p_act = -fd * d0
+                fa = fd - g1 * d0
             # branch-free accumulation (sample = 0 or 1, off = +inf or 0) keeps the loop vectorisable
             acc_ms[j] += sample * (d1 * d1)
             iso_ms[j] += sample * (iso * iso)
             fdyn_ms[j] += sample * (fdyn * fdyn)
             zcw_ms[j] += sample * (x0 * x0)
             p_sum[j] += sample * max(p_act, 0.0)
+            fa_ms[j] += sample * (fa * fa)
+            fa_max[j] = max(fa_max[j], sample * abs(fa))
             zw_abs = x2 + zg
             zc_abs = x0 + zw_abs
             zc_ms[j] += sample * (zc_abs * zc_abs)
@@ -413,11 +429,14 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
             fdyn_min[j] = min(fdyn_min[j], fdyn + off)
             zcw_min[j] = min(zcw_min[j], x0 + off)
             zcw_max[j] = max(zcw_max[j], x0 - off)
-            a0, a1, a2, a3, a4, _ = _linear_rhs(g0, g1, g2, g3, g4, at, ac, inv_mc, inv_mw, cw, dw, inv_t, x0 + h2 * d0,
+            a0, a1, a2, a3, a4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                               x0 + h2 * d0,
                                                 x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4, um)
-            b0, b1, b2, b3, b4, _ = _linear_rhs(g0, g1, g2, g3, g4, at, ac, inv_mc, inv_mw, cw, dw, inv_t, x0 + h2 * a0,
+            b0, b1, b2, b3, b4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                               x0 + h2 * a0,
                                                 x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4, um)
-            c0, c1, c2, c3, c4, _ = _linear_rhs(g0, g1, g2, g3, g4, at, ac, inv_mc, inv_mw, cw, dw, inv_t, x0 + dt * b0,
+            c0, c1, c2, c3, c4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                               x0 + dt * b0,
                                                 x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4, u1)
             x0 += h6 * (d0 + 2.0 * (a0 + b0) + c0)
             x1 += h6 * (d1 + 2.0 * (a1 + b1) + c1)
@@ -441,8 +460,8 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
         out[j, M_ZCW_MIN] = zcw_min[j]
         out[j, M_ZCW_MAX] = zcw_max[j]
         out[j, M_PPLUS_SUM] = p_sum[j] / m
-        out[j, M_FA_MS] = 0.0
-        out[j, M_FA_MAX] = 0.0
+        out[j, M_FA_MS] = fa_ms[j] / m
+        out[j, M_FA_MAX] = fa_max[j]
         out[j, M_STATUS] = STATUS_OK if bad[j] < DIVERGED_BOUND else STATUS_DIVERGED
         out[j, M_SAMPLES] = n - n_settle
         out[j, M_ZC_MS] = zc_ms[j] / m
@@ -450,3 +469,25 @@ def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
         out[j, M_ZW_MS] = zw_ms[j] / m
         out[j, M_VW_MS] = vw_ms[j] / m
         out[j, M_VCW_MS] = vcw_ms[j] / m
+
+
+@njit(cache=True, error_model="numpy")
+def simulate_lanes(law, coefs, veh, road, dt, n_settle, sos, out):
+    """:func:`_lanes` with the law as a constant at each call, so that LLVM compiles one loop per
+    law without the other laws' code in it (a runtime law in the loop costs about 2x)."""
+    if law < LAW_FIRST_DAMPER:
+        _lanes(LAW_STANDARD, coefs, veh, road, dt, n_settle, sos, out)
+    elif law == LAW_SKYHOOK:
+        _lanes(LAW_SKYHOOK, coefs, veh, road, dt, n_settle, sos, out)
+    elif law == LAW_SA_NOMINAL:
+        _lanes(LAW_SA_NOMINAL, coefs, veh, road, dt, n_settle, sos, out)
+    elif law == LAW_SA_FORCE:
+        _lanes(LAW_SA_FORCE, coefs, veh, road, dt, n_settle, sos, out)
+    else:
+        _lanes(LAW_SA_RESISTANCE, coefs, veh, road, dt, n_settle, sos, out)
+
+
+@njit(cache=True, error_model="numpy")
+def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
+    """:func:`simulate_lanes` for linear laws (they share one form)."""
+    _lanes(LAW_STANDARD, coefs, veh, road, dt, n_settle, sos, out)

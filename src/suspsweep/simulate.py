@@ -15,7 +15,7 @@ from . import iso2631, kernel, linear, roads, storage
 
 from .errors import SuspsweepError
 from .config import ProfileRoad, SweepConfig, ConfigError
-from .models import LAW_FIRST_DAMPER, LINEAR_KINDS, kernel_coefficients, linear_gains, resolve_params, vehicle_vector
+from .models import LAW_FIRST_DAMPER, LAW_STANDARD, LINEAR_KINDS, kernel_coefficients, linear_gains, resolve_params, vehicle_vector
 from .vehicle import Vehicle
 
 METRICS = ("zc_acc_rms", "zc_iso_rms", "zc_acc_max", "fdyn_rms", "fdyn_min", "zcw_rms", "zcw_min",
@@ -116,8 +116,8 @@ def run_points(vehicle: Vehicle, road: roads.Road, t_settle: float,
                points: list[tuple[str, dict]], stable: np.ndarray | None = None) -> list[dict]:
     """Simulate ``points`` (model kind, parameters) over ``road`` with RK4; one metrics dict each.
 
-    Linear reference models go through the vectorised lane kernel, switching laws through the
-    scalar kernel; both give the same numbers for a point whatever else is in the batch.
+    Every law goes through the vectorised lane kernel, one batch per law; a point's numbers equal
+    the scalar kernel's, whatever else is in its batch.
     ``stable`` (from :func:`check_points`, computed before) skips the per-point step check.
     """
     if stable is None:
@@ -134,17 +134,13 @@ def run_points(vehicle: Vehicle, road: roads.Road, t_settle: float,
         laws[i], coefs[i] = kernel_coefficients(vehicle, kind, params)
         if not stable[i]:
             out[i, kernel.M_STATUS] = kernel.STATUS_UNSTABLE
-    lin = np.nonzero(laws < LAW_FIRST_DAMPER)[0]
-    other = np.nonzero(laws >= LAW_FIRST_DAMPER)[0]
-    if lin.size:
-        sub = np.ascontiguousarray(out[lin])
-        kernel.simulate_linear_lanes(np.ascontiguousarray(coefs[lin]), veh, road.stages, dt, n_settle, sos, sub)
-        out[lin] = sub
-    if other.size:
-        sub = np.ascontiguousarray(out[other])
-        kernel.simulate_batch(laws[other], np.ascontiguousarray(coefs[other]), veh, road.stages, dt,
-                              n_settle, sos, sub)
-        out[other] = sub
+    # one lane batch per law (the linear laws share one form, hence one batch)
+    group = np.where(laws < LAW_FIRST_DAMPER, LAW_STANDARD, laws)
+    for law in np.unique(group):
+        idx = np.nonzero(group == law)[0]
+        sub = np.ascontiguousarray(out[idx])
+        kernel.simulate_lanes(int(law), np.ascontiguousarray(coefs[idx]), veh, road.stages, dt, n_settle, sos, sub)
+        out[idx] = sub
     return [_finish(vehicle, row, road.stationary_height) for row in out]
 
 
