@@ -160,3 +160,57 @@ def test_undamped_points_are_classified_alike_whatever_the_rounding(make_config)
         cfg = make_config(simulation={"method": method, "dt": 0.001, "duration": 3, "t_settle": 1},
                           models=[{"kind": "standard", "grid": {"fc": [0.8, 0.9, 1.0, 1.1, 1.2, 1.3], "Dc": [0.0]}}])
         assert set(run_sweep(cfg)["status"]) == {"unstable"}, method
+
+
+def test_batched_exact_rms_equals_bartels_stewart():
+    """The block-triangular, eigenbasis Lyapunov solve of many points equals scipy's
+    solve_continuous_lyapunov point by point to 1e-9 relative; unstable points are NaN."""
+    import numpy as np
+
+    from suspsweep import roads
+    from suspsweep.vehicle import Vehicle
+
+    v = Vehicle()
+    q = roads.white_velocity_intensity(roads.iso8608_gd("B"), 50.0)
+    rng = np.random.default_rng(4)
+    cases = {"standard": [{"fc": rng.uniform(0.8, 1.6), "Dc": rng.uniform(0.05, 0.9)} for _ in range(40)] + [{"fc": 1.0, "Dc": 0.0}],
+             "type2": [{"fc_low": rng.uniform(0.8, 1.6), "Dc_low": rng.uniform(0.18, 0.7), "Dc_high": rng.uniform(0, 0.7)}
+                       for _ in range(40)],
+             "type1": [{"fc_low": 1.2, "Dc_low": 0.5, "Dc_high": 0.1}], "passive": [{}],
+             "skyhook_active": [{"Ba_ratio": 1.5}]}
+    for kind, pts in cases.items():
+        ss = [linear.state_space(v, kind, p) for p in pts]
+        rms, fallback = linear.stationary_rms_batch(np.array([s.A for s in ss]), np.array([s.B[:, 0] for s in ss]),
+                                                    np.array([s.C for s in ss]), q)
+        assert not fallback.any()
+        for row, p in zip(rms, pts):
+            ref = linear.stationary_rms(v, kind, p, q)
+            if not np.isfinite(ref["fdyn_rms"]):
+                assert np.isnan(row).all()
+                continue
+            np.testing.assert_allclose(row, [ref[k] for k in linear.RMS_KEYS], rtol=1e-9)
+
+
+def test_exact_sweep_equals_the_point_by_point_path(make_config):
+    """A sweep's exact path (batched) gives the one-by-one Bartels-Stewart numbers to 1e-9, and
+    the same status (the undamped Dc = 0 points are unstable in both)."""
+    import numpy as np
+    import pytest
+
+    from suspsweep.models import params_of_row
+    from suspsweep.simulate import exact_point
+    from suspsweep.sweep import run_sweep, white_velocity_q
+
+    cfg = make_config(simulation={"method": "exact"},
+                      models=[{"kind": "standard", "grid": {"fc": [0.8, 1.2, 1.6], "Dc": [0.0, 0.2, 0.7]}},
+                              {"kind": "type2", "grid": {"fc_low": [0.8, 1.2], "Dc_low": [0.2, 0.7], "Dc_high": [0.0, 0.4]}}])
+    df = run_sweep(cfg)
+    q = white_velocity_q(cfg)
+    for _, row in df.iterrows():
+        ref = exact_point(cfg.vehicle_obj, row["model"], params_of_row(row), q)
+        assert row["status"] == ref["status"]
+        for k in linear.RMS_KEYS:
+            if ref["status"] == "ok":
+                assert row[k] == pytest.approx(ref[k], rel=1e-9)
+            else:
+                assert np.isnan(row[k])

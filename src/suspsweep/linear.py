@@ -218,6 +218,90 @@ def stationary_rms(vehicle: Vehicle, kind: str, params: dict | None, q: float) -
     return {k: float(math.sqrt(max(v, 0.0))) for k, v in zip(RMS_KEYS, var)}
 
 
+def _wk_modal():
+    """The analogue Wk filter in its eigenbasis, once: ``Aw = Vw diag(lw) Vw^-1``, and ``Bw``,
+    ``Cw``, ``Dw``."""
+    Aw, Bw, Cw, Dw = iso2631.analog_state_space("Wk")
+    lw, Vw = np.linalg.eig(Aw)
+    return lw, Vw, np.linalg.inv(Vw), Bw[:, 0], Cw[0], float(Dw[0, 0])
+
+
+_WK_MODAL = None
+
+
+def stationary_rms_batch(A: np.ndarray, B: np.ndarray, C: np.ndarray, q: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact stationary rms of many quarter cars with the Wk filter at once.
+
+    The augmented system is block lower triangular, ``[[Ac, 0], [Bw c_acc, Aw]]`` with ``Aw``
+    fixed, so the Lyapunov equation splits into a car block, a Sylvester equation coupling car and
+    filter and a filter block; in the eigenbases of ``Ac`` (per point) and ``Aw`` (once) each is an
+    elementwise division. The results equal :func:`stationary_rms` (Bartels-Stewart, scipy) to about
+    1e-12 (tested to 1e-9); points whose eigenvectors are badly conditioned (near-repeated
+    eigenvalues) are flagged for the caller to solve with :func:`stationary_rms`.
+
+    Parameters
+    ----------
+    A : float64[N, m, m]
+        Car state matrices (:func:`state_space`, same ``m`` for all) [1/s].
+    B : float64[N, m]
+        Input vectors for ``u = zg'``.
+    C : float64[N, 3, m]
+        Car output rows ``zc''``, ``Fdyn``, ``zcw`` (:attr:`StateSpace.C`).
+    q : float
+        Two-sided intensity of the white road velocity [m^2/s].
+
+    Returns
+    -------
+    rms : float64[N, 7]
+        :data:`RMS_KEYS` in order; NaN where a point is not stable.
+    fallback : bool[N]
+        Stable points this method cannot solve reliably (solve them one by one).
+    """
+    global _WK_MODAL
+    if _WK_MODAL is None:
+        _WK_MODAL = _wk_modal()
+    with np.errstate(divide="ignore", invalid="ignore"):  # unstable points divide by ~0: masked below
+        return _stationary_rms_batch(A, B, C, q, *_WK_MODAL)
+
+
+def _stationary_rms_batch(A, B, C, q, lw, Vw, Vwi, bw, cw, dw):
+    n_pts, m = A.shape[0], A.shape[1]
+    lc, Vc = np.linalg.eig(A)                                  # (N, m), (N, m, m)
+    stable = np.all(lc.real < -STABILITY_RTOL * np.abs(lc), axis=1)
+    cond = np.linalg.cond(Vc)
+    ok = stable & np.isfinite(cond) & (cond < 1e7)
+    Vci = np.linalg.inv(np.where(ok[:, None, None], Vc, np.eye(m)))
+    # car block: Ac P11 + P11 Ac^T + q b b^T = 0
+    bt = np.einsum("nij,nj->ni", Vci, B)
+    P11t = -q * bt[:, :, None] * bt.conj()[:, None, :] / (lc[:, :, None] + lc.conj()[:, None, :])
+    P11 = (Vc @ P11t @ Vc.conj().transpose(0, 2, 1)).real
+    # coupling: Aw P21 + P21 Ac^T + G P11 = 0, G = bw c_acc
+    c_acc = C[:, 0, :]                                          # (N, m)
+    GP11 = bw[None, :, None] * np.einsum("nj,njk->nk", c_acc, P11)[:, None, :]   # (N, 8, m)
+    R = Vwi @ GP11 @ Vci.transpose(0, 2, 1)                    # Vwi (G P11) Vc^-T
+    X = -R / (lw[None, :, None] + lc[:, None, :])
+    P21 = (Vw @ X @ Vc.transpose(0, 2, 1)).real                 # Vw X Vc^T
+    # filter block: Aw P22 + P22 Aw^T + (G P12 + P21 G^T) = 0
+    GP12 = bw[None, :, None] * np.einsum("nj,nkj->nk", c_acc, P21)[:, None, :]   # G P21^T
+    Q2 = GP12 + GP12.transpose(0, 2, 1)
+    Y = -(Vwi @ Q2 @ Vwi.T) / (lw[:, None] + lw[None, :])[None]
+    P22 = (Vw @ Y @ Vw.T).real
+    quad = lambda c: np.einsum("ni,nij,nj->n", c, P11, c)
+    var = np.empty((n_pts, 7))
+    var[:, 0] = quad(c_acc)
+    cross = np.einsum("ni,nki,k->n", c_acc, P21, cw)            # c_acc P12 cw^T
+    var[:, 1] = dw * dw * var[:, 0] + 2.0 * dw * cross + np.einsum("i,nij,j->n", cw, P22, cw)
+    var[:, 2] = quad(C[:, 1, :])
+    var[:, 3] = quad(C[:, 2, :])
+    vel = np.zeros((3, m))
+    vel[0, 1], vel[1, 3], vel[2, 1], vel[2, 3] = 1.0, 1.0, 1.0, -1.0
+    for i in range(3):
+        var[:, 4 + i] = quad(np.broadcast_to(vel[i], (n_pts, m)))
+    rms = np.sqrt(np.maximum(var, 0.0))
+    rms[~ok] = np.nan
+    return rms, stable & ~ok
+
+
 def rms_relative_std(vehicle: Vehicle, kind: str, params: dict | None, q: float,
                      duration: float, f_max: float = 200.0) -> dict[str, float]:
     """Relative standard deviation of an rms estimated over ``duration`` [s] of one realisation.

@@ -164,6 +164,35 @@ def exact_point(vehicle: Vehicle, kind: str, params: dict, q: float) -> dict:
     return out
 
 
+def exact_points(vehicle: Vehicle, points: list[tuple[str, dict]], q: float) -> list[dict]:
+    """:func:`exact_point` for many points at once (:func:`suspsweep.linear.stationary_rms_batch`,
+    one batch per model kind); equal to the one-by-one path to about 1e-12 relative."""
+    out: list[dict | None] = [None] * len(points)
+    by_kind: dict[str, list[int]] = {}
+    for i, (kind, _) in enumerate(points):
+        by_kind.setdefault(kind, []).append(i)
+    for kind, idx in by_kind.items():
+        systems = [linear.state_space(vehicle, kind, points[i][1]) for i in idx]
+        A = np.array([ss.A for ss in systems])
+        B = np.array([ss.B[:, 0] for ss in systems])
+        C = np.array([ss.C for ss in systems])
+        rms, fallback = linear.stationary_rms_batch(A, B, C, q)
+        for row, i, fb in zip(rms, idx, fallback):
+            if fb:  # near-repeated eigenvalues: the Bartels-Stewart path
+                out[i] = exact_point(vehicle, kind, points[i][1], q)
+                continue
+            m = dict.fromkeys(METRICS, math.nan)
+            if np.isnan(row[0]):
+                m.update(safety_ok=False, travel_ok=False, status="unstable")
+            else:
+                m.update({k: float(v) for k, v in zip(linear.RMS_KEYS, row)})
+                m["safety_ok"] = bool(m["fdyn_rms"] <= vehicle.fdyn_limit)
+                m["travel_ok"] = bool(-3 * m["zcw_rms"] >= vehicle.zcw_min and 3 * m["zcw_rms"] <= vehicle.zcw_max)
+                m["status"] = "ok"
+            out[i] = m
+    return out
+
+
 @dataclass
 class PointResult:
     """One simulated point: its parameters, metrics and (optionally) time series."""

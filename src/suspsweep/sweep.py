@@ -32,7 +32,7 @@ from .config import SweepConfig, axis_values
 from .errors import SuspsweepError
 from .models import ALL_PARAMS, MODEL_PARAMS, params_of_row, resolve_params
 from .roads import Road, iso8608_gd, white_velocity_intensity
-from .simulate import METRICS, StepSizeError, build_road, check_points, exact_point, run_points
+from .simulate import METRICS, StepSizeError, build_road, check_points, exact_points, run_points
 from .nomenclature import units_of
 from .storage import (EnvironmentFailure, OutputLock, check_output, display_path, package_versions, sha256_of,
                       write_parquet_atomic, write_text_atomic)
@@ -90,8 +90,7 @@ def _run_chunk(cfg: SweepConfig, road: Road | None, chunk: pd.DataFrame) -> pd.D
     chunk = chunk.drop(columns=[_STABLE], errors="ignore")
     pts = [(row["model"], params_of_row(row)) for _, row in chunk.iterrows()]
     if cfg.simulation.method == "exact":
-        q = white_velocity_q(cfg)
-        metrics = [exact_point(vehicle, k, p, q) for k, p in pts]
+        metrics = exact_points(vehicle, pts, white_velocity_q(cfg))
     else:
         metrics = run_points(vehicle, road, cfg.simulation.t_settle, pts, stable)
     return pd.concat([chunk.reset_index(drop=True), pd.DataFrame(metrics, columns=list(METRICS))], axis=1)
