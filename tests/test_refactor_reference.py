@@ -33,7 +33,16 @@ def test_sweep_metrics_are_bit_identical_to_the_reference(name):
     pd.testing.assert_frame_equal(got[ref.columns], ref, check_exact=True)
 
 
-def test_closed_loop_table1_is_bit_identical_to_the_reference():
+def test_closed_loop_table1_is_bit_identical_to_the_reference(monkeypatch):
+    """The closed-loop kernel's numbers, bit for bit. Its adaptation maps come from an exact sweep;
+    the batched exact solver (later than the reference) differs from the one-by-one solver in the
+    last bits, so the maps are built the way the reference built them."""
+    from suspsweep import sweep
+    from suspsweep.simulate import exact_point
+
+    monkeypatch.setattr(sweep, "exact_points", lambda v, pts, q: [exact_point(v, k, p, q) for k, p in pts])
+    in_process = sweep.run_sweep
+    monkeypatch.setattr(sweep, "run_sweep", lambda cfg, **kw: in_process(cfg, **{**kw, "jobs": 1}))  # the patch holds
     ref = json.loads((DATA / "reference_closedloop_table1.json").read_text())
     long, runs = compare(load_config(ROOT / "configs/table1_country_road.yaml"), record_every=50)
     got = long.to_dict("records")
@@ -44,3 +53,12 @@ def test_closed_loop_table1_is_bit_identical_to_the_reference():
     for run, r in zip(runs, ref["records"]):
         assert (run.controller, run.speed_kmh) == (r["controller"], r["speed_kmh"])
         assert make_reference.record_digest(run.record.to_numpy()) == r["sha256"], run.controller
+
+
+def test_closed_loop_table1_with_the_batched_exact_maps_stays_within_1e_9():
+    ref = json.loads((DATA / "reference_closedloop_table1.json").read_text())
+    long, _ = compare(load_config(ROOT / "configs/table1_country_road.yaml"), record_every=0)
+    for g, r in zip(long.to_dict("records"), ref["metrics"]):
+        for k, v in r.items():
+            if isinstance(v, float) and np.isfinite(v):
+                assert g[k] == pytest.approx(v, rel=1e-9, abs=1e-12), (k, g[k], v)
