@@ -34,14 +34,14 @@ POINTS = {
 def kernel_ns(vehicle, kind, params, road, batch, repeat):
     law, coef = models.kernel_coefficients(vehicle, kind, params)
     coefs = np.repeat(coef[None, :], batch, axis=0)
-    laws = np.full(batch, law, dtype=np.int64)
     veh = models.vehicle_vector(vehicle)
     sos = iso2631.digital_sos(road.dt)
     out = np.zeros((batch, kernel.N_METRICS))
     if batch > 1:  # every law runs in the lane kernel, one batch per law
         run = lambda: kernel.simulate_lanes(law, coefs, veh, road.stages, road.dt, 100, sos, out)
     else:
-        run = lambda: kernel.simulate_batch(laws, coefs, veh, road.stages, road.dt, 100, sos, out)
+        rec = np.zeros((0, len(kernel.REC_CHANNELS)))
+        run = lambda: kernel.simulate_point(law, coef, veh, road.stages, road.dt, 100, sos, out[0], rec)
     run()  # compile / load from cache
     return median_time(run, repeat) / (road.n_steps * batch) * 1e9
 

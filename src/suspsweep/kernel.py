@@ -269,29 +269,6 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
 
 
 @njit(cache=True, error_model="numpy")
-def simulate_batch(laws, coefs, veh, road, dt, n_settle, sos, out):
-    """Run ``simulate_point`` for every row of ``coefs``; rows with ``out[i, M_STATUS] ==
-    STATUS_UNSTABLE`` on entry are skipped (their linear model is unstable).
-
-    Parameters
-    ----------
-    laws : int64[p]
-        Law code per point (:data:`suspsweep.models.LAW_CODES`).
-    coefs : float64[p, 8]
-        Coefficients per point (:func:`suspsweep.models.kernel_coefficients`).
-    veh, road, dt, n_settle, sos
-        As for :func:`simulate_point`.
-    out : float64[p, 13]
-        Metrics per point (written in place).
-    """
-    rec = np.zeros((0, len(REC_CHANNELS)))
-    for i in range(laws.shape[0]):
-        if out[i, M_STATUS] == STATUS_UNSTABLE:
-            continue
-        simulate_point(laws[i], coefs[i], veh, road, dt, n_settle, sos, out[i], rec)
-
-
-@njit(cache=True, error_model="numpy")
 def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
     """Points of one law advance together, one step at a time (structure of arrays).
 

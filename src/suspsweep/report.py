@@ -376,8 +376,8 @@ def second_paper_study(cfg: SweepConfig, ratios=(0.0, 1.0, 2.0, 3.0, 4.0), windo
     """The second paper's Sect. S quantities for ``sa_force`` at ``Ba/Bp`` in ``ratios`` on the
     config's road: whole-run rms of body and wheel velocity, travel and damper velocity, the
     largest actuator force ``Ba V1``, and over the last ``window`` [s] (the paper's 10 s figures)
-    the peak-to-peak body and wheel positions, their rms about the window mean, how closely the
-    wheel follows the road and the mean frequencies of wheel and body motion."""
+    the peak-to-peak body and wheel positions, their rms about the window mean and the mean
+    frequencies of wheel and body motion."""
     import numpy as np
 
     from .simulate import build_road, simulate_one
@@ -389,15 +389,13 @@ def second_paper_study(cfg: SweepConfig, ratios=(0.0, 1.0, 2.0, 3.0, 4.0), windo
         ts = res.timeseries
         w = ts[ts["t"] >= ts["t"].iloc[-1] - window]
         m = res.metrics
-        zc, zw, zg = (w[c].to_numpy() for c in ("zc", "zw", "zg"))
-        zg_known = np.isfinite(zg).all()
+        zc, zw = w["zc"].to_numpy(), w["zw"].to_numpy()
         rows.append({
             "Ba_ratio": r, "vc_rms": m["vc_rms"], "vw_rms": m["vw_rms"], "zcw_rms": m["zcw_rms"],
             "vcw_rms": m["vcw_rms"], "zc_acc_rms": m["zc_acc_rms"], "fa_max": m["fa_max"],
             "zc_p2p": float(np.ptp(zc)), "zw_p2p": float(np.ptp(zw)),
             "zc_rms_window": float(np.std(zc)), "zw_rms_window": float(np.std(zw)),
             "vc_p2p": float(np.ptp(w["vc"])), "vw_p2p": float(np.ptp(w["vw"])),
-            "wheel_off_road_rms": float(np.std(zw - zg)) if zg_known else float(np.std(w["zw"] - w["zw"].mean())) * np.nan,
             "f_body": _zero_crossing_rate(w["vc"], road.dt), "f_wheel": _zero_crossing_rate(w["vw"], road.dt),
             "_record": w,
         })
