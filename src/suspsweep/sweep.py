@@ -141,10 +141,11 @@ ROAD_INFO_UNITS = {"q": "m^2/s", "speed_m_s": "m/s", "gd_n0": "m^3", "step_lengt
                    "n_max": "1/m", "f_flat": "Hz"}
 
 
-def provenance(cfg: SweepConfig, road: Road | None) -> dict:
-    """What a results file says about where it came from (no timestamps: reruns stay identical)."""
+def provenance(cfg: SweepConfig, road: Road | None, digests: dict | None = None) -> dict:
+    """What a results file says about where it came from (no timestamps: reruns stay identical).
+    ``digests``: the input files' digests taken when the run started (default: hash them now)."""
     info = dict(road.info) if road is not None else {"q": white_velocity_q(cfg), "speed_m_s": cfg.road.speed}
-    digests = input_digests(cfg)
+    digests = input_digests(cfg) if digests is None else digests
     return {"kind": "sweep_results", "config": cfg.to_dict(), "fingerprint": fingerprint(cfg, digests),
             "inputs": digests,
             "version": __version__, "versions": package_versions(), "seed": getattr(cfg.road, "seed", None),
@@ -502,12 +503,12 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
             write_text_atomic(pdir / MANIFEST, json.dumps({"fingerprint": fp, "total": total, "version": __version__,
                                                            "config": _numeric_config(cfg), "inputs": digests}))
         try:
-            return _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress)
+            return _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress, digests)
         except EnvironmentFailure as exc:
             raise EnvironmentFailure(f"{exc}; the finished chunks are kept in {pdir}, rerun with --resume") from None
 
 
-def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress) -> SweepResult:
+def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress, digests) -> SweepResult:
     total = len(points)
     done_ids = set()
     for f in done_frames:
@@ -539,6 +540,6 @@ def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress) -
     for col in ("safety_ok", "travel_ok"):
         frame[col] = frame[col].astype(bool)
     if path is not None:
-        write_parquet_atomic(frame, path, provenance(cfg, road), units_of(frame.columns))
+        write_parquet_atomic(frame, path, provenance(cfg, road, digests), units_of(frame.columns))
         shutil.rmtree(pdir, ignore_errors=True)
     return SweepResult(frame, path, len(todo), reused, time.perf_counter() - t0)
