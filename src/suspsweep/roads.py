@@ -106,9 +106,10 @@ def white_velocity(n_steps: int, dt: float, speed: float, gd_n0: float, seed: in
 
 
 def _harmonic_profile(n_samples: int, dx: float, gd_n0: float, seed: int, n_min: float, n_max: float,
-                      slope: bool, waviness: float = 2.0) -> tuple[np.ndarray, int]:
-    """ISO 8608 harmonic superposition sampled every ``dx`` [m]: heights [m], or slopes [-] with
-    ``slope``. The harmonics sit on ``n_k = k / L`` so one inverse real FFT evaluates the sum exactly."""
+                      with_slopes: bool, waviness: float = 2.0):
+    """ISO 8608 harmonic superposition sampled every ``dx`` [m]: ``(heights [m], slopes [-] or
+    None, number of harmonics)``, heights and slopes from the one set of random phases. The
+    harmonics sit on ``n_k = k / L`` so one inverse real FFT evaluates each sum exactly."""
     nfft = sp_fft.next_fast_len(n_samples, real=True)
     nfft += nfft % 2
     dn = 1.0 / (nfft * dx)
@@ -124,9 +125,9 @@ def _harmonic_profile(n_samples: int, dx: float, gd_n0: float, seed: int, n_min:
     amp[band] = np.sqrt(2.0 * gd_n0 * (n[band] / N0) ** -waviness * dn)
     phase = np.random.default_rng(seed).uniform(0.0, 2.0 * math.pi, size=n.size)
     spectrum = (nfft / 2.0) * amp * np.exp(1j * phase)
-    if slope:
-        spectrum = 1j * 2.0 * math.pi * n * spectrum
-    return sp_fft.irfft(spectrum, n=nfft)[:n_samples], int(band.sum())
+    heights = sp_fft.irfft(spectrum, n=nfft)[:n_samples]
+    slopes = sp_fft.irfft(1j * 2.0 * math.pi * n * spectrum, n=nfft)[:n_samples] if with_slopes else None
+    return heights, slopes, int(band.sum())
 
 
 def iso8608(n_steps: int, dt: float, speed: float, gd_n0: float, seed: int,
@@ -137,10 +138,9 @@ def iso8608(n_steps: int, dt: float, speed: float, gd_n0: float, seed: int,
     half step, by one inverse real FFT; amplitudes ``A_k = sqrt(2 Gd(n_k) dn)`` with
     ``Gd(n) = Gd(n0) (n/n0)^-waviness`` (ISO 8608's waviness ``w``, 2 by default).
     """
-    slope, n_harm = _harmonic_profile(2 * n_steps + 1, speed * dt / 2.0, gd_n0, seed, n_min, n_max, True,
-                                      waviness)
+    height, slope, n_harm = _harmonic_profile(2 * n_steps + 1, speed * dt / 2.0, gd_n0, seed, n_min, n_max, True,
+                                              waviness)
     vel = speed * slope
-    height, _ = _harmonic_profile(2 * n_steps + 1, speed * dt / 2.0, gd_n0, seed, n_min, n_max, False, waviness)
     stages = _with_heights(np.stack([vel[0:-1:2], vel[1::2], vel[2::2]], axis=1), height[0:-1:2])
     return Road("iso8608", dt, stages, {"speed_m_s": speed, "gd_n0": gd_n0, "seed": seed,
                                         "n_min": n_min, "n_max": n_max, "n_harmonics": n_harm,
@@ -151,7 +151,7 @@ def iso8608_profile(length: float, dx: float, gd_n0: float, seed: int, n_min: fl
                     n_max: float = 2.83) -> tuple[np.ndarray, np.ndarray]:
     """A synthetic measured-style profile: distance ``x`` [m] and height ``z`` [m] every ``dx``."""
     n = int(round(length / dx)) + 1
-    z, _ = _harmonic_profile(n, dx, gd_n0, seed, n_min, n_max, False)
+    z, _, _ = _harmonic_profile(n, dx, gd_n0, seed, n_min, n_max, False)
     return np.arange(n) * dx, z
 
 
