@@ -231,11 +231,9 @@ def output_paths(prefix) -> dict:
 
 
 def provenance(cfg: SweepConfig) -> dict:
-    from . import __version__
-    from .storage import display_path, package_versions
+    from .storage import provenance_stamp
 
-    return {"kind": "closed_loop_table", "version": __version__, "versions": package_versions(),
-            "source": display_path(cfg.source), "seed": getattr(cfg.road, "seed", None), "config": cfg.to_dict()}
+    return provenance_stamp("closed_loop_table", cfg)
 
 
 def write_outputs(cfg: SweepConfig, long: pd.DataFrame, runs: list[ClosedLoopResult], prefix) -> dict:

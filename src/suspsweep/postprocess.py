@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import __version__, linear
+from . import linear
 from .config import VehicleConfig
 from .models import params_of_row
 from .pareto import DEFAULT_X, DEFAULT_Y, compare_to_reference, front_extremes, pareto_fronts
 from .nomenclature import units_of
-from .storage import StorageError, display_path, package_versions, read_metadata, write_parquet_atomic
+from .storage import StorageError, display_path, provenance_stamp, read_metadata, write_parquet_atomic
 from .vehicle import Vehicle
 
 
@@ -159,9 +159,8 @@ def make_fronts(results: pd.DataFrame, meta: dict, source: str | Path, *, x: str
         raise StorageError(f"{source}: no column {missing[0]!r} (columns: {', '.join(map(str, results.columns))})")
     require_columns(results, source, objectives, numeric=True)
     fronts = pareto_fronts(results, objectives, by=by, feasible_only=feasible_only)
-    fmeta = {"kind": "fronts", "source": display_path(source), "objectives": objectives, "by": by,
-             "feasible_only": feasible_only, "version": __version__, "versions": package_versions(),
-             "config": meta.get("config"), "fingerprint": meta.get("fingerprint"), "seed": meta.get("seed"),
+    fmeta = {**provenance_stamp("fronts"), "source": display_path(source), "objectives": objectives, "by": by,
+             "feasible_only": feasible_only, "config": meta.get("config"), "fingerprint": meta.get("fingerprint"), "seed": meta.get("seed"),
              "road": meta.get("road")}
     return fronts, fmeta
 
@@ -243,9 +242,8 @@ def adaptation_maps(fronts_path: str | Path, kind: str, results_path: str | Path
         raise StorageError(f"{fronts_path}: its sweep results {str(src)!r} are not there; give --results")
     results, rmeta = load_results(src)
     rmeta = {**rmeta, "source": str(src)}
-    prov = {"kind": "maps", "fronts": display_path(fronts_path), "results": display_path(src),
-            "versions": package_versions(), "fingerprint": rmeta.get("fingerprint"),
-            "objectives": fmeta.get("objectives"), "version": __version__, "seed": rmeta.get("seed"),
+    prov = {**provenance_stamp("maps"), "fronts": display_path(fronts_path), "results": display_path(src),
+            "fingerprint": rmeta.get("fingerprint"), "objectives": fmeta.get("objectives"), "seed": rmeta.get("seed"),
             "config": rmeta.get("config")}
     maps = build_maps(fronts, results, kind, prov)
     evaluate, method = point_evaluator(rmeta, kind)

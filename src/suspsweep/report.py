@@ -176,11 +176,10 @@ def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: i
 
     from .storage import write_text_atomic
 
-    from .storage import display_path, package_versions
+    from .storage import provenance_stamp
     from .sweep import fingerprint
 
-    prov = {"kind": "report", "version": __version__, "versions": package_versions(), "fingerprint": fingerprint(cfg),
-            "source": display_path(cfg.source), "seed": getattr(cfg.road, "seed", None)}
+    prov = {**provenance_stamp("report", cfg, with_config=False), "fingerprint": fingerprint(cfg)}
     return write_text_atomic(out, f"<!-- suspsweep: {json.dumps(prov)} -->\n\n" + "\n".join(_escape_tables(L)) + "\n")
 
 

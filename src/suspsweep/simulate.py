@@ -280,16 +280,13 @@ def write_timeseries(cfg: SweepConfig, results, path):
     ``results``: a :class:`PointResult`, or ``[(PointResult, label)]`` for several runs stacked
     with a ``run`` column; the provenance keeps each run's parameters and metrics.
     """
-    from . import __version__
     from .nomenclature import units_of
 
     if isinstance(results, PointResult):
         results = [(results, None)]
     first = results[0][0]
-    meta = {"kind": "timeseries", "config": cfg.to_dict(), "version": __version__,
-            "versions": storage.package_versions(), "model": first.kind, "params": first.params,
-            "metrics": first.metrics, "seed": getattr(cfg.road, "seed", None),
-            "source": storage.display_path(cfg.source),
+    meta = {**storage.provenance_stamp("timeseries", cfg), "model": first.kind, "params": first.params,
+            "metrics": first.metrics,
             "runs": [{"run": label or "", "params": r.params, "metrics": r.metrics} for r, label in results]}
     ts = stacked_timeseries(results) if len(results) > 1 else first.timeseries
     return storage.write_parquet_atomic(ts, path, meta, units_of(ts.columns))

@@ -163,6 +163,21 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def provenance_stamp(kind: str, cfg=None, with_config: bool = True) -> dict:
+    """What every file suspsweep writes says about itself: its ``kind``, the package and library
+    versions and, with a config, its source (relative to the working directory), road seed and
+    (``with_config``) the resolved config."""
+    from . import __version__
+
+    out = {"kind": kind, "version": __version__, "versions": package_versions()}
+    if cfg is not None:
+        out["source"] = display_path(cfg.source)
+        out["seed"] = getattr(cfg.road, "seed", None)
+        if with_config:
+            out["config"] = cfg.to_dict()
+    return out
+
+
 def _file_mode() -> int:
     """0666 less the process umask (what ``open()`` would give), not mkstemp's 0600."""
     umask = os.umask(0)

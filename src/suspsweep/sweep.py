@@ -34,7 +34,7 @@ from .models import ALL_PARAMS, MODEL_PARAMS, params_of_row, resolve_params
 from .roads import Road, iso8608_gd, white_velocity_intensity
 from .simulate import METRICS, StepSizeError, build_road, check_points, exact_points, run_points
 from .nomenclature import units_of
-from .storage import (EnvironmentFailure, OutputLock, check_output, display_path, package_versions, sha256_of,
+from .storage import (EnvironmentFailure, OutputLock, check_output, display_path, provenance_stamp, sha256_of,
                       write_parquet_atomic, write_text_atomic)
 
 Progress = Callable[[int, int], None]
@@ -146,12 +146,9 @@ def provenance(cfg: SweepConfig, road: Road | None, digests: dict | None = None)
     ``digests``: the input files' digests taken when the run started (default: hash them now)."""
     info = dict(road.info) if road is not None else {"q": white_velocity_q(cfg), "speed_m_s": cfg.road.speed}
     digests = input_digests(cfg) if digests is None else digests
-    return {"kind": "sweep_results", "config": cfg.to_dict(), "fingerprint": fingerprint(cfg, digests),
-            "inputs": digests,
-            "version": __version__, "versions": package_versions(), "seed": getattr(cfg.road, "seed", None),
+    return {**provenance_stamp("sweep_results", cfg), "fingerprint": fingerprint(cfg, digests), "inputs": digests,
             "road": {"kind": cfg.road.kind, **info,
-                     "units": {k: u for k, u in ROAD_INFO_UNITS.items() if k in info}},
-            "source": display_path(cfg.source)}
+                     "units": {k: u for k, u in ROAD_INFO_UNITS.items() if k in info}}}
 
 
 def _numeric_config(cfg: SweepConfig) -> dict:
