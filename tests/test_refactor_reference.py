@@ -62,3 +62,18 @@ def test_closed_loop_table1_with_the_batched_exact_maps_stays_within_1e_9():
         for k, v in r.items():
             if isinstance(v, float) and np.isfinite(v):
                 assert g[k] == pytest.approx(v, rel=1e-9, abs=1e-12), (k, g[k], v)
+
+
+_sweep_spec = importlib.util.spec_from_file_location("make_sweep_reference", DATA / "make_sweep_reference.py")
+make_sweep_reference = importlib.util.module_from_spec(_sweep_spec)
+_sweep_spec.loader.exec_module(make_sweep_reference)
+
+
+@pytest.mark.parametrize("name", list(make_sweep_reference.SWEEPS))
+def test_array_sweep_path_equals_the_per_point_pipeline(name):
+    """Every column (parameters, metrics, flags, status) of the per-point pipeline at f071232, bit
+    for bit, on RK4 (white velocity, ISO 8608, semi-active, resistance) and on the exact path."""
+    cfg, over = make_sweep_reference.SWEEPS[name]
+    got = run_sweep(load_config(ROOT / cfg, over), jobs=1)
+    ref = pd.read_parquet(DATA / f"{name}.parquet")
+    pd.testing.assert_frame_equal(got, ref, check_exact=True)
