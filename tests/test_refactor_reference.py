@@ -40,7 +40,11 @@ def test_closed_loop_table1_is_bit_identical_to_the_reference(monkeypatch):
     from suspsweep import sweep
     from suspsweep.simulate import exact_point
 
-    monkeypatch.setattr(sweep, "exact_points", lambda v, pts, q: [exact_point(v, k, p, q) for k, p in pts])
+    def one_by_one(v, kind, p, n, q):
+        rows = [exact_point(v, kind, {k: float(c[i]) for k, c in p.items()}, q) for i in range(n)]
+        return {name: np.array([r[name] for r in rows], dtype=object if name == "status" else None) for name in rows[0]}
+
+    monkeypatch.setattr(sweep, "exact_columns", one_by_one)
     in_process = sweep.run_sweep
     monkeypatch.setattr(sweep, "run_sweep", lambda cfg, **kw: in_process(cfg, **{**kw, "jobs": 1}))  # the patch holds
     ref = json.loads((DATA / "reference_closedloop_table1.json").read_text())

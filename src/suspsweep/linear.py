@@ -21,7 +21,8 @@ from scipy import integrate, linalg
 
 from . import iso2631
 from .errors import SuspsweepError
-from .models import LinearGains, linear_gains, damper_extremes, LINEAR_KINDS, ModelError
+from .models import (GAIN_FIELDS, LINEAR_KINDS, REGISTRY, LinearGains, ModelError, damper_extremes, linear_gain_columns,
+                     linear_gains)
 from .vehicle import Vehicle
 
 OUTPUTS = ("zc_acc", "fdyn", "zcw")
@@ -48,20 +49,51 @@ class StateSpace:
 
 def state_space_from_gains(vehicle: Vehicle, gains: LinearGains) -> StateSpace:
     """State space of ``Fcw = -(kz zcw + kv vcw + kl zl + kc vc)`` on ``vehicle``."""
+    cols = {f: np.array([getattr(gains, f)]) for f in GAIN_FIELDS}
+    A, B, C = state_space_arrays(vehicle, cols, gains.uses_filter)
+    return StateSpace(A[0], B[0][:, None], C[0], STATE_NAMES[:A.shape[1]])
+
+
+STATE_NAMES = ("zcw", "vc", "zwg", "vw", "zl")
+
+
+def state_space_arrays(vehicle: Vehicle, gains: dict[str, np.ndarray], uses_filter: bool
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`state_space_from_gains` for ``n`` points at once.
+
+    Parameters
+    ----------
+    gains : dict
+        :data:`suspsweep.models.GAIN_FIELDS` -> float64[n] (:func:`suspsweep.models.linear_gain_columns`).
+    uses_filter : bool
+        Keep the low-pass state ``zl`` (5 states; else 4).
+
+    Returns
+    -------
+    A : float64[n, m, m]
+        [1/s]
+    B : float64[n, m]
+        Input vectors for ``u = zg'``.
+    C : float64[n, 3, m]
+        Output rows ``zc''`` [m/s^2], ``Fdyn`` [N], ``zcw`` [m] (:data:`OUTPUTS`).
+    """
     mc, mw, cw, dw, T = vehicle.mc, vehicle.mw, vehicle.cw, vehicle.dw, vehicle.T
-    kz, kv, kl, kc = gains.kz, gains.kv, gains.kl, gains.kc
-    A = np.array([
-        [0.0, 1.0, 0.0, -1.0, 0.0],
-        [-kz / mc, -(kv + kc) / mc, 0.0, kv / mc, -kl / mc],
-        [0.0, 0.0, 0.0, 1.0, 0.0],
-        [kz / mw, (kv + kc) / mw, -cw / mw, -(kv + dw) / mw, kl / mw],
-        [1.0 / T, 0.0, 0.0, 0.0, -1.0 / T],
-    ])
-    B = np.array([[0.0], [0.0], [-1.0], [dw / mw], [0.0]])
-    C = np.vstack([A[1], [0.0, 0.0, -cw, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0, 0.0]])
-    names = ("zcw", "vc", "zwg", "vw", "zl")
-    n = 5 if gains.uses_filter else 4
-    return StateSpace(A[:n, :n].copy(), B[:n].copy(), C[:, :n].copy(), names[:n])
+    kz, kv, kl, kc = gains["kz"], gains["kv"], gains["kl"], gains["kc"]
+    n = len(kz)
+    A = np.zeros((n, 5, 5))
+    A[:, 0, 1], A[:, 0, 3] = 1.0, -1.0
+    A[:, 1, 0], A[:, 1, 1], A[:, 1, 3], A[:, 1, 4] = -kz / mc, -(kv + kc) / mc, kv / mc, -kl / mc
+    A[:, 2, 3] = 1.0
+    A[:, 3, 0], A[:, 3, 1], A[:, 3, 2], A[:, 3, 3], A[:, 3, 4] = kz / mw, (kv + kc) / mw, -cw / mw, -(kv + dw) / mw, kl / mw
+    A[:, 4, 0], A[:, 4, 4] = 1.0 / T, -1.0 / T
+    B = np.zeros((n, 5))
+    B[:, 2], B[:, 3] = -1.0, dw / mw
+    C = np.zeros((n, 3, 5))
+    C[:, 0] = A[:, 1]
+    C[:, 1, 2] = -cw
+    C[:, 2, 0] = 1.0
+    m = 5 if uses_filter else 4
+    return (np.ascontiguousarray(A[:, :m, :m]), np.ascontiguousarray(B[:, :m]), np.ascontiguousarray(C[:, :, :m]))
 
 
 def _gains(vehicle: Vehicle, kind: str, params: dict | None) -> LinearGains:
@@ -465,6 +497,64 @@ def step_limit(vehicle: Vehicle, kind: str, params: dict | None = None) -> StepL
     ('wheel-hop', 0.0475)
     """
     return min((step_limit_of(ss) for ss in bounding_systems(vehicle, kind, params)), key=lambda s: s.dt_max)
+
+
+def bounding_eigenvalues(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues [1/s] of the bounding systems (:func:`bounding_systems`) of ``n`` points of one
+    kind at once (resolved columns ``p``).
+
+    Returns
+    -------
+    ev : complex128[n, k]
+        All eigenvalues of every point's bounding systems (a linear point's system repeated).
+    linear_model : bool[n]
+        Points that are linear models (their stability decides whether they are simulated).
+    """
+    zero = np.zeros(n)
+    if kind == "skyhook_active":
+        linear_model = np.isinf(p["F_max"])
+    else:
+        linear_model = np.full(n, kind in LINEAR_KINDS)
+    if linear_model.all():
+        g = linear_gain_columns(vehicle, kind, p, n)
+        return np.linalg.eigvals(state_space_arrays(vehicle, g, REGISTRY[kind].frequency_selective)[0]), linear_model
+    c = np.full(n, vehicle.c_phys)
+    bp = p["Bp"]
+
+    def damper(kv, kc=zero):
+        return {"kz": c, "kv": kv, "kl": zero, "kc": kc, "ks_z": zero, "ks_l": zero, "kd_l": zero}
+
+    # the resistance law with a finite B_max moves between Bp, B_min and B_max (damper_extremes);
+    # every other switching law between the passive part and the skyhook law (and the linear skyhook
+    # points of a mixed batch have the skyhook law as their one system)
+    finite = np.isfinite(p["B_max"]) if kind == "sa_resistance" else np.zeros(n, dtype=bool)
+    second = damper(np.where(finite, p["B_min"], bp) if kind == "sa_resistance" else bp, np.where(finite, 0.0, p["Ba"]))
+    third = damper(np.where(finite, p["B_max"], bp) if kind == "sa_resistance" else bp, np.where(finite, 0.0, p["Ba"]))
+    first = damper(bp, np.where(linear_model, p["Ba"], 0.0))
+    ev = [np.linalg.eigvals(state_space_arrays(vehicle, g, False)[0]) for g in (first, second, third)]
+    return np.concatenate(ev, axis=1), linear_model
+
+
+def check_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, dt: float
+                  ) -> tuple[np.ndarray, int | None, StepLimit | None]:
+    """:func:`check_point` for ``n`` points of one kind at once.
+
+    Returns ``(stable, first, limit)``: ``stable`` bool[n]; ``first`` the index of the first point
+    whose ``dt`` [s] lies outside RK4's stability region (None when there is none) and ``limit``
+    its :class:`StepLimit`. Eigenvalues are computed for the whole batch; the exact RK4 boundary
+    is looked at only for the few points outside :data:`RK4_DISK_RADIUS`.
+    """
+    ev, linear_model = bounding_eigenvalues(vehicle, kind, p, n)
+    decaying = np.all(ev.real < -STABILITY_RTOL * np.abs(ev), axis=1)
+    stable = ~linear_model | decaying
+    near = np.nonzero(stable & (np.max(np.abs(ev), axis=1) * dt > RK4_DISK_RADIUS))[0]
+    for i in near:
+        params = {k: float(v[i]) for k, v in p.items()}
+        _, limit = check_point(vehicle, kind, params, dt)
+        if limit is not None:
+            return stable, int(i), limit
+    return stable, None, None
 
 
 def check_point(vehicle: Vehicle, kind: str, params: dict | None, dt: float) -> tuple[bool, StepLimit | None]:

@@ -172,51 +172,65 @@ def resolve_params(vehicle: Vehicle, kind: str, given: dict | None = None) -> di
     """Complete a model's parameters, filling what is left out with the vehicle's passive values.
 
     ``Ba`` and ``Ba_ratio`` (= Ba/Bp) are alternatives; both are returned. ``B_max`` and ``F_max``
-    default to infinity (no limit), ``B_min`` to 0.
+    default to infinity (no limit), ``B_min`` to 0. One point of :func:`resolve_columns`.
 
     Returns
     -------
     dict
         Parameter name -> value, units: frequencies [Hz], ratios [-], coefficients [N s/m], force [N].
     """
+    given = {k: np.array([v], dtype=float) for k, v in (given or {}).items()}
+    return {k: float(v[0]) for k, v in resolve_columns(vehicle, kind, given, 1).items()}
+
+
+def resolve_columns(vehicle: Vehicle, kind: str, given: dict[str, np.ndarray], n: int) -> dict[str, np.ndarray]:
+    """:func:`resolve_params` for ``n`` points at once: ``given`` maps parameter names to float
+    arrays of length ``n`` (or scalars); every parameter of ``kind`` comes back as such an array."""
     check_kind(kind)
-    given = dict(given or {})
     allowed = MODEL_PARAMS[kind]
     unknown = sorted(set(given) - set(allowed))
     if unknown:
         raise ModelError(f"model {kind!r} takes no parameter {unknown[0]!r}"
                          f" (it takes: {', '.join(allowed) or 'none'})")
-    out: dict[str, float] = {}
+
+    def col(name: str, default: float) -> np.ndarray:
+        v = given.get(name)
+        return np.full(n, float(default)) if v is None else np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
+
+    out: dict[str, np.ndarray] = {}
     if kind == "standard":
-        out["fc"] = float(given.get("fc", vehicle.fc_passive))
-        out["Dc"] = float(given.get("Dc", vehicle.Dc_passive))
+        out["fc"] = col("fc", vehicle.fc_passive)
+        out["Dc"] = col("Dc", vehicle.Dc_passive)
     elif REGISTRY[kind].frequency_selective:
-        out["fc_low"] = float(given.get("fc_low", vehicle.fc_passive))
-        out["Dc_low"] = float(given.get("Dc_low", vehicle.Dc_passive))
-        out["Dc_high"] = float(given.get("Dc_high", vehicle.Dc_passive))
+        out["fc_low"] = col("fc_low", vehicle.fc_passive)
+        out["Dc_low"] = col("Dc_low", vehicle.Dc_passive)
+        out["Dc_high"] = col("Dc_high", vehicle.Dc_passive)
     elif kind in SEMI_ACTIVE_LAWS:
-        bp = float(given.get("Bp", vehicle.d_phys))
+        bp = col("Bp", vehicle.d_phys)
         if "Ba" in given and "Ba_ratio" in given:
-            # a resolved set carries both; accept it back when the two agree (with Bp = 0 the
+            # a resolved set carries both; accept it back where the two agree (with Bp = 0 the
             # ratio is NaN and Ba alone counts)
-            ratio = float(given["Ba_ratio"])
-            if math.isnan(ratio) and bp == 0:
-                given.pop("Ba_ratio")
-            elif not math.isclose(float(given["Ba"]), ratio * bp, rel_tol=1e-9, abs_tol=1e-9):
+            ba_given, ratio = col("Ba", 0.0), col("Ba_ratio", 0.0)
+            with np.errstate(invalid="ignore"):
+                agree = np.abs(ba_given - ratio * bp) <= np.maximum(
+                    1e-9 * np.maximum(np.abs(ba_given), np.abs(ratio * bp)), 1e-9)
+            if not np.all(agree | (np.isnan(ratio) & (bp == 0))):
                 raise ModelError(f"model {kind!r}: give either Ba or Ba_ratio, not both")
-        if "Ba_ratio" in given:
-            ba = float(given["Ba_ratio"]) * bp
+            ba = np.where(np.isnan(ratio) & (bp == 0), ba_given, ratio * bp)
+        elif "Ba_ratio" in given:
+            ba = col("Ba_ratio", 0.0) * bp
         else:
-            ba = float(given.get("Ba", 0.0))
+            ba = col("Ba", 0.0)
         out["Bp"] = bp
         out["Ba"] = ba
-        out["Ba_ratio"] = ba / bp if bp != 0 else math.nan
-        out["F_max"] = float(given.get("F_max", math.inf))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out["Ba_ratio"] = np.where(bp != 0, ba / np.where(bp != 0, bp, 1.0), math.nan)
+        out["F_max"] = col("F_max", math.inf)
         if kind == "sa_resistance":
-            out["B_min"] = float(given.get("B_min", 0.0))
-            out["B_max"] = float(given.get("B_max", math.inf))
+            out["B_min"] = col("B_min", 0.0)
+            out["B_max"] = col("B_max", math.inf)
     for name, value in out.items():
-        if math.isnan(value) and name != "Ba_ratio":
+        if name != "Ba_ratio" and np.isnan(value).any():
             raise ModelError(f"model {kind!r}: parameter {name} is NaN")
     return out
 
@@ -262,16 +276,47 @@ def type2_gains(vehicle: Vehicle, c_low: float, d_low: float, d_high: float) -> 
     return dc - T * w * w * dd, dd + T * dc
 
 
+def _batch_size(p: dict[str, np.ndarray], n: int | None) -> int:
+    if n is not None:
+        return n
+    return len(next(iter(p.values()))) if p else 1
+
+
+#: the fields of :class:`LinearGains` that are numbers, in kernel order
+GAIN_FIELDS = ("kz", "kv", "kl", "kc", "ks_z", "ks_l", "kd_l")
+
+
 def linear_gains(vehicle: Vehicle, kind: str, params: dict[str, float]) -> LinearGains | None:
-    """Gains of a linear law, or ``None`` for the switching (nonlinear) semi-active laws."""
-    p = resolve_params(vehicle, kind, params)
+    """Gains of a linear law, or ``None`` for the switching (nonlinear) semi-active laws.
+    One point of :func:`linear_gain_columns`."""
+    p = resolve_columns(vehicle, kind, {k: np.array([v], dtype=float) for k, v in params.items()}, 1)
+    g = linear_gain_columns(vehicle, kind, p)
+    if g is None:
+        return None
+    return LinearGains(*(float(g[f][0]) for f in GAIN_FIELDS[:6]), uses_filter=REGISTRY[kind].frequency_selective,
+                       kd_l=float(g["kd_l"][0]))
+
+
+def linear_gain_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray],
+                        n: int | None = None) -> dict[str, np.ndarray] | None:
+    """The gains :data:`GAIN_FIELDS` [N/m, N s/m] of a linear law as arrays, one entry per point of
+    the resolved columns ``p`` (:func:`resolve_columns`); ``None`` for a switching law. A
+    skyhook_active batch with any finite ``F_max`` is not linear; ``n``: the number of points
+    where ``p`` has no column (the passive model)."""
+    n = _batch_size(p, n)
     c_phys, mc, T = vehicle.c_phys, vehicle.mc, vehicle.T
+    zero = np.zeros(n)
+
+    def gains(kz, kv, kl, kc, ks_z, ks_l, kd_l=zero):
+        return {f: np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy()
+                for f, v in zip(GAIN_FIELDS, (kz, kv, kl, kc, ks_z, ks_l, kd_l))}
+
     if kind == "passive":
-        return LinearGains(c_phys, vehicle.d_phys, 0.0, 0.0, 0.0, 0.0, False)
+        return gains(c_phys, vehicle.d_phys, zero, zero, zero, zero)
     if kind == "standard":
         c = stiffness_from_frequency(mc, p["fc"])
         d = damping_from_ratio(p["Dc"], c, mc)
-        return LinearGains(c, d, 0.0, 0.0, c - c_phys, 0.0, False)
+        return gains(c, d, zero, zero, c - c_phys, zero)
     if REGISTRY[kind].frequency_selective:
         c_low = stiffness_from_frequency(mc, p["fc_low"])
         # both damping coefficients refer to the emulated low-frequency stiffness (docs/model.md section 2)
@@ -281,27 +326,41 @@ def linear_gains(vehicle: Vehicle, kind: str, params: dict[str, float]) -> Linea
             k1, k2 = c_low - c_phys, d_low - d_high
         else:
             k1, k2 = type2_gains(vehicle, c_low, d_low, d_high)
-        return LinearGains(c_phys + k2 / T, d_high, k1 - k2 / T, 0.0, 0.0, k1, True, k2 / T)
-    if kind == "skyhook_active" and math.isinf(p["F_max"]):
-        return LinearGains(c_phys, p["Bp"], 0.0, p["Ba"], 0.0, 0.0, False)
+        return gains(c_phys + k2 / T, d_high, k1 - k2 / T, zero, zero, k1, k2 / T)
+    if kind == "skyhook_active" and np.isinf(p["F_max"]).all():
+        return gains(c_phys, p["Bp"], zero, p["Ba"], zero, zero)
     return None
 
 
 def kernel_coefficients(vehicle: Vehicle, kind: str, params: dict[str, float]) -> tuple[int, np.ndarray]:
     """Law code and flat coefficient vector (length :data:`N_COEF`) for the kernel.
+    One point of :func:`kernel_coefficient_rows`."""
+    p = resolve_columns(vehicle, kind, {k: np.array([v], dtype=float) for k, v in params.items()}, 1)
+    law, rows = kernel_coefficient_rows(vehicle, kind, p)
+    return law, rows[0]
+
+
+def kernel_coefficient_rows(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray],
+                            n: int | None = None) -> tuple[int, np.ndarray]:
+    """Law code and coefficient rows ``float64[n, N_COEF]`` of ``n`` points of one kind (resolved
+    columns ``p``, :func:`resolve_columns`).
 
     Linear laws: ``[kz, kv, kl, kc, ks_z, ks_l, c_phys, kd_l]``.
     Damper laws: ``[c_phys, Bp, Ba, B_min, B_max, F_max, 0, 0]``.
     """
-    coef = np.zeros(N_COEF)
+    n = _batch_size(p, n)
+    coef = np.zeros((n, N_COEF))
     if kind in REFERENCE_MODELS:
-        g = linear_gains(vehicle, kind, params)
+        g = linear_gain_columns(vehicle, kind, p, n)
+        for j, f in enumerate(GAIN_FIELDS[:6]):
+            coef[:, j] = g[f]
         # slot 7: the filter's share of the damping part, K2/T (see damping_part)
-        coef[:8] = (g.kz, g.kv, g.kl, g.kc, g.ks_z, g.ks_l, vehicle.c_phys, g.kd_l)
+        coef[:, 6], coef[:, 7] = vehicle.c_phys, g["kd_l"]
         return REGISTRY[kind].law, coef
-    p = resolve_params(vehicle, kind, params)
-    coef[:6] = (vehicle.c_phys, p["Bp"], p["Ba"], p.get("B_min", 0.0), p.get("B_max", math.inf),
-                p["F_max"])
+    coef[:, 0], coef[:, 1], coef[:, 2] = vehicle.c_phys, p["Bp"], p["Ba"]
+    coef[:, 3] = p["B_min"] if "B_min" in p else 0.0
+    coef[:, 4] = p["B_max"] if "B_max" in p else math.inf
+    coef[:, 5] = p["F_max"]
     return REGISTRY[kind].law, coef
 
 

@@ -15,7 +15,8 @@ from . import iso2631, kernel, linear, roads, storage
 
 from .errors import SuspsweepError
 from .config import ProfileRoad, SweepConfig, ConfigError
-from .models import LAW_FIRST_DAMPER, LAW_STANDARD, LINEAR_KINDS, kernel_coefficients, linear_gains, resolve_params, vehicle_vector
+from .models import (LAW_FIRST_DAMPER, LAW_STANDARD, LINEAR_KINDS, REGISTRY, ModelError, kernel_coefficient_rows,
+                     kernel_coefficients, linear_gain_columns, linear_gains, resolve_params, vehicle_vector)
 from .vehicle import Vehicle
 
 METRICS = ("zc_acc_rms", "zc_iso_rms", "zc_acc_max", "fdyn_rms", "fdyn_min", "zcw_rms", "zcw_min",
@@ -89,15 +90,7 @@ def named_metrics(row: np.ndarray, index: dict, ok: bool = True) -> dict:
 
 
 def _finish(vehicle: Vehicle, row: np.ndarray, stationary_height: bool = True) -> dict:
-    status = kernel.STATUS_NAMES[int(row[kernel.M_STATUS])]
-    ok = status == "ok"
-    out = named_metrics(row, SWEEP_METRIC_INDEX, ok)
-    if not stationary_height:
-        out.update(dict.fromkeys(POSITION_METRICS, math.nan))
-    out["safety_ok"] = bool(ok and out["fdyn_rms"] <= vehicle.fdyn_limit)
-    out["travel_ok"] = bool(ok and vehicle.zcw_min <= out["zcw_min"] and out["zcw_max"] <= vehicle.zcw_max)
-    out["status"] = status
-    return out
+    return _rows_of(metric_columns(vehicle, row[None, :], stationary_height), 0)
 
 
 def _linear_stable(vehicle: Vehicle, kind: str, params: dict) -> bool:
@@ -106,42 +99,117 @@ def _linear_stable(vehicle: Vehicle, kind: str, params: dict) -> bool:
     return True
 
 
+# --- many points of one kind as arrays (the sweep path) ----------------------------------------
+
+def check_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, dt: float) -> np.ndarray:
+    """Stability (bool[n]) of ``n`` points of one kind (resolved columns ``p``,
+    :func:`suspsweep.models.resolve_columns`); raises :class:`StepSizeError` for the first point
+    whose ``dt`` [s] lies outside RK4's stability region."""
+    stable, first, limit = linear.check_columns(vehicle, kind, p, n, dt)
+    if first is not None:
+        raise _step_error(vehicle, kind, {k: float(v[first]) for k, v in p.items()}, dt, limit)
+    return stable
+
+
+_STATUS_NAMES = np.array(kernel.STATUS_NAMES, dtype=object)
+
+
+def metric_columns(vehicle: Vehicle, rows: np.ndarray, stationary_height: bool = True) -> dict[str, np.ndarray]:
+    """The sweep kernel's metrics rows ``float64[n, N_METRICS]`` as results columns :data:`METRICS`
+    (mean squares to rms, NaN where a point did not finish ``ok``, the limit flags, ``status``)."""
+    status = _STATUS_NAMES[rows[:, kernel.M_STATUS].astype(np.int64)]
+    ok = status == "ok"
+    out: dict[str, np.ndarray] = {}
+    for name, (i, root) in SWEEP_METRIC_INDEX.items():
+        col = np.sqrt(rows[:, i]) if root else rows[:, i].copy()
+        col[~ok] = math.nan
+        out[name] = col
+    if not stationary_height:
+        for name in POSITION_METRICS:
+            out[name] = np.full(len(rows), math.nan)
+    with np.errstate(invalid="ignore"):
+        out["safety_ok"] = ok & (out["fdyn_rms"] <= vehicle.fdyn_limit)
+        out["travel_ok"] = ok & (vehicle.zcw_min <= out["zcw_min"]) & (out["zcw_max"] <= vehicle.zcw_max)
+    out["status"] = status
+    return out
+
+
+def simulate_columns(vehicle: Vehicle, road: roads.Road, t_settle: float, kind: str, p: dict[str, np.ndarray],
+                     n: int, stable: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Simulate ``n`` points of one kind (resolved columns ``p``) over ``road`` with RK4 in the
+    lane kernel; returns the results columns (:func:`metric_columns`). A point's numbers equal the
+    scalar kernel's, whatever else is in its batch. ``stable`` (:func:`check_columns`, computed
+    before) skips the step check [t_settle in s]."""
+    if stable is None:
+        stable = check_columns(vehicle, kind, p, n, road.dt)
+    dt = road.dt
+    law, coefs = kernel_coefficient_rows(vehicle, kind, p, n)
+    rows = np.zeros((n, kernel.N_METRICS))
+    rows[~stable, kernel.M_STATUS] = kernel.STATUS_UNSTABLE
+    # the linear laws share one force form, hence one lane kernel
+    kernel.simulate_lanes(LAW_STANDARD if law < LAW_FIRST_DAMPER else law, coefs, vehicle_vector(vehicle),
+                          road.stages, dt, int(round(t_settle / dt)), iso2631.digital_sos(dt), rows)
+    return metric_columns(vehicle, rows, road.stationary_height)
+
+
+def exact_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, q: float) -> dict[str, np.ndarray]:
+    """:func:`exact_point` for ``n`` points of one linear kind at once
+    (:func:`suspsweep.linear.stationary_rms_batch`); equal to the one-by-one path to about 1e-12
+    relative. ``q``: two-sided intensity of the white road velocity [m^2/s]."""
+    gains = linear_gain_columns(vehicle, kind, p, n)
+    if gains is None:
+        raise ModelError(f"model {kind!r} with a force limit F_max is not linear")
+    A, B, C = linear.state_space_arrays(vehicle, gains, REGISTRY[kind].frequency_selective)
+    rms, fallback = linear.stationary_rms_batch(A, B, C, q)
+    out = {name: np.full(n, math.nan) for name in METRICS[:-3]}
+    for j, name in enumerate(linear.RMS_KEYS):
+        out[name] = rms[:, j]
+    ok = ~np.isnan(rms[:, 0])
+    with np.errstate(invalid="ignore"):
+        out["safety_ok"] = ok & (out["fdyn_rms"] <= vehicle.fdyn_limit)
+        out["travel_ok"] = ok & (-3 * out["zcw_rms"] >= vehicle.zcw_min) & (3 * out["zcw_rms"] <= vehicle.zcw_max)
+    out["status"] = np.where(ok, "ok", "unstable").astype(object)
+    for i in np.nonzero(fallback)[0]:  # near-repeated eigenvalues: the Bartels-Stewart path
+        one = exact_point(vehicle, kind, {k: float(v[i]) for k, v in p.items()}, q)
+        for name in METRICS:
+            out[name][i] = one[name]
+    return out
+
+
+def _by_kind(vehicle: Vehicle, points: list[tuple[str, dict]]):
+    """``(kind, indices, resolved columns)`` of a list of points, one group per kind."""
+    groups: dict[str, list[int]] = {}
+    for i, (kind, _) in enumerate(points):
+        groups.setdefault(kind, []).append(i)
+    for kind, idx in groups.items():
+        resolved = [resolve_params(vehicle, kind, points[i][1]) for i in idx]
+        yield kind, np.array(idx), {k: np.array([r[k] for r in resolved]) for k in (resolved[0] if resolved else {})}
+
+
+def _rows_of(columns: dict[str, np.ndarray], i: int) -> dict:
+    return {name: (str(v[i]) if name == "status" else bool(v[i]) if v.dtype == bool else float(v[i]))
+            for name, v in columns.items()}
+
+
 def check_points(vehicle: Vehicle, points: list[tuple[str, dict]], dt: float) -> np.ndarray:
     """Stability of every point (bool array); raises :class:`StepSizeError` for the first point
     whose ``dt`` [s] lies outside RK4's stability region."""
-    return np.array([check_step(vehicle, kind, params, dt) for kind, params in points], dtype=bool)
+    stable = np.ones(len(points), dtype=bool)
+    for kind, idx, p in _by_kind(vehicle, points):
+        stable[idx] = check_columns(vehicle, kind, p, len(idx), dt)
+    return stable
 
 
 def run_points(vehicle: Vehicle, road: roads.Road, t_settle: float,
                points: list[tuple[str, dict]], stable: np.ndarray | None = None) -> list[dict]:
-    """Simulate ``points`` (model kind, parameters) over ``road`` with RK4; one metrics dict each.
-
-    Every law goes through the vectorised lane kernel, one batch per law; a point's numbers equal
-    the scalar kernel's, whatever else is in its batch.
-    ``stable`` (from :func:`check_points`, computed before) skips the per-point step check.
-    """
-    if stable is None:
-        stable = check_points(vehicle, points, road.dt)
-    dt = road.dt
-    n_settle = int(round(t_settle / dt))
-    sos = iso2631.digital_sos(dt)
-    veh = vehicle_vector(vehicle)
-    n = len(points)
-    laws = np.zeros(n, dtype=np.int64)
-    coefs = np.zeros((n, 8))
-    out = np.zeros((n, kernel.N_METRICS))
-    for i, (kind, params) in enumerate(points):
-        laws[i], coefs[i] = kernel_coefficients(vehicle, kind, params)
-        if not stable[i]:
-            out[i, kernel.M_STATUS] = kernel.STATUS_UNSTABLE
-    # one lane batch per law (the linear laws share one form, hence one batch)
-    group = np.where(laws < LAW_FIRST_DAMPER, LAW_STANDARD, laws)
-    for law in np.unique(group):
-        idx = np.nonzero(group == law)[0]
-        sub = np.ascontiguousarray(out[idx])
-        kernel.simulate_lanes(int(law), np.ascontiguousarray(coefs[idx]), veh, road.stages, dt, n_settle, sos, sub)
-        out[idx] = sub
-    return [_finish(vehicle, row, road.stationary_height) for row in out]
+    """Simulate ``points`` (model kind, parameters) over ``road`` with RK4; one metrics dict each
+    (:func:`simulate_columns` per kind). ``stable`` (from :func:`check_points`) skips the step check."""
+    out: list[dict | None] = [None] * len(points)
+    for kind, idx, p in _by_kind(vehicle, points):
+        cols = simulate_columns(vehicle, road, t_settle, kind, p, len(idx), None if stable is None else stable[idx])
+        for j, i in enumerate(idx):
+            out[i] = _rows_of(cols, j)
+    return out
 
 
 def exact_point(vehicle: Vehicle, kind: str, params: dict, q: float) -> dict:
@@ -165,31 +233,12 @@ def exact_point(vehicle: Vehicle, kind: str, params: dict, q: float) -> dict:
 
 
 def exact_points(vehicle: Vehicle, points: list[tuple[str, dict]], q: float) -> list[dict]:
-    """:func:`exact_point` for many points at once (:func:`suspsweep.linear.stationary_rms_batch`,
-    one batch per model kind); equal to the one-by-one path to about 1e-12 relative."""
+    """:func:`exact_point` for many points at once (:func:`exact_columns` per kind)."""
     out: list[dict | None] = [None] * len(points)
-    by_kind: dict[str, list[int]] = {}
-    for i, (kind, _) in enumerate(points):
-        by_kind.setdefault(kind, []).append(i)
-    for kind, idx in by_kind.items():
-        systems = [linear.state_space(vehicle, kind, points[i][1]) for i in idx]
-        A = np.array([ss.A for ss in systems])
-        B = np.array([ss.B[:, 0] for ss in systems])
-        C = np.array([ss.C for ss in systems])
-        rms, fallback = linear.stationary_rms_batch(A, B, C, q)
-        for row, i, fb in zip(rms, idx, fallback):
-            if fb:  # near-repeated eigenvalues: the Bartels-Stewart path
-                out[i] = exact_point(vehicle, kind, points[i][1], q)
-                continue
-            m = dict.fromkeys(METRICS, math.nan)
-            if np.isnan(row[0]):
-                m.update(safety_ok=False, travel_ok=False, status="unstable")
-            else:
-                m.update({k: float(v) for k, v in zip(linear.RMS_KEYS, row)})
-                m["safety_ok"] = bool(m["fdyn_rms"] <= vehicle.fdyn_limit)
-                m["travel_ok"] = bool(-3 * m["zcw_rms"] >= vehicle.zcw_min and 3 * m["zcw_rms"] <= vehicle.zcw_max)
-                m["status"] = "ok"
-            out[i] = m
+    for kind, idx, p in _by_kind(vehicle, points):
+        cols = exact_columns(vehicle, kind, p, len(idx), q)
+        for j, i in enumerate(idx):
+            out[i] = _rows_of(cols, j)
     return out
 
 

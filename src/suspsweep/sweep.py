@@ -12,7 +12,6 @@ computes only the missing points.
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
 import os
@@ -30,9 +29,9 @@ import pandas as pd
 from . import __version__
 from .config import SweepConfig, axis_values
 from .errors import SuspsweepError
-from .models import ALL_PARAMS, MODEL_PARAMS, params_of_row, resolve_params
+from .models import ALL_PARAMS, MODEL_PARAMS, resolve_columns
 from .roads import Road, iso8608_gd, white_velocity_intensity
-from .simulate import METRICS, StepSizeError, build_road, check_points, exact_points, run_points
+from .simulate import METRICS, StepSizeError, build_road, check_columns, exact_columns, simulate_columns
 from .nomenclature import units_of
 from .storage import (EnvironmentFailure, OutputLock, check_output, display_path, provenance_stamp, sha256_of,
                       write_parquet_atomic, write_text_atomic)
@@ -50,23 +49,27 @@ def expand_points(cfg: SweepConfig) -> pd.DataFrame:
     """All points of a config: ``point_id``, ``model`` and every parameter column of the models
     present (resolved values; NaN where a parameter does not apply to a point's model).
 
-    Each model's grid is the Cartesian product of its axes, in the order the axes are written;
-    models follow each other in config order.
+    Each model's grid is the Cartesian product of its axes, in the order the axes are written
+    (the last axis varies fastest); models follow each other in config order.
     """
     vehicle = cfg.vehicle_obj
     kinds = [m.kind for m in cfg.models]
     columns = [p for p in ALL_PARAMS if any(p in MODEL_PARAMS[k] for k in kinds)]
-    rows = []
+    blocks = []
     for m in cfg.models:
         names = list(m.grid)
-        axes = [axis_values(m.grid[n]) for n in names]
-        for combo in itertools.product(*axes):
-            given = dict(zip(names, (float(x) for x in combo)))
-            full = resolve_params(vehicle, m.kind, given)
-            rows.append({"model": m.kind, **{c: full.get(c, math.nan) for c in columns}})
-    df = pd.DataFrame(rows, columns=["model"] + columns)
-    df.insert(0, "point_id", np.arange(len(df), dtype=np.int64))
-    return df
+        axes = [axis_values(m.grid[n]).astype(float) for n in names]
+        mesh = np.meshgrid(*axes, indexing="ij") if axes else []
+        n = int(np.prod([a.size for a in axes])) if axes else 1
+        full = resolve_columns(vehicle, m.kind, {k: g.ravel() for k, g in zip(names, mesh)}, n)
+        blocks.append((m.kind, n, full))
+    total = sum(n for _, n, _ in blocks)
+    data = {"point_id": np.arange(total, dtype=np.int64),
+            "model": np.concatenate([np.full(n, kind, dtype=object) for kind, n, _ in blocks]) if blocks
+            else np.array([], dtype=object)}
+    for c in columns:
+        data[c] = np.concatenate([full.get(c, np.full(n, math.nan)) for _, n, full in blocks])
+    return pd.DataFrame(data)
 
 
 def sweep_size(cfg: SweepConfig) -> dict[str, int]:
@@ -84,16 +87,38 @@ def sweep_size(cfg: SweepConfig) -> dict[str, int]:
 _STABLE = "_stable"  # preflight's stability flag, carried with a chunk, never written
 
 
+def _model_blocks(models: np.ndarray):
+    """``(kind, indices)`` of every model kind in a column of model names, in order of appearance."""
+    kinds, first = np.unique(models, return_index=True)
+    for kind in kinds[np.argsort(first)]:
+        yield str(kind), np.nonzero(models == kind)[0]
+
+
+def _resolved(chunk: pd.DataFrame, kind: str, idx: np.ndarray) -> dict[str, np.ndarray]:
+    """The resolved parameter columns of one kind's rows (the points table holds resolved values)."""
+    return {p: chunk[p].to_numpy()[idx] for p in MODEL_PARAMS[kind]}
+
+
 def _run_chunk(cfg: SweepConfig, road: Road | None, chunk: pd.DataFrame) -> pd.DataFrame:
+    """The results rows of a chunk of points: one batch per model kind, metrics as columns."""
     vehicle = cfg.vehicle_obj
+    n = len(chunk)
     stable = chunk[_STABLE].to_numpy() if _STABLE in chunk.columns else None
     chunk = chunk.drop(columns=[_STABLE], errors="ignore")
-    pts = [(row["model"], params_of_row(row)) for _, row in chunk.iterrows()]
-    if cfg.simulation.method == "exact":
-        metrics = exact_points(vehicle, pts, white_velocity_q(cfg))
-    else:
-        metrics = run_points(vehicle, road, cfg.simulation.t_settle, pts, stable)
-    return pd.concat([chunk.reset_index(drop=True), pd.DataFrame(metrics, columns=list(METRICS))], axis=1)
+    metrics = {name: (np.zeros(n, dtype=bool) if name in ("safety_ok", "travel_ok")
+                      else np.empty(n, dtype=object) if name == "status" else np.full(n, math.nan))
+               for name in METRICS}
+    for kind, idx in _model_blocks(chunk["model"].to_numpy()):
+        p = _resolved(chunk, kind, idx)
+        if cfg.simulation.method == "exact":
+            cols = exact_columns(vehicle, kind, p, len(idx), white_velocity_q(cfg))
+        else:
+            cols = simulate_columns(vehicle, road, cfg.simulation.t_settle, kind, p, len(idx),
+                                    None if stable is None else stable[idx])
+        for name in METRICS:
+            metrics[name][idx] = cols[name]
+    data = {c: chunk[c].to_numpy() for c in chunk.columns}
+    return pd.DataFrame({**data, **metrics})
 
 
 @dataclass
@@ -116,15 +141,16 @@ def preflight(cfg: SweepConfig) -> Preflight:
         point, ``road.file`` for a profile that cannot be used).
     """
     points = expand_points(cfg)
+    stable = np.ones(len(points), dtype=bool)
     if cfg.simulation.method == "exact":
-        return Preflight(points, None, np.ones(len(points), dtype=bool))
+        return Preflight(points, None, stable)
     road = build_road(cfg)
     vehicle = cfg.vehicle_obj
-    pts = [(row["model"], params_of_row(row)) for _, row in points.iterrows()]
-    try:
-        stable = check_points(vehicle, pts, road.dt)
-    except StepSizeError as exc:
-        raise SweepError(f"{cfg.source}: {exc}") from None
+    for kind, idx in _model_blocks(points["model"].to_numpy()):
+        try:
+            stable[idx] = check_columns(vehicle, kind, _resolved(points, kind, idx), len(idx), road.dt)
+        except StepSizeError as exc:
+            raise SweepError(f"{cfg.source}: {exc}") from None
     return Preflight(points, road, stable)
 
 

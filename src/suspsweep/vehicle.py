@@ -14,17 +14,22 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 G = 9.81  # [m/s^2], docs/model.md section 1
 
 
-def stiffness_from_frequency(mass: float, freq_hz: float) -> float:
-    """Spring rate [N/m] giving the undamped natural frequency ``freq_hz`` [Hz] for ``mass`` [kg]."""
+def stiffness_from_frequency(mass, freq_hz):
+    """Spring rate [N/m] giving the undamped natural frequency ``freq_hz`` [Hz] for ``mass`` [kg]
+    (floats or numpy arrays)."""
     return mass * (2.0 * math.pi * freq_hz) ** 2
 
 
-def damping_from_ratio(ratio: float, stiffness: float, mass: float) -> float:
-    """Damping coefficient [N s/m] for damping ratio ``ratio`` [-] of ``mass`` [kg] on ``stiffness`` [N/m]."""
-    return 2.0 * ratio * math.sqrt(stiffness * mass)
+def damping_from_ratio(ratio, stiffness, mass):
+    """Damping coefficient [N s/m] for damping ratio ``ratio`` [-] of ``mass`` [kg] on ``stiffness`` [N/m]
+    (floats or numpy arrays; a float stays a float)."""
+    root = np.sqrt(stiffness * mass)
+    return 2.0 * ratio * (float(root) if np.ndim(root) == 0 else root)
 
 
 @dataclass(frozen=True)
