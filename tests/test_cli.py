@@ -329,3 +329,17 @@ def test_results_carry_units_in_the_arrow_schema(small_results):
     assert units["fdyn_rms"] == "N" and units["zc_iso_rms"] == "m/s^2" and units["fc"] == "Hz"
     assert units["zcw_min"] == "m" and units["Dc"] == "-"
     assert read_units(small_results["ts"])["t"] == "s"
+
+
+HEAVY_MODULES = ("numba", "pandas", "pyarrow", "scipy.signal", "scipy.linalg", "matplotlib", "joblib")
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["validate", "configs/paper_fig4.yaml"], ["--version"]])
+def test_cli_start_up_imports_no_heavy_module(argv):
+    """`suspsweep --help` and `validate` start without numba, pandas, scipy.signal or matplotlib
+    (their import is most of a second); the commands that compute load them on first use."""
+    code = ("import sys; from suspsweep.cli import main; sys.argv = ['suspsweep'] + sys.argv[1:]\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass\n"
+            f"print('LOADED', [m for m in {HEAVY_MODULES!r} if m in sys.modules])")
+    res = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=ROOT)
+    assert "LOADED []" in res.stdout, res.stdout[-300:] + res.stderr[-300:]

@@ -17,11 +17,28 @@ try:
 except Exception:  # running from a source tree without installation
     __version__ = "0.0.0+unknown"
 
-from . import iso2631, linear, models, roads  # noqa: E402
-from .config import ConfigError, load_config  # noqa: E402
-from .simulate import simulate_one  # noqa: E402
-from .sweep import run_sweep  # noqa: E402
-from .vehicle import Vehicle  # noqa: E402
+# Nothing heavy is imported here: ``suspsweep --help`` and ``suspsweep validate`` must start fast,
+# so the entry points load their modules (numba, scipy, pandas) on first use (PEP 562).
+_LAZY = {"iso2631": ("iso2631", None), "linear": ("linear", None), "models": ("models", None),
+         "roads": ("roads", None), "ConfigError": ("config", "ConfigError"), "load_config": ("config", "load_config"),
+         "simulate_one": ("simulate", "simulate_one"), "run_sweep": ("sweep", "run_sweep"),
+         "Vehicle": ("vehicle", "Vehicle")}
 
 __all__ = ["__version__", "ConfigError", "Vehicle", "iso2631", "linear", "load_config", "models",
            "roads", "run_sweep", "simulate_one"]
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'suspsweep' has no attribute {name!r}")
+    import importlib
+
+    module, attr = _LAZY[name]
+    mod = importlib.import_module(f".{module}", __name__)
+    value = mod if attr is None else getattr(mod, attr)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -269,7 +269,7 @@ def validate(config: Path = typer.Argument(..., help="YAML sweep config; - reads
              set_: list[str] = typer.Option([], "--set", help="Override any config key.")) -> None:
     """Check a config without running it (the checks of `run`: every point's step size, the road
     file); print the size of the sweep."""
-    from .sweep import preflight, sweep_size
+    from .points import preflight, sweep_size
 
     try:
         cfg = load_config(config, set_)

@@ -25,17 +25,11 @@ for _opt in ("-runtime-memory-check-threshold=4096", "-memory-check-merge-thresh
              "-vectorize-memory-check-threshold=4096"):
     _llvm.set_option("suspsweep", _opt)
 
-# indices into the metrics row written by the kernel
-M_ACC_MS, M_ISO_MS, M_ACC_MAX, M_FDYN_MS, M_FDYN_MIN, M_ZCW_MS, M_ZCW_MIN, M_ZCW_MAX, \
-    M_PPLUS_SUM, M_FA_MS, M_FA_MAX, M_STATUS, M_SAMPLES, \
-    M_ZC_MS, M_VC_MS, M_ZW_MS, M_VW_MS, M_VCW_MS = range(18)
-N_METRICS = 18
-STATUS_OK, STATUS_UNSTABLE, STATUS_DIVERGED = 0, 1, 2
-STATUS_NAMES = ("ok", "unstable", "diverged")
-
-# time-series channels written when a record array is given
-REC_CHANNELS = ("t", "zc_acc", "zc_iso", "fdyn", "zcw", "vcw", "fcw", "p_act", "zc", "vc", "zw", "vw", "zg")
-DIVERGED_BOUND = 1.0e3  # [m], [m/s]: no quarter car state reaches this and stays physical
+# the layout of the arrays the kernels write (importable without numba)
+from .kernel_layout import (DIVERGED_BOUND, M_ACC_MAX, M_ACC_MS, M_FA_MAX, M_FA_MS, M_FDYN_MIN,  # noqa: E402,F401
+                            M_FDYN_MS, M_ISO_MS, M_PPLUS_SUM, M_SAMPLES, M_STATUS, M_VC_MS, M_VCW_MS, M_VW_MS,
+                            M_ZC_MS, M_ZCW_MAX, M_ZCW_MIN, M_ZCW_MS, M_ZW_MS, N_METRICS, REC_CHANNELS,
+                            STATUS_DIVERGED, STATUS_NAMES, STATUS_OK, STATUS_UNSTABLE)
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -17,9 +17,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import integrate, linalg
 
-from . import iso2631
 from .errors import SuspsweepError
 from .models import (GAIN_FIELDS, LINEAR_KINDS, REGISTRY, LinearGains, ModelError, damper_extremes, linear_gain_columns,
                      linear_gains)
@@ -187,6 +185,8 @@ def modal_frequency_damping(ev: complex) -> tuple[float, float]:
 def _augmented_with_weighting(ss: StateSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Quarter car + ISO 2631 Wk on ``zc''``: returns ``A, B`` and ``C`` with rows
     ``zc_acc, zc_iso, fdyn, zcw``."""
+    from . import iso2631  # scipy.signal: on first use only
+
     Aw, Bw, Cw, Dw = iso2631.analog_state_space("Wk")
     n, m = ss.A.shape[0], Aw.shape[0]
     c_acc = ss.C[0:1]
@@ -245,6 +245,8 @@ def stationary_rms(vehicle: Vehicle, kind: str, params: dict | None, q: float) -
     if not is_stable(ss):
         return dict.fromkeys(RMS_KEYS, math.nan)
     A, B, C = _rms_outputs(ss)
+    from scipy import linalg
+
     P = linalg.solve_continuous_lyapunov(A, -q * (B @ B.T))
     var = np.einsum("ij,jk,ik->i", C, P, C)
     return {k: float(math.sqrt(max(v, 0.0))) for k, v in zip(RMS_KEYS, var)}
@@ -253,6 +255,8 @@ def stationary_rms(vehicle: Vehicle, kind: str, params: dict | None, q: float) -
 def _wk_modal():
     """The analogue Wk filter in its eigenbasis, once: ``Aw = Vw diag(lw) Vw^-1``, and ``Bw``,
     ``Cw``, ``Dw``."""
+    from . import iso2631
+
     Aw, Bw, Cw, Dw = iso2631.analog_state_space("Wk")
     lw, Vw = np.linalg.eig(Aw)
     return lw, Vw, np.linalg.inv(Vw), Bw[:, 0], Cw[0], float(Dw[0, 0])
@@ -349,6 +353,8 @@ def rms_relative_std(vehicle: Vehicle, kind: str, params: dict | None, q: float,
     n = A.shape[0]
     h = np.array([(C @ np.linalg.solve(2j * math.pi * fk * np.eye(n) - A, B))[:, 0] for fk in f])
     S = q * np.abs(h) ** 2                          # two-sided PSD per Hz, f >= 0 half
+    from scipy import integrate
+
     var = 2.0 * integrate.trapezoid(S, f, axis=0)
     var_of_ms = 2.0 / duration * 2.0 * integrate.trapezoid(S ** 2, f, axis=0)
     return {k: float(0.5 * math.sqrt(vm) / v) for k, v, vm in zip(RMS_KEYS, var, var_of_ms)}

@@ -21,8 +21,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import fft as sp_fft
-from scipy.interpolate import CubicSpline
 
 from .errors import SuspsweepError
 
@@ -110,6 +108,8 @@ def _harmonic_profile(n_samples: int, dx: float, gd_n0: float, seed: int, n_min:
     """ISO 8608 harmonic superposition sampled every ``dx`` [m]: ``(heights [m], slopes [-] or
     None, number of harmonics)``, heights and slopes from the one set of random phases. The
     harmonics sit on ``n_k = k / L`` so one inverse real FFT evaluates each sum exactly."""
+    from scipy import fft as sp_fft  # here, not at import: the CLI starts without scipy
+
     nfft = sp_fft.next_fast_len(n_samples, real=True)
     nfft += nfft % 2
     dn = 1.0 / (nfft * dx)
@@ -232,6 +232,8 @@ def profile(n_steps: int, dt: float, z: np.ndarray, *, x: np.ndarray | None = No
     if have < need * (1 - 1e-12):
         raise RoadError(f"profile road {source}: covers {have:.3f} {unit} but the run needs "
                          f"{need:.3f} {unit} (shorten simulation.duration or use a longer profile)")
+    from scipy.interpolate import CubicSpline
+
     spline = CubicSpline(axis, z)
     pos = axis[0] + scale * _stage_times(n_steps, dt)
     stages = _with_heights(scale * spline(pos, 1), spline(pos[:, 0]))

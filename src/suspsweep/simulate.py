@@ -7,17 +7,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
-from . import iso2631, kernel, linear, roads, storage
+from . import kernel_layout as layout
+from . import linear, roads, storage
 
 from .errors import SuspsweepError
 from .config import ProfileRoad, SweepConfig, ConfigError
 from .models import (LAW_FIRST_DAMPER, LAW_STANDARD, LINEAR_KINDS, REGISTRY, ModelError, kernel_coefficient_rows,
                      kernel_coefficients, linear_gain_columns, linear_gains, resolve_params, vehicle_vector)
 from .vehicle import Vehicle
+
+if TYPE_CHECKING:  # pandas, numba and scipy.signal load on first use (CLI start-up)
+    import pandas as pd
 
 METRICS = ("zc_acc_rms", "zc_iso_rms", "zc_acc_max", "fdyn_rms", "fdyn_min", "zcw_rms", "zcw_min",
            "zcw_max", "p_plus", "fa_rms", "fa_max", "zc_rms", "vc_rms", "zw_rms", "vw_rms", "vcw_rms",
@@ -73,13 +77,13 @@ def check_step(vehicle: Vehicle, kind: str, params: dict, dt: float) -> bool:
 #: metric name -> (index into a kernel's metrics row, take the square root): the sweep kernel's
 #: rows; the closed loop has its own indices for the same names (closedloop.METRIC_INDEX)
 SWEEP_METRIC_INDEX = {
-    "zc_acc_rms": (kernel.M_ACC_MS, True), "zc_iso_rms": (kernel.M_ISO_MS, True),
-    "zc_acc_max": (kernel.M_ACC_MAX, False), "fdyn_rms": (kernel.M_FDYN_MS, True),
-    "fdyn_min": (kernel.M_FDYN_MIN, False), "zcw_rms": (kernel.M_ZCW_MS, True),
-    "zcw_min": (kernel.M_ZCW_MIN, False), "zcw_max": (kernel.M_ZCW_MAX, False),
-    "p_plus": (kernel.M_PPLUS_SUM, False), "fa_rms": (kernel.M_FA_MS, True), "fa_max": (kernel.M_FA_MAX, False),
-    "zc_rms": (kernel.M_ZC_MS, True), "vc_rms": (kernel.M_VC_MS, True), "zw_rms": (kernel.M_ZW_MS, True),
-    "vw_rms": (kernel.M_VW_MS, True), "vcw_rms": (kernel.M_VCW_MS, True),
+    "zc_acc_rms": (layout.M_ACC_MS, True), "zc_iso_rms": (layout.M_ISO_MS, True),
+    "zc_acc_max": (layout.M_ACC_MAX, False), "fdyn_rms": (layout.M_FDYN_MS, True),
+    "fdyn_min": (layout.M_FDYN_MIN, False), "zcw_rms": (layout.M_ZCW_MS, True),
+    "zcw_min": (layout.M_ZCW_MIN, False), "zcw_max": (layout.M_ZCW_MAX, False),
+    "p_plus": (layout.M_PPLUS_SUM, False), "fa_rms": (layout.M_FA_MS, True), "fa_max": (layout.M_FA_MAX, False),
+    "zc_rms": (layout.M_ZC_MS, True), "vc_rms": (layout.M_VC_MS, True), "zw_rms": (layout.M_ZW_MS, True),
+    "vw_rms": (layout.M_VW_MS, True), "vcw_rms": (layout.M_VCW_MS, True),
 }
 
 
@@ -111,13 +115,13 @@ def check_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int,
     return stable
 
 
-_STATUS_NAMES = np.array(kernel.STATUS_NAMES, dtype=object)
+_STATUS_NAMES = np.array(layout.STATUS_NAMES, dtype=object)
 
 
 def metric_columns(vehicle: Vehicle, rows: np.ndarray, stationary_height: bool = True) -> dict[str, np.ndarray]:
     """The sweep kernel's metrics rows ``float64[n, N_METRICS]`` as results columns :data:`METRICS`
     (mean squares to rms, NaN where a point did not finish ``ok``, the limit flags, ``status``)."""
-    status = _STATUS_NAMES[rows[:, kernel.M_STATUS].astype(np.int64)]
+    status = _STATUS_NAMES[rows[:, layout.M_STATUS].astype(np.int64)]
     ok = status == "ok"
     out: dict[str, np.ndarray] = {}
     for name, (i, root) in SWEEP_METRIC_INDEX.items():
@@ -142,10 +146,12 @@ def simulate_columns(vehicle: Vehicle, road: roads.Road, t_settle: float, kind: 
     before) skips the step check [t_settle in s]."""
     if stable is None:
         stable = check_columns(vehicle, kind, p, n, road.dt)
+    from . import iso2631, kernel
+
     dt = road.dt
     law, coefs = kernel_coefficient_rows(vehicle, kind, p, n)
-    rows = np.zeros((n, kernel.N_METRICS))
-    rows[~stable, kernel.M_STATUS] = kernel.STATUS_UNSTABLE
+    rows = np.zeros((n, layout.N_METRICS))
+    rows[~stable, layout.M_STATUS] = layout.STATUS_UNSTABLE
     # the linear laws share one force form, hence one lane kernel
     kernel.simulate_lanes(LAW_STANDARD if law < LAW_FIRST_DAMPER else law, coefs, vehicle_vector(vehicle),
                           road.stages, dt, int(round(t_settle / dt)), iso2631.digital_sos(dt), rows)
@@ -253,6 +259,8 @@ class PointResult:
 
     def to_pandas(self) -> pd.DataFrame:
         """Metrics as a one-row frame (parameters first)."""
+        import pandas as pd
+
         return pd.DataFrame([{"model": self.kind, **self.params, **self.metrics}])
 
 
@@ -296,6 +304,10 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
     >>> res.metrics["status"], len(res.timeseries), list(res.timeseries.columns[:3])
     ('ok', 3000, ['t', 'zc_acc', 'zc_iso'])
     """
+    import pandas as pd
+
+    from . import iso2631, kernel
+
     vehicle = cfg.vehicle_obj
     params = resolve_params(vehicle, kind, params or {})
     road = road if road is not None else build_road(cfg)
@@ -304,14 +316,14 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
     dt = road.dt
     n_settle = int(round(cfg.simulation.t_settle / dt))
     law, coef = kernel_coefficients(vehicle, kind, params)
-    row = np.zeros(kernel.N_METRICS)
+    row = np.zeros(layout.N_METRICS)
     if not check_step(vehicle, kind, params, dt):
-        row[kernel.M_STATUS] = kernel.STATUS_UNSTABLE
+        row[layout.M_STATUS] = layout.STATUS_UNSTABLE
         return PointResult(kind, params, _finish(vehicle, row, road.stationary_height))
-    rec = np.zeros((road.n_steps, len(kernel.REC_CHANNELS)))
+    rec = np.zeros((road.n_steps, len(layout.REC_CHANNELS)))
     veh = vehicle_vector(vehicle)
     kernel.simulate_point(law, coef, veh, road.stages, dt, n_settle, iso2631.digital_sos(dt), row, rec)
-    ts = pd.DataFrame(rec, columns=list(kernel.REC_CHANNELS))
+    ts = pd.DataFrame(rec, columns=list(layout.REC_CHANNELS))
     if not road.stationary_height:  # positions on a random-walk road: the road's own wander
         ts["zg"] = np.nan
     return PointResult(kind, params, _finish(vehicle, row, road.stationary_height), ts)
@@ -320,6 +332,8 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
 def stacked_timeseries(results) -> pd.DataFrame:
     """The time series of ``[(PointResult, label)]`` one below the other, with a ``run`` column
     (the label; empty for a single unlabelled run)."""
+    import pandas as pd
+
     return pd.concat([r.timeseries.assign(run=label or "") for r, label in results], ignore_index=True)
 
 

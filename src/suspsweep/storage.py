@@ -5,6 +5,8 @@ config, package version, road seed, ...) and stay readable by plain pandas/pyarr
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import errno
 import hashlib
 import json
@@ -13,11 +15,12 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from .errors import SuspsweepError
+
+if TYPE_CHECKING:  # pandas and pyarrow load on first use (CLI start-up)
+    import pandas as pd
+    import pyarrow as pa
 
 METADATA_KEY = b"suspsweep"
 
@@ -87,6 +90,8 @@ class OutputLock:
 
 def read_profile(path: str | Path) -> dict[str, np.ndarray]:
     """Read a road profile from CSV or Parquet: columns ``x`` [m] and ``z`` [m], or ``t`` [s] and ``z`` [m]."""
+    import pandas as pd
+
     path = Path(path)
     try:
         if path.suffix.lower() in (".parquet", ".pq"):
@@ -116,6 +121,8 @@ def read_profile(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def _table_with_metadata(df: pd.DataFrame, metadata: dict | None, units: dict[str, str] | None = None) -> pa.Table:
+    import pyarrow as pa
+
     table = pa.Table.from_pandas(df, preserve_index=False)
     if units:
         fields = [f.with_metadata({b"unit": units[f.name].encode()}) if f.name in units else f for f in table.schema]
@@ -255,6 +262,8 @@ def write_parquet_atomic(df: pd.DataFrame, path: str | Path, metadata: dict | No
 
     ``units`` (column -> unit string) go into each Arrow field's metadata under ``unit``.
     """
+    import pyarrow.parquet as pq
+
     table = _table_with_metadata(df, metadata, units)
     return _atomic(path, lambda tmp: pq.write_table(table, tmp))
 
@@ -279,6 +288,8 @@ def write_csv_atomic(df: pd.DataFrame, path: str | Path, provenance: dict | None
 
 def read_metadata(path: str | Path) -> dict:
     """The ``suspsweep`` provenance document of a Parquet file ({} when absent)."""
+    import pyarrow.parquet as pq
+
     meta = pq.read_schema(path).metadata or {}
     raw = meta.get(METADATA_KEY)
     return json.loads(raw) if raw else {}
@@ -286,6 +297,8 @@ def read_metadata(path: str | Path) -> dict:
 
 def read_units(path: str | Path) -> dict[str, str]:
     """Column -> unit of a Parquet file written with ``units`` (columns without one are left out)."""
+    import pyarrow.parquet as pq
+
     out = {}
     for f in pq.read_schema(path):
         if f.metadata and b"unit" in f.metadata:

@@ -22,16 +22,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from collections.abc import Callable
 
-import joblib
 import numpy as np
 import pandas as pd
 
 from . import __version__
-from .config import SweepConfig, axis_values
-from .errors import SuspsweepError
-from .models import ALL_PARAMS, MODEL_PARAMS, resolve_columns
+from .config import SweepConfig
 from .roads import Road, iso8608_gd, white_velocity_intensity
-from .simulate import METRICS, StepSizeError, build_road, check_columns, exact_columns, simulate_columns
+from .points import SweepError, expand_points, model_blocks, preflight, resolved_of, sweep_size  # noqa: F401
+from .simulate import METRICS, exact_columns, simulate_columns
 from .nomenclature import units_of
 from .storage import (EnvironmentFailure, OutputLock, check_output, display_path, provenance_stamp, sha256_of,
                       write_parquet_atomic, write_text_atomic)
@@ -39,64 +37,9 @@ from .storage import (EnvironmentFailure, OutputLock, check_output, display_path
 Progress = Callable[[int, int], None]
 
 
-class SweepError(SuspsweepError):
-    """A sweep that cannot run as asked (existing output, mismatching parts, ...)."""
-
-
-# --- points ---------------------------------------------------------------------------------
-
-def expand_points(cfg: SweepConfig) -> pd.DataFrame:
-    """All points of a config: ``point_id``, ``model`` and every parameter column of the models
-    present (resolved values; NaN where a parameter does not apply to a point's model).
-
-    Each model's grid is the Cartesian product of its axes, in the order the axes are written
-    (the last axis varies fastest); models follow each other in config order.
-    """
-    vehicle = cfg.vehicle_obj
-    kinds = [m.kind for m in cfg.models]
-    columns = [p for p in ALL_PARAMS if any(p in MODEL_PARAMS[k] for k in kinds)]
-    blocks = []
-    for m in cfg.models:
-        names = list(m.grid)
-        axes = [axis_values(m.grid[n]).astype(float) for n in names]
-        mesh = np.meshgrid(*axes, indexing="ij") if axes else []
-        n = int(np.prod([a.size for a in axes])) if axes else 1
-        full = resolve_columns(vehicle, m.kind, {k: g.ravel() for k, g in zip(names, mesh)}, n)
-        blocks.append((m.kind, n, full))
-    total = sum(n for _, n, _ in blocks)
-    data = {"point_id": np.arange(total, dtype=np.int64),
-            "model": np.concatenate([np.full(n, kind, dtype=object) for kind, n, _ in blocks]) if blocks
-            else np.array([], dtype=object)}
-    for c in columns:
-        data[c] = np.concatenate([full.get(c, np.full(n, math.nan)) for _, n, full in blocks])
-    return pd.DataFrame(data)
-
-
-def sweep_size(cfg: SweepConfig) -> dict[str, int]:
-    """Points per model kind (in config order) and in total, without building them."""
-    out: dict[str, int] = {}
-    for m in cfg.models:
-        n = int(np.prod([axis_values(a).size for a in m.grid.values()])) if m.grid else 1
-        out[m.kind] = out.get(m.kind, 0) + n
-    out["total"] = sum(out.values())
-    return out
-
-
 # --- workers (run in joblib processes) -----------------------------------------------------------
 
 _STABLE = "_stable"  # preflight's stability flag, carried with a chunk, never written
-
-
-def _model_blocks(models: np.ndarray):
-    """``(kind, indices)`` of every model kind in a column of model names, in order of appearance."""
-    kinds, first = np.unique(models, return_index=True)
-    for kind in kinds[np.argsort(first)]:
-        yield str(kind), np.nonzero(models == kind)[0]
-
-
-def _resolved(chunk: pd.DataFrame, kind: str, idx: np.ndarray) -> dict[str, np.ndarray]:
-    """The resolved parameter columns of one kind's rows (the points table holds resolved values)."""
-    return {p: chunk[p].to_numpy()[idx] for p in MODEL_PARAMS[kind]}
 
 
 def _run_chunk(cfg: SweepConfig, road: Road | None, chunk: pd.DataFrame) -> pd.DataFrame:
@@ -108,8 +51,8 @@ def _run_chunk(cfg: SweepConfig, road: Road | None, chunk: pd.DataFrame) -> pd.D
     metrics = {name: (np.zeros(n, dtype=bool) if name in ("safety_ok", "travel_ok")
                       else np.empty(n, dtype=object) if name == "status" else np.full(n, math.nan))
                for name in METRICS}
-    for kind, idx in _model_blocks(chunk["model"].to_numpy()):
-        p = _resolved(chunk, kind, idx)
+    for kind, idx in model_blocks(chunk["model"].to_numpy()):
+        p = resolved_of(chunk, kind, idx)
         if cfg.simulation.method == "exact":
             cols = exact_columns(vehicle, kind, p, len(idx), white_velocity_q(cfg))
         else:
@@ -119,39 +62,6 @@ def _run_chunk(cfg: SweepConfig, road: Road | None, chunk: pd.DataFrame) -> pd.D
             metrics[name][idx] = cols[name]
     data = {c: chunk[c].to_numpy() for c in chunk.columns}
     return pd.DataFrame({**data, **metrics})
-
-
-@dataclass
-class Preflight:
-    """Everything a sweep checks before it creates a file: its points, its road, each point's
-    stability (RK4: the step-size check has passed for every point)."""
-
-    points: pd.DataFrame
-    road: Road | None
-    stable: np.ndarray
-
-
-def preflight(cfg: SweepConfig) -> Preflight:
-    """Expand the points, build the road (reading its file) and check every point's RK4 step.
-
-    Raises
-    ------
-    SweepError
-        One line naming the config and the key (``simulation.dt`` for a step too large for a
-        point, ``road.file`` for a profile that cannot be used).
-    """
-    points = expand_points(cfg)
-    stable = np.ones(len(points), dtype=bool)
-    if cfg.simulation.method == "exact":
-        return Preflight(points, None, stable)
-    road = build_road(cfg)
-    vehicle = cfg.vehicle_obj
-    for kind, idx in _model_blocks(points["model"].to_numpy()):
-        try:
-            stable[idx] = check_columns(vehicle, kind, _resolved(points, kind, idx), len(idx), road.dt)
-        except StepSizeError as exc:
-            raise SweepError(f"{cfg.source}: {exc}") from None
-    return Preflight(points, road, stable)
 
 
 # --- provenance and parts ----------------------------------------------------------------------
@@ -424,6 +334,8 @@ class _Executor:
             for c in chunks:
                 on_chunk(_run_chunk(cfg, road, c))
             return
+        import joblib
+
         tasks = (joblib.delayed(_run_chunk)(cfg, road, c) for c in chunks)
         if self.backend == "loky":
             par = joblib.Parallel(n_jobs=self.n_jobs, backend="loky", return_as="generator_unordered",
