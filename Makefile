@@ -26,7 +26,7 @@ RUN_FILES := $(OUT).parquet $(OUT)_fronts.parquet $(OUT)_fronts.png \
 	$(if $(REF_KINDS),$(OUT)_freqresp.png) \
 	$(CLOSED_LOOP_OUT).md $(CLOSED_LOOP_OUT).csv $(CLOSED_LOOP_OUT)_fig6.png
 
-.PHONY: run test torture lint docs bench report clean
+.PHONY: run test torture lint docs bench bench-scale report clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -77,7 +77,13 @@ bench: $(STAMP)
 	mkdir -p results
 	$(BIN)/python bench/bench_kernel.py --out results/bench_kernel.md
 	$(BIN)/python bench/bench_sweep.py --out results/bench_sweep.md
-	cat results/bench_kernel.md results/bench_sweep.md > results/bench.md
+	cat results/bench_kernel.md results/bench_sweep.md $(wildcard results/bench_scale.md) > results/bench.md
+
+# whole `suspsweep run` processes from 10^3 to 10^6 points, 1 and 2 jobs, beside the machine's ceiling
+bench-scale: $(STAMP)
+	mkdir -p results
+	$(BIN)/python bench/bench_scale.py --out results/bench_scale.md
+	cat $(wildcard results/bench_kernel.md results/bench_sweep.md) results/bench_scale.md > results/bench.md
 	@echo "wrote results/bench.md"
 
 docs: $(STAMP)

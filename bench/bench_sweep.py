@@ -88,8 +88,9 @@ def main() -> None:
         f"| 1 | {t1:.2f} | {n / t1:,.0f} | {n * steps / t1:.3g} | 1.00x |",
         f"| 2 | {t2:.2f} | {n / t2:,.0f} | {n * steps / t2:.3g} | {t1 / t2:.2f}x |",
         "",
-        f"Targets (issue 3): 2-job speed-up >= 1.8x: **{t1 / t2:.2f}x** ({'met' if t1 / t2 >= 1.8 else 'not met'}); "
-        f"whole study under 30 s wall on 2 cores: **{t2:.1f} s** ({'met' if t2 < 30 else 'not met'}).",
+        "In one process, run after run: the loky workers stay up between sweeps (imports and the numba "
+        "cache paid once per worker), so this is the fan-out a notebook sees; whole `suspsweep run` "
+        "processes, with the machine's two-process ceiling beside them, are in the scale section.",
         "",
         "## JIT cost (fresh process, 2-point sweep of 0.2 s)",
         "",

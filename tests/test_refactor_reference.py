@@ -37,14 +37,14 @@ def test_closed_loop_table1_is_bit_identical_to_the_reference(monkeypatch):
     """The closed-loop kernel's numbers, bit for bit. Its adaptation maps come from an exact sweep;
     the batched exact solver (later than the reference) differs from the one-by-one solver in the
     last bits, so the maps are built the way the reference built them."""
-    from suspsweep import sweep
+    from suspsweep import sweep, worker
     from suspsweep.simulate import exact_point
 
-    def one_by_one(v, kind, p, n, q):
+    def one_by_one(v, kind, p, n, q, **_):
         rows = [exact_point(v, kind, {k: float(c[i]) for k, c in p.items()}, q) for i in range(n)]
         return {name: np.array([r[name] for r in rows], dtype=object if name == "status" else None) for name in rows[0]}
 
-    monkeypatch.setattr(sweep, "exact_columns", one_by_one)
+    monkeypatch.setattr(worker, "exact_columns", one_by_one)
     in_process = sweep.run_sweep
     monkeypatch.setattr(sweep, "run_sweep", lambda cfg, **kw: in_process(cfg, **{**kw, "jobs": 1}))  # the patch holds
     ref = json.loads((DATA / "reference_closedloop_table1.json").read_text())

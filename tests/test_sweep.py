@@ -250,3 +250,48 @@ def test_dask_backend_equals_loky(small_cfg):
     loky = run_sweep(small_cfg(execution={"jobs": 2, "chunk_size": 4}))
     dask = run_sweep(small_cfg(execution={"jobs": 2, "chunk_size": 4, "backend": "dask"}))
     pd.testing.assert_frame_equal(loky, dask, check_exact=True)
+
+
+def test_chunk_size_follows_the_sweep_size_and_road_length(small_cfg):
+    """About 0.25 s of estimated work per chunk, at least eight chunks per worker, never under 64
+    points; a chunk_size in the config wins."""
+    from suspsweep.sweep import chunk_size_for
+
+    fig4 = small_cfg(simulation={"dt": 0.001, "duration": 105, "t_settle": 5}, execution={"jobs": 2})
+    assert chunk_size_for(fig4, 3906, 2) == 238                         # 0.25 s of 105 000-step points
+    assert chunk_size_for(fig4, 2400, 2) == 150                         # balance: 16 chunks
+    short = small_cfg(simulation={"dt": 0.001, "duration": 10, "t_settle": 1}, execution={"jobs": 2})
+    assert chunk_size_for(short, 10**5, 2) == 2500                      # 0.25 s of 10^4-step points
+    assert chunk_size_for(short, 100, 2) == 64                          # never fewer than 64
+    exact = small_cfg(models=SMALL_MODELS[:2], simulation={"method": "exact", "dt": 0.001, "duration": 10},
+                      execution={"jobs": 2})
+    assert chunk_size_for(exact, 10**6, 2) == 6250
+    assert chunk_size_for(small_cfg(execution={"jobs": 2, "chunk_size": 7}), 10**6, 2) == 7
+
+
+def test_a_small_sweep_runs_in_this_process_and_a_large_one_on_workers(small_cfg):
+    from suspsweep.sweep import _Executor
+
+    assert _Executor(small_cfg(execution={"jobs": 2}), None, 15).in_process        # ~0.1 s of work
+    big = small_cfg(simulation={"dt": 0.001, "duration": 105, "t_settle": 5}, execution={"jobs": 2})
+    assert not _Executor(big, None, 3906).in_process
+    assert _Executor(big, 1, 3906).in_process
+
+
+def test_workers_get_the_road_once_as_a_file_with_the_same_numbers(tmp_path, small_cfg):
+    """A chunk's task carries the road's file name, not its samples (the pickled context is a few
+    kB against the road's MBs), and a worker that maps the file computes the same bits."""
+    import pickle
+
+    from suspsweep.points import preflight
+    from suspsweep.worker import STABLE, make_context, run_chunk, share_road
+
+    cfg = small_cfg(simulation={"dt": 0.001, "duration": 60, "t_settle": 1})
+    pre = preflight(cfg)
+    ctx = make_context("rk4", cfg.vehicle_obj, 1.0, None, pre.road)
+    shared = share_road(ctx, tmp_path)
+    assert len(pickle.dumps(shared)) < 20_000 < pre.road.stages.nbytes // 10
+    chunk = {**pre.columns, STABLE: pre.stable}
+    a, b = run_chunk(ctx, chunk), run_chunk(shared, chunk)
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name])

@@ -141,7 +141,7 @@ class ModelConfig(_Frozen):
 class ExecutionConfig(_Frozen):
     jobs: int | None = Field(None, ge=1, description="worker processes (default: all cores)")
     backend: Literal["loky", "dask"] = Field("loky", description="loky processes or a dask cluster")
-    chunk_size: int = Field(64, ge=1, description="points per task")
+    chunk_size: int | None = Field(None, ge=1, description="points per task (default: about half a second of work each, at least four per worker)")
     scheduler: str | None = Field(None, description="address of a dask scheduler (tcp://host:port)")
     max_points: int = Field(10_000_000, ge=1, description="largest sweep accepted (refused before allocating)")
 

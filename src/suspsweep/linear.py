@@ -252,20 +252,24 @@ def stationary_rms(vehicle: Vehicle, kind: str, params: dict | None, q: float) -
     return {k: float(math.sqrt(max(v, 0.0))) for k, v in zip(RMS_KEYS, var)}
 
 
-def _wk_modal():
-    """The analogue Wk filter in its eigenbasis, once: ``Aw = Vw diag(lw) Vw^-1``, and ``Bw``,
-    ``Cw``, ``Dw``."""
-    from . import iso2631
+def wk_modal() -> tuple:
+    """The analogue Wk filter in its eigenbasis, computed once per process: ``(lw, Vw, Vw^-1, Bw,
+    Cw, Dw)`` with ``Aw = Vw diag(lw) Vw^-1`` (what :func:`stationary_rms_batch` needs of it)."""
+    global _WK_MODAL
+    if _WK_MODAL is None:
+        from . import iso2631
 
-    Aw, Bw, Cw, Dw = iso2631.analog_state_space("Wk")
-    lw, Vw = np.linalg.eig(Aw)
-    return lw, Vw, np.linalg.inv(Vw), Bw[:, 0], Cw[0], float(Dw[0, 0])
+        Aw, Bw, Cw, Dw = iso2631.analog_state_space("Wk")
+        lw, Vw = np.linalg.eig(Aw)
+        _WK_MODAL = (lw, Vw, np.linalg.inv(Vw), Bw[:, 0], Cw[0], float(Dw[0, 0]))
+    return _WK_MODAL
 
 
 _WK_MODAL = None
 
 
-def stationary_rms_batch(A: np.ndarray, B: np.ndarray, C: np.ndarray, q: float) -> tuple[np.ndarray, np.ndarray]:
+def stationary_rms_batch(A: np.ndarray, B: np.ndarray, C: np.ndarray, q: float,
+                         wk: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Exact stationary rms of many quarter cars with the Wk filter at once.
 
     The augmented system is block lower triangular, ``[[Ac, 0], [Bw c_acc, Aw]]`` with ``Aw``
@@ -285,6 +289,8 @@ def stationary_rms_batch(A: np.ndarray, B: np.ndarray, C: np.ndarray, q: float) 
         Car output rows ``zc''``, ``Fdyn``, ``zcw`` (:attr:`StateSpace.C`).
     q : float
         Two-sided intensity of the white road velocity [m^2/s].
+    wk : tuple, optional
+        :func:`wk_modal` (computed here when left out).
 
     Returns
     -------
@@ -293,11 +299,8 @@ def stationary_rms_batch(A: np.ndarray, B: np.ndarray, C: np.ndarray, q: float) 
     fallback : bool[N]
         Stable points this method cannot solve reliably (solve them one by one).
     """
-    global _WK_MODAL
-    if _WK_MODAL is None:
-        _WK_MODAL = _wk_modal()
     with np.errstate(divide="ignore", invalid="ignore"):  # unstable points divide by ~0: masked below
-        return _stationary_rms_batch(A, B, C, q, *_WK_MODAL)
+        return _stationary_rms_batch(A, B, C, q, *(wk if wk is not None else wk_modal()))
 
 
 def _stationary_rms_batch(A, B, C, q, lw, Vw, Vwi, bw, cw, dw):

@@ -139,34 +139,41 @@ def metric_columns(vehicle: Vehicle, rows: np.ndarray, stationary_height: bool =
 
 
 def simulate_columns(vehicle: Vehicle, road: roads.Road, t_settle: float, kind: str, p: dict[str, np.ndarray],
-                     n: int, stable: np.ndarray | None = None) -> dict[str, np.ndarray]:
+                     n: int, stable: np.ndarray | None = None, sos: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Simulate ``n`` points of one kind (resolved columns ``p``) over ``road`` with RK4 in the
     lane kernel; returns the results columns (:func:`metric_columns`). A point's numbers equal the
     scalar kernel's, whatever else is in its batch. ``stable`` (:func:`check_columns`, computed
-    before) skips the step check [t_settle in s]."""
+    before) skips the step check [t_settle in s]; ``sos``: the Wk biquads for ``road.dt``
+    (:func:`suspsweep.iso2631.digital_sos`, computed here when left out)."""
     if stable is None:
         stable = check_columns(vehicle, kind, p, n, road.dt)
-    from . import iso2631, kernel
+    from . import kernel
 
     dt = road.dt
+    if sos is None:
+        from . import iso2631
+
+        sos = iso2631.digital_sos(dt)
     law, coefs = kernel_coefficient_rows(vehicle, kind, p, n)
     rows = np.zeros((n, layout.N_METRICS))
     rows[~stable, layout.M_STATUS] = layout.STATUS_UNSTABLE
     # the linear laws share one force form, hence one lane kernel
     kernel.simulate_lanes(LAW_STANDARD if law < LAW_FIRST_DAMPER else law, coefs, vehicle_vector(vehicle),
-                          road.stages, dt, int(round(t_settle / dt)), iso2631.digital_sos(dt), rows)
+                          road.stages, dt, int(round(t_settle / dt)), sos, rows)
     return metric_columns(vehicle, rows, road.stationary_height)
 
 
-def exact_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, q: float) -> dict[str, np.ndarray]:
+def exact_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, q: float,
+                  wk_modal: tuple | None = None) -> dict[str, np.ndarray]:
     """:func:`exact_point` for ``n`` points of one linear kind at once
     (:func:`suspsweep.linear.stationary_rms_batch`); equal to the one-by-one path to about 1e-12
-    relative. ``q``: two-sided intensity of the white road velocity [m^2/s]."""
+    relative. ``q``: two-sided intensity of the white road velocity [m^2/s]; ``wk_modal``:
+    :func:`suspsweep.linear.wk_modal`."""
     gains = linear_gain_columns(vehicle, kind, p, n)
     if gains is None:
         raise ModelError(f"model {kind!r} with a force limit F_max is not linear")
     A, B, C = linear.state_space_arrays(vehicle, gains, REGISTRY[kind].frequency_selective)
-    rms, fallback = linear.stationary_rms_batch(A, B, C, q)
+    rms, fallback = linear.stationary_rms_batch(A, B, C, q, wk_modal)
     out = {name: np.full(n, math.nan) for name in METRICS[:-3]}
     for j, name in enumerate(linear.RMS_KEYS):
         out[name] = rms[:, j]

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 import shutil
+import tempfile
 import time
 import uuid
 from dataclasses import dataclass
@@ -29,39 +29,13 @@ from . import __version__
 from .config import SweepConfig
 from .roads import Road, iso8608_gd, white_velocity_intensity
 from .points import SweepError, expand_points, model_blocks, preflight, resolved_of, sweep_size  # noqa: F401
-from .simulate import METRICS, exact_columns, simulate_columns
+from .simulate import METRICS
+from .worker import STABLE, ChunkContext, make_context, run_chunk, share_road, warm_up
 from .nomenclature import units_of
 from .storage import (EnvironmentFailure, OutputLock, check_output, display_path, provenance_stamp, sha256_of,
                       write_parquet_atomic, write_text_atomic)
 
 Progress = Callable[[int, int], None]
-
-
-# --- workers (run in joblib processes) -----------------------------------------------------------
-
-_STABLE = "_stable"  # preflight's stability flag, carried with a chunk, never written
-
-
-def _run_chunk(cfg: SweepConfig, road: Road | None, chunk: pd.DataFrame) -> pd.DataFrame:
-    """The results rows of a chunk of points: one batch per model kind, metrics as columns."""
-    vehicle = cfg.vehicle_obj
-    n = len(chunk)
-    stable = chunk[_STABLE].to_numpy() if _STABLE in chunk.columns else None
-    chunk = chunk.drop(columns=[_STABLE], errors="ignore")
-    metrics = {name: (np.zeros(n, dtype=bool) if name in ("safety_ok", "travel_ok")
-                      else np.empty(n, dtype=object) if name == "status" else np.full(n, math.nan))
-               for name in METRICS}
-    for kind, idx in model_blocks(chunk["model"].to_numpy()):
-        p = resolved_of(chunk, kind, idx)
-        if cfg.simulation.method == "exact":
-            cols = exact_columns(vehicle, kind, p, len(idx), white_velocity_q(cfg))
-        else:
-            cols = simulate_columns(vehicle, road, cfg.simulation.t_settle, kind, p, len(idx),
-                                    None if stable is None else stable[idx])
-        for name in METRICS:
-            metrics[name][idx] = cols[name]
-    data = {c: chunk[c].to_numpy() for c in chunk.columns}
-    return pd.DataFrame({**data, **metrics})
 
 
 # --- provenance and parts ----------------------------------------------------------------------
@@ -208,7 +182,7 @@ def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: pd.
         raise SweepError(f"{pdir}: parts were computed from {why}; run with --force to start over")
     say = log or (lambda message: None)
     records = _chunk_records(pdir)
-    expected_cols = None if points is None else [c for c in points.columns if c != _STABLE] + list(METRICS)
+    expected_cols = None if points is None else [c for c in points.columns if c != STABLE] + list(METRICS)
     valid_ids = None if points is None else set(points["point_id"].tolist())
     frames, kept, unrecorded = [], [], 0
     for f in sorted(pdir.glob("chunk-*.parquet")):
@@ -269,38 +243,82 @@ class SweepResult:
     seconds: float
 
 
-def _chunks(points: pd.DataFrame, size: int) -> list[pd.DataFrame]:
-    return [points.iloc[i:i + size] for i in range(0, len(points), size)]
+#: rough cost of one point [s] (RK4: per step), for sizing chunks and deciding whether workers pay;
+#: measured by ``make bench`` (about 9 ns per point-step, 30-40 us per exact point)
+COST_RK4_STEP = 10e-9
+COST_EXACT_POINT = 40e-6
+#: below this much estimated work [s] a sweep runs in this process: starting workers (imports,
+#: numba cache) costs about a second, so two jobs cannot beat one on less
+MIN_PARALLEL_WORK = 3.0
+CHUNK_SECONDS = 0.25  # target work per chunk [s]: often enough to show progress, balance the workers and lose little on a kill
 
 
-def _watch_parent(parent_pid: int) -> None:
-    """Worker initializer: exit when the parent process dies (SIGKILL gives it no chance to stop
-    its workers, which would otherwise idle for minutes and hold the terminal's pipes open)."""
-    import threading
+def sweep_work(cfg: SweepConfig, n_points: int) -> float:
+    """Estimated single-core work of ``n_points`` points of ``cfg`` [s]."""
+    if cfg.simulation.method == "exact":
+        return n_points * COST_EXACT_POINT
+    return n_points * round(cfg.simulation.duration / cfg.simulation.dt) * COST_RK4_STEP
 
-    def watch():
-        while True:
-            time.sleep(0.5)
-            if os.getppid() != parent_pid:
-                os._exit(1)
 
-    threading.Thread(target=watch, name="suspsweep-parent-watch", daemon=True).start()
+def chunk_size_for(cfg: SweepConfig, n_points: int, n_workers: int) -> int:
+    """Points per chunk: ``execution.chunk_size`` if the config gives it, else about
+    :data:`CHUNK_SECONDS` of work and at least eight chunks per worker (load balance), but never
+    fewer than 64 points (the lane kernel is four times slower per point on 16)."""
+    if cfg.execution.chunk_size is not None:
+        return cfg.execution.chunk_size
+    per_point = sweep_work(cfg, 1)
+    by_time = max(1, int(CHUNK_SECONDS / per_point))
+    by_balance = max(1, -(-n_points // (8 * max(n_workers, 1))))
+    return max(64, min(by_time, by_balance))
+
+
+def _chunks(points: pd.DataFrame, size: int) -> list[dict[str, np.ndarray]]:
+    cols = {c: points[c].to_numpy() for c in points.columns}
+    return [{c: v[i:i + size] for c, v in cols.items()} for i in range(0, len(points), size)]
 
 
 class _Executor:
-    """Where chunks run: in this process, on loky workers, or on a dask cluster (connected when the
-    executor is opened, before the sweep creates any file)."""
+    """Where chunks run: in this process, on loky workers, or on a dask cluster.
 
-    def __init__(self, cfg: SweepConfig, jobs: int | None, n_chunks: int):
+    The loky workers are started and warmed up (imports, numba cache) when the executor is opened,
+    so that this start-up overlaps with the parent building the points and the road; the road's
+    samples go to them once, as a file (:func:`suspsweep.worker.share_road`). (Computing chunks in
+    the parent too, beside ``n - 1`` workers, was measured slower on two cores: the parent then
+    loads the kernel itself and competes with the starting worker.) A dask cluster is connected
+    when the executor is opened, before the sweep creates any file.
+    """
+
+    def __init__(self, cfg: SweepConfig, jobs: int | None, n_points: int):
         self.cfg = cfg
-        self.n_jobs = jobs or cfg.execution.jobs or -1
+        n_jobs = jobs or cfg.execution.jobs or -1
+        self.n_workers = (os.cpu_count() or 1) if n_jobs == -1 else n_jobs
         self.backend = cfg.execution.backend
-        self.in_process = self.backend == "loky" and (self.n_jobs == 1 or n_chunks <= 1)
-        self.client = self.cluster = None
+        self.chunk_size = chunk_size_for(cfg, n_points, self.n_workers)
+        n_chunks = -(-n_points // self.chunk_size)
+        small = sweep_work(cfg, n_points) < MIN_PARALLEL_WORK and cfg.execution.chunk_size is None
+        self.in_process = self.backend == "loky" and (self.n_workers == 1 or n_chunks <= 1 or small)
+        self.n_workers = min(self.n_workers, max(n_chunks, 1))
+        self.client = self.cluster = self.pool = None
+        self.tmp = None
 
     def __enter__(self):
-        if self.backend != "dask":
-            return self
+        if self.backend == "dask":
+            self._connect_dask()
+        elif not self.in_process:
+            from joblib.externals.loky import get_reusable_executor
+
+            from .worker import watch_parent
+
+            self.pool = get_reusable_executor(max_workers=self.n_workers, initializer=watch_parent,
+                                              initargs=(os.getpid(),))
+        return self
+
+    def warm_up(self, ctx: ChunkContext) -> None:
+        """Let every worker import and load its kernel while the parent still prepares."""
+        if self.pool is not None:
+            self._warm = [self.pool.submit(warm_up, ctx) for _ in range(self.n_workers)]
+
+    def _connect_dask(self) -> None:
         try:
             from dask.distributed import Client, LocalCluster
         except ImportError:  # depends on the installation
@@ -314,39 +332,49 @@ class _Executor:
                 raise SweepError(f"{self.cfg.source}: execution.scheduler: cannot reach the dask scheduler "
                                  f"{scheduler!r} ({exc.__class__.__name__}: {exc})") from None
         else:
-            n = os.cpu_count() if self.n_jobs in (None, -1) else self.n_jobs
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+            self.cluster = LocalCluster(n_workers=self.n_workers, threads_per_worker=1, processes=True,
+                                        dashboard_address=None)
             self.client = Client(self.cluster)
-        return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, exc_type, *exc):
+        if self.pool is not None and exc_type is not None:
+            # interrupted or failed: stop the workers now rather than after their current chunk
+            self.pool.shutdown(wait=False, kill_workers=True)
+        if self.tmp is not None:
+            self.tmp.cleanup()
         if self.client is not None:
             self.client.close()
         if self.cluster is not None:
             self.cluster.close()
         return False
 
-    def run(self, road: Road | None, chunks: list[pd.DataFrame], on_chunk: Callable[[pd.DataFrame], None]) -> None:
-        cfg = self.cfg
+    def run(self, ctx: ChunkContext, chunks: list[dict], on_chunk: Callable[[dict], None]) -> None:
         if not chunks:
             return
         if self.in_process:  # no worker start-up for small or single-job sweeps
             for c in chunks:
-                on_chunk(_run_chunk(cfg, road, c))
+                on_chunk(run_chunk(ctx, c))
             return
-        import joblib
+        if self.backend == "dask":
+            import joblib
 
-        tasks = (joblib.delayed(_run_chunk)(cfg, road, c) for c in chunks)
-        if self.backend == "loky":
-            par = joblib.Parallel(n_jobs=self.n_jobs, backend="loky", return_as="generator_unordered",
-                                  initializer=_watch_parent, initargs=(os.getpid(),))
-            for res in par(tasks):
-                on_chunk(res)
+            with joblib.parallel_config(backend="dask", n_jobs=-1):
+                par = joblib.Parallel(return_as="generator_unordered")
+                for res in par(joblib.delayed(run_chunk)(ctx, c) for c in chunks):
+                    on_chunk(res)
             return
-        with joblib.parallel_config(backend="dask", n_jobs=-1):
-            par = joblib.Parallel(return_as="generator_unordered")
-            for res in par(tasks):
-                on_chunk(res)
+        from concurrent.futures import FIRST_COMPLETED, wait
+
+        self.tmp = tempfile.TemporaryDirectory(prefix="suspsweep-")
+        shared = share_road(ctx, self.tmp.name)
+        pending, queue = set(), list(reversed(chunks))
+        # a bounded number in flight: the parent holds few pickled chunks at a time
+        while queue or pending:
+            while queue and len(pending) < 2 * self.n_workers:
+                pending.add(self.pool.submit(run_chunk, shared, queue.pop()))
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                on_chunk(fut.result())
 
 
 def run_sweep(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | None = None,
@@ -418,16 +446,17 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
         if pdir.exists() and not (force or resume):
             raise SweepError(f"{pdir}: an interrupted run left parts here; use --resume to continue "
                              f"it or --force to start over")
-    pre = preflight(cfg)  # everything that can be checked, before anything is created
-    points, road = pre.points, pre.road
-    points[_STABLE] = pre.stable
-    total = len(points)
-    digests = input_digests(cfg)
-    fp = fingerprint(cfg, digests)
-    done_frames: list[pd.DataFrame] = []
-    pdir = None
-    executor = _Executor(cfg, jobs, -(-total // cfg.execution.chunk_size))
-    with executor:
+    executor = _Executor(cfg, jobs, sweep_size(cfg)["total"])
+    with executor:  # workers start now and warm up while the points and the road are built
+        executor.warm_up(ChunkContext(cfg.simulation.method, cfg.vehicle_obj, cfg.simulation.t_settle))
+        pre = preflight(cfg)  # everything that can be checked, before anything is created
+        points, road = pre.points, pre.road
+        points[STABLE] = pre.stable
+        total = len(points)
+        digests = input_digests(cfg)
+        fp = fingerprint(cfg, digests)
+        done_frames: list[pd.DataFrame] = []
+        pdir = None
         if path is not None:
             pdir = parts_dir(path)
             if pdir.exists() and force:
@@ -444,6 +473,8 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
 
 
 def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress, digests) -> SweepResult:
+    ctx = make_context(cfg.simulation.method, cfg.vehicle_obj, cfg.simulation.t_settle,
+                       white_velocity_q(cfg) if cfg.simulation.method == "exact" else None, road)
     total = len(points)
     done_ids = set()
     for f in done_frames:
@@ -455,7 +486,8 @@ def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress, d
     if progress:
         progress(state["done"], total)
 
-    def on_chunk(frame: pd.DataFrame) -> None:
+    def on_chunk(columns: dict) -> None:
+        frame = pd.DataFrame(columns)
         if pdir is not None:
             first = int(frame["point_id"].iloc[0])
             chunk = write_parquet_atomic(frame, pdir / f"chunk-{first:09d}-{uuid.uuid4().hex[:8]}.parquet")
@@ -466,8 +498,8 @@ def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress, d
         if progress:
             progress(state["done"], total)
 
-    executor.run(road, _chunks(todo, cfg.execution.chunk_size), on_chunk)
-    frame = (pd.concat(results, ignore_index=True) if results else points.iloc[0:0].drop(columns=[_STABLE]))
+    executor.run(ctx, _chunks(todo, executor.chunk_size), on_chunk)
+    frame = (pd.concat(results, ignore_index=True) if results else points.iloc[0:0].drop(columns=[STABLE]))
     frame = frame.drop_duplicates("point_id").sort_values("point_id", kind="stable").reset_index(drop=True)
     if len(frame) != total:  # pragma: no cover - would be a bug
         raise RuntimeError(f"sweep produced {len(frame)} of {total} points")

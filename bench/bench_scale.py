@@ -1,0 +1,210 @@
+"""Scale benchmark: whole `suspsweep run` processes from 10^3 to 10^6 points, 1 and 2 jobs, beside
+the machine's own two-process ceiling, all measured in the same run.
+
+Writes a Markdown section (``--out``). Every figure is the median of ``--repeat`` fresh processes
+(warm numba cache): wall time, points/s and the peak resident memory of the process (the parent,
+which assembles the results; a worker holds one chunk and the road).
+
+The ceiling: the same pure numba compute loop run once alone and twice side by side, each in its
+own process. On a shared virtual machine two processes need not get two cores' worth of work; the
+ratio ``2 x alone / side-by-side`` is the largest 1 -> 2 jobs speed-up this machine can give now.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
+
+from _common import write_markdown  # noqa: E402
+
+SUSPSWEEP = str(Path(sys.executable).with_name("suspsweep"))
+
+SPIN = textwrap.dedent("""
+    import sys, time
+    from numba import njit
+
+    @njit(cache=True)
+    def spin(n):
+        x = 0.0
+        for i in range(n):
+            x = x * 0.9999999 + 1.0e-3 * (i & 7)
+        return x
+
+    spin(10)
+    t = time.perf_counter()
+    spin(int(sys.argv[1]))
+    print(time.perf_counter() - t)
+""")
+
+
+def _spin_processes(copies: int, n: int) -> float:
+    """Wall time [s] of ``copies`` processes of the spin loop started together (loop time only)."""
+    procs = [subprocess.Popen([sys.executable, "-c", SPIN, str(n)], stdout=subprocess.PIPE, text=True)
+             for _ in range(copies)]
+    return max(float(p.communicate()[0]) for p in procs)
+
+
+def ceiling(repeat: int, n: int = 600_000_000) -> tuple[float, float, float]:
+    """(alone [s], side by side [s], speed-up ceiling) as medians of ``repeat`` pairs."""
+    _spin_processes(1, 1000)  # compile into the cache
+    alone, pair = [], []
+    for _ in range(repeat):
+        alone.append(_spin_processes(1, n))
+        pair.append(_spin_processes(2, n))
+    a, p = statistics.median(alone), statistics.median(pair)
+    return a, p, 2 * a / p
+
+
+def run_process(args: list[str]) -> tuple[float, float]:
+    """Wall time [s] and peak RSS [MiB] of one ``suspsweep`` process."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([SUSPSWEEP, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t0
+    err = proc.stderr.read().decode()
+    proc.stderr.close()
+    if status != 0:
+        raise RuntimeError(f"suspsweep {' '.join(args)} failed: {err[-500:]}")
+    return wall, usage.ru_maxrss / 1024.0
+
+
+def sweep(config: str, sets: list[str], jobs: int, repeat: int, tmp: str) -> tuple[float, float]:
+    """Median wall [s] and median peak RSS [MiB] of ``suspsweep run`` over ``repeat`` processes."""
+    out = str(Path(tmp) / "bench.parquet")
+    args = ["run", config, "--out", out, "--force", "--jobs", str(jobs), "--quiet"]
+    for s in sets:
+        args += ["--set", s]
+    runs = [run_process(args) for _ in range(repeat)]
+    return statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
+
+
+def type2_grid(n_points: int) -> str:
+    """A type2 grid over the Fig. 4 ranges with ``n_points`` points (a x b x c)."""
+    shapes = {10**3: (10, 10, 10), 10**4: (20, 20, 25), 10**5: (40, 50, 50), 10**6: (100, 100, 100)}
+    a, b, c = shapes[n_points]
+    return ("models=[{kind: type2, grid: {"
+            f"fc_low: {{start: 0.8, stop: 1.6, num: {a}}}, Dc_low: {{start: 0.18, stop: 0.7, num: {b}}}, "
+            f"Dc_high: {{start: 0.0, stop: 0.7, num: {c}}}}}}}]")
+
+
+KERNEL_ONLY = textwrap.dedent("""
+    import sys, time
+    import numpy as np
+    sys.path.insert(0, {src!r})
+    from suspsweep import load_config
+    from suspsweep.points import model_blocks, preflight, resolved_of
+    from suspsweep.simulate import simulate_columns
+    from suspsweep import iso2631
+    cfg = load_config({cfg!r})
+    pre = preflight(cfg)
+    cols, v, size = pre.columns, cfg.vehicle_obj, 256
+    sos = iso2631.digital_sos(pre.road.dt)
+    simulate_columns(v, pre.road, cfg.simulation.t_settle, "standard", resolved_of(cols, "standard", np.arange(2)), 2, sos=sos)
+    n, total = len(cols["point_id"]), 0.0
+    for i in range(0, n, size):
+        idx = np.arange(i, min(i + size, n))
+        sub = {{c: a[idx] for c, a in cols.items()}}
+        for kind, j in model_blocks(sub["model"]):
+            p = resolved_of(sub, kind, j)
+            t = time.perf_counter()
+            simulate_columns(v, pre.road, cfg.simulation.t_settle, kind, p, len(j), pre.stable[idx][j], sos=sos)
+            total += time.perf_counter() - t
+    print(total)
+""")
+
+
+def kernel_only(config: str, repeat: int) -> float:
+    """Median time [s] of the lane kernel alone over every point of ``config`` (one process)."""
+    code = KERNEL_ONLY.format(src=str(ROOT / "src"), cfg=config)
+    return statistics.median(float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                                  text=True).stdout) for _ in range(repeat))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", default="results/bench_scale.md")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--max-exact", type=int, default=10**6)
+    ap.add_argument("--max-rk4", type=int, default=10**5)
+    args = ap.parse_args()
+    fig4 = str(ROOT / "configs" / "paper_fig4.yaml")
+    r = args.repeat
+    with tempfile.TemporaryDirectory() as tmp:
+        sweep(fig4, ["simulation.duration=0.2", "simulation.t_settle=0.1"], 2, 1, tmp)  # warm the cache
+        alone, pair, ceil = ceiling(r)
+        print(f"ceiling: alone {alone:.2f} s, side by side {pair:.2f} s -> {ceil:.2f}x")
+        kern = kernel_only(fig4, r)
+        f1 = sweep(fig4, [], 1, r, tmp)
+        f2 = sweep(fig4, [], 2, r, tmp)
+        print(f"fig4: kernel {kern:.2f} s, 1 job {f1[0]:.2f} s, 2 jobs {f2[0]:.2f} s")
+        rows = []
+        for method, sizes, extra in (
+                ("exact", [n for n in (10**3, 10**4, 10**5, 10**6) if n <= args.max_exact], ["simulation.method=exact"]),
+                ("rk4", [n for n in (10**3, 10**4, 10**5) if n <= args.max_rk4],
+                 ["simulation.duration=10", "simulation.t_settle=1"])):
+            for n in sizes:
+                sets = extra + [type2_grid(n)]
+                one = sweep(fig4, sets, 1, r, tmp)
+                two = sweep(fig4, sets, 2, r, tmp)
+                rows.append((method, n, one, two))
+                print(f"{method} {n}: 1 job {one[0]:.2f} s {one[1]:.0f} MiB, 2 jobs {two[0]:.2f} s {two[1]:.0f} MiB")
+    lines = [
+        "## Scale (whole `suspsweep run` processes, warm numba cache)",
+        "",
+        f"Median of {r} fresh processes each. Two-process ceiling of this machine, measured in the same run: "
+        f"a pure numba loop takes {alone:.2f} s alone and {pair:.2f} s as two copies side by side, "
+        f"a speed-up ceiling of **{ceil:.2f}x** for two jobs (0.9 x ceiling = {0.9 * ceil:.2f}x).",
+        "",
+        "### `configs/paper_fig4.yaml` (RK4, 3906 points x 105 000 steps)",
+        "",
+        "| what | wall (s) | vs kernel-only | speed-up | vs ceiling |",
+        "|---|---:|---:|---:|---:|",
+        f"| lane kernel alone, same points (in one process, no imports) | {kern:.2f} | 1.00 | | |",
+        f"| `suspsweep run --jobs 1` | {f1[0]:.2f} | {f1[0] / kern:.2f} | 1.00x | |",
+        f"| `suspsweep run --jobs 2` | {f2[0]:.2f} | {f2[0] / kern:.2f} | {f1[0] / f2[0]:.2f}x | "
+        f"{f1[0] / f2[0] / ceil:.2f} |",
+        "",
+        "Targets: end to end with 2 jobs <= 1.3 x kernel-only: "
+        f"**{f2[0] / kern:.2f}** ({'met' if f2[0] / kern <= 1.3 else 'not met'}); 1 -> 2 jobs >= 0.9 x ceiling: "
+        f"**{f1[0] / f2[0] / ceil:.2f}** ({'met' if f1[0] / f2[0] >= 0.9 * ceil else 'not met'}).",
+        "",
+        "### Type 2 grids over the Fig. 4 ranges (RK4: 10 s road of 1 ms steps)",
+        "",
+        "| method | points | 1 job (s) | points/s | peak RSS (MiB) | 2 jobs (s) | points/s | peak RSS (MiB) | speed-up | vs ceiling |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for method, n, one, two in rows:
+        lines.append(f"| {method} | {n:,} | {one[0]:.2f} | {n / one[0]:,.0f} | {one[1]:.0f} | {two[0]:.2f} | "
+                     f"{n / two[0]:,.0f} | {two[1]:.0f} | {one[0] / two[0]:.2f}x | {one[0] / two[0] / ceil:.2f} |")
+    big_exact = [x for x in rows if x[0] == "exact" and x[1] == 10**6]
+    big_rk4 = [x for x in rows if x[0] == "rk4" and x[1] == 10**5]
+    lines += [""]
+    if big_exact:
+        t = big_exact[0][3][0]
+        lines.append(f"Target: 10^6-point exact study <= 60 s with 2 jobs: **{t:.1f} s** ({'met' if t <= 60 else 'not met'}).")
+    if big_rk4:
+        t = big_rk4[0][3][0]
+        lines.append(f"Target: 10^5-point RK4 study (10 s road) <= 30 s with 2 jobs: **{t:.1f} s** "
+                     f"({'met' if t <= 30 else 'not met'}).")
+    lines += [
+        "",
+        "Memory: workers hold one chunk and the road (mapped from one file); finished chunks stream to "
+        "`<out>.parts/` as they arrive. The parent's peak is the assembled results table (about 0.3 kB "
+        "per point: 27 numeric columns and two string columns) plus one copy while it is sorted and written, "
+        "so it grows with the number of points and nothing else.",
+        "",
+    ]
+    write_markdown(args.out, lines)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,132 @@
+"""What a worker process runs: a chunk of point columns in, metric columns out.
+
+Orchestration, numpy only at import (no pandas): a loky worker imports this module, the kernels
+(for RK4) and nothing else. Everything a chunk needs besides its points travels once per sweep in
+a :class:`ChunkContext`; the road's samples travel once per worker as a file that each worker maps
+into memory on its first chunk (:func:`share_road`), not pickled with every chunk.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .points import model_blocks, resolved_of
+from .roads import Road
+from .simulate import METRICS, exact_columns, simulate_columns
+from .vehicle import Vehicle
+
+#: preflight's stability flag, carried with a chunk's columns, never written
+STABLE = "_stable"
+
+
+@dataclass(frozen=True)
+class ChunkContext:
+    """What every chunk of a sweep shares: method, vehicle, settling time [s], white-road intensity
+    ``q`` [m^2/s] (exact), the road (RK4; its ``stages`` left empty when ``road_file`` holds them),
+    the Wk biquads for ``road.dt`` and the analogue Wk filter's eigenbasis (so that a worker does
+    not need scipy.signal)."""
+
+    method: str
+    vehicle: Vehicle
+    t_settle: float
+    q: float | None = None
+    road: Road | None = None
+    road_file: str | None = None
+    sos: np.ndarray | None = None
+    wk_modal: tuple | None = None
+
+
+def make_context(method: str, vehicle: Vehicle, t_settle: float, q: float | None, road: Road | None) -> ChunkContext:
+    """The context of a sweep, built in the parent (the filters are computed here, once)."""
+    from . import iso2631, linear
+
+    if method == "exact":
+        return ChunkContext(method, vehicle, t_settle, q=q, wk_modal=linear.wk_modal())
+    return ChunkContext(method, vehicle, t_settle, road=road, sos=iso2631.digital_sos(road.dt))
+
+
+def share_road(ctx: ChunkContext, folder: str | Path) -> ChunkContext:
+    """``ctx`` with its road's samples written to a ``.npy`` file in ``folder``: the chunks then
+    carry only the file name, and each worker maps the file once."""
+    if ctx.road is None:
+        return ctx
+    fd, name = tempfile.mkstemp(prefix="road-", suffix=".npy", dir=folder)
+    with os.fdopen(fd, "wb") as fh:
+        np.save(fh, np.ascontiguousarray(ctx.road.stages))
+    empty = dataclasses.replace(ctx.road, stages=np.empty((0, 4)))
+    return dataclasses.replace(ctx, road=empty, road_file=name)
+
+
+_ROADS: dict[str, Road] = {}  # per worker process: road file -> the road with its samples mapped
+
+
+def _road_of(ctx: ChunkContext) -> Road | None:
+    if ctx.road_file is None:
+        return ctx.road
+    road = _ROADS.get(ctx.road_file)
+    if road is None:
+        # copy-on-write map: a plain writeable float64 array to numba (same compiled signature)
+        stages = np.load(ctx.road_file, mmap_mode="c")
+        road = dataclasses.replace(ctx.road, stages=stages)
+        _ROADS.clear()  # one sweep at a time per worker
+        _ROADS[ctx.road_file] = road
+    return road
+
+
+def run_chunk(ctx: ChunkContext, chunk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The results columns of a chunk of points (:func:`suspsweep.points.point_columns`, plus the
+    optional :data:`STABLE` flags): the chunk's own columns followed by :data:`METRICS`, one batch
+    per model kind."""
+    n = len(chunk["point_id"])
+    stable = chunk.get(STABLE)
+    metrics = {name: (np.zeros(n, dtype=bool) if name in ("safety_ok", "travel_ok")
+                      else np.empty(n, dtype=object) if name == "status" else np.full(n, math.nan))
+               for name in METRICS}
+    road = _road_of(ctx)
+    for kind, idx in model_blocks(chunk["model"]):
+        p = resolved_of(chunk, kind, idx)
+        if ctx.method == "exact":
+            cols = exact_columns(ctx.vehicle, kind, p, len(idx), ctx.q, wk_modal=ctx.wk_modal)
+        else:
+            cols = simulate_columns(ctx.vehicle, road, ctx.t_settle, kind, p, len(idx),
+                                    None if stable is None else stable[idx], sos=ctx.sos)
+        for name in METRICS:
+            metrics[name][idx] = cols[name]
+    return {**{c: v for c, v in chunk.items() if c != STABLE}, **metrics}
+
+
+def warm_up(ctx: ChunkContext) -> int:
+    """First task of every worker: import what the chunks need and load the compiled kernel from
+    numba's cache (a one-lane, one-step run) while the parent is still preparing. Returns the
+    worker's pid."""
+    if ctx.method != "exact":
+        from . import kernel, kernel_layout
+        from .models import vehicle_vector
+
+        out = np.zeros((1, kernel_layout.N_METRICS))
+        coefs = np.zeros((1, 8))
+        coefs[0, :2] = ctx.vehicle.c_phys, ctx.vehicle.d_phys
+        sos = np.zeros((1, 6)) if ctx.sos is None else ctx.sos  # any filter loads the same code
+        kernel.simulate_lanes(1, coefs, vehicle_vector(ctx.vehicle), np.zeros((1, 4)), 1e-3, 0, sos, out)
+    return os.getpid()
+
+
+def watch_parent(parent_pid: int) -> None:
+    """Worker initializer: exit when the parent process dies (SIGKILL gives the parent no chance
+    to stop its workers, which would otherwise idle for minutes and hold the terminal's pipes open)."""
+    import threading
+
+    def watch():
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="suspsweep-parent-watch", daemon=True).start()
