@@ -267,7 +267,7 @@ def chunk_size_for(cfg: SweepConfig, n_points: int, n_workers: int) -> int:
     if cfg.execution.chunk_size is not None:
         return cfg.execution.chunk_size
     per_point = sweep_work(cfg, 1)
-    by_time = max(1, int(CHUNK_SECONDS / per_point))
+    by_time = max(1, round(CHUNK_SECONDS / per_point))
     by_balance = max(1, -(-n_points // (8 * max(n_workers, 1))))
     return max(64, min(by_time, by_balance))
 
