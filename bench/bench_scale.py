@@ -32,7 +32,7 @@ SPIN = textwrap.dedent("""
     import sys, time
     from numba import njit
 
-    @njit(cache=True)
+    @njit  # compiled before the timed call; timing covers the loop only
     def spin(n):
         x = 0.0
         for i in range(n):
@@ -55,7 +55,6 @@ def _spin_processes(copies: int, n: int) -> float:
 
 def ceiling(repeat: int, n: int = 600_000_000) -> tuple[float, float, float]:
     """(alone [s], side by side [s], speed-up ceiling) as medians of ``repeat`` pairs."""
-    _spin_processes(1, 1000)  # compile into the cache
     alone, pair = [], []
     for _ in range(repeat):
         alone.append(_spin_processes(1, n))

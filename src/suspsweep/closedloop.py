@@ -68,13 +68,15 @@ def buffer_force(zcw, zmin, zmax, gap, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def interp1(x, xp, fp):
-    """Linear interpolation of one scalar, clamped at the ends (``numpy.interp`` semantics)."""
+def locate(x, xp):
+    """Where ``x`` falls in the increasing table ``xp``: ``(lo, t)`` for ``fp[lo] + t (fp[lo+1] -
+    fp[lo])``, with ``lo = -1`` below the table and ``lo = n - 1`` above it (clamped ends).
+    Locating once serves every table on the same ``xp`` (``numpy.interp`` semantics)."""
     n = xp.shape[0]
     if x <= xp[0]:
-        return fp[0]
+        return -1, 0.0
     if x >= xp[n - 1]:
-        return fp[n - 1]
+        return n - 1, 0.0
     lo, hi = 0, n - 1
     while hi - lo > 1:
         mid = (lo + hi) >> 1
@@ -82,15 +84,32 @@ def interp1(x, xp, fp):
             lo = mid
         else:
             hi = mid
-    t = (x - xp[lo]) / (xp[hi] - xp[lo])
-    return fp[lo] + t * (fp[hi] - fp[lo])
+    return lo, (x - xp[lo]) / (xp[hi] - xp[lo])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def at(fp, lo, t):
+    """The value of the table ``fp`` at a :func:`locate` result."""
+    if lo < 0:
+        return fp[0]
+    if lo >= fp.shape[0] - 1:
+        return fp[fp.shape[0] - 1]
+    return fp[lo] + t * (fp[lo + 1] - fp[lo])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def interp1(x, xp, fp):
+    """Linear interpolation of one scalar, clamped at the ends (``numpy.interp`` semantics)."""
+    lo, t = locate(x, xp)
+    return at(fp, lo, t)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _band(v, band):
     """Softest and hardest damper force [N] at damper velocity ``v`` (``band`` rows: velocity,
-    soft, hard)."""
-    return interp1(v, band[0], band[1]), interp1(v, band[0], band[2])
+    soft, hard); one table search for both."""
+    lo, t = locate(v, band[0])
+    return at(band[1], lo, t), at(band[2], lo, t)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -161,9 +180,11 @@ def _schedule(qf, qs, sched):
     """The larger of the ``qfdyn`` map and the ``qsusp`` floors for each of the three parameters
     (``sched`` columns: q, three qfdyn tables, three qsusp tables)."""
     q = sched[:, 0]
-    p0 = max(interp1(qf, q, sched[:, 1]), interp1(qs, q, sched[:, 4]))
-    p1 = max(interp1(qf, q, sched[:, 2]), interp1(qs, q, sched[:, 5]))
-    p2 = max(interp1(qf, q, sched[:, 3]), interp1(qs, q, sched[:, 6]))
+    lf, tf = locate(qf, q)  # one search per criticality serves its three tables
+    ls, ts = locate(qs, q)
+    p0 = max(at(sched[:, 1], lf, tf), at(sched[:, 4], ls, ts))
+    p1 = max(at(sched[:, 2], lf, tf), at(sched[:, 5], ls, ts))
+    p2 = max(at(sched[:, 3], lf, tf), at(sched[:, 6], ls, ts))
     return p0, p1, p2
 
 
