@@ -315,6 +315,12 @@ def pareto(
     typer.echo(f"{len(fronts)} front points of {len(df)} ({', '.join(f'{k}: {v}' for k, v in fronts.groupby(by).size().items())})")
     if by == "model":
         typer.echo(format_summary(summary_table(fronts, x, y), optimal_settings(fronts, x, y), x, y))
+    from .pareto import front_hypervolumes
+
+    objectives = [x, y] + [c for c in objective if c not in (x, y)]
+    ref, hvs = front_hypervolumes(fronts, objectives, by)
+    typer.echo(f"hypervolume (reference {', '.join(f'{o}={r:.4g}' for o, r in zip(objectives, ref))}): "
+               + ", ".join(f"{k} {v:.6g}" for k, v in hvs.items()))
     if out is not None:
         write_fronts(fronts, fmeta, out)
         typer.echo(f"fronts: {out}")
@@ -325,6 +331,45 @@ def pareto(
         pts = dict(tuple(df.groupby(by, sort=False))) if by == "model" else None
         plot_fronts(groups, plot, pts, x=x, y=y, caption=road_caption(meta))
         typer.echo(f"plot: {plot}")
+
+
+@app.command()
+def refine(
+    results: Path = typer.Argument(..., help="Results Parquet of a sweep (`suspsweep run`)."),
+    out: Path = typer.Option(..., "--out", help="Refined results Parquet (the source rows plus the new ones, with a level column)."),
+    levels: int = typer.Option(2, "--levels", help="Refinement levels (each bisects the grid around the front)."),
+    budget: Optional[int] = typer.Option(None, "--budget", help="Most new points in all (nearest to the front first)."),
+    x: str = typer.Option("fdyn_rms", "--x", help="First objective (minimised)."),
+    y: str = typer.Option("zc_iso_rms", "--y", help="Second objective (minimised)."),
+    objective: list[str] = typer.Option([], "--objective", help="Further objectives, e.g. zcw_rms."),
+    tol: float = typer.Option(1e-4, "--tol", help="Stop a model once its front's hypervolume changes by less (relative)."),
+    extend: bool = _flag("--extend", "Move grid bounds that a front end lies on outward, one grid step at a time."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Worker processes (default: execution.jobs or all cores)."),
+    resume: bool = _flag("--resume", "Continue an interrupted refinement: reuse its finished levels."),
+    force: bool = _force(),
+    quiet: bool = _quiet(),
+) -> None:
+    """Put new points where the Pareto front is: refine each model's grid around its front."""
+    from .refine import refine as refine_results
+
+    objectives = [x, y] + [c for c in objective if c not in (x, y)]
+    try:
+        check_output(out, force or resume)
+        res = refine_results(results, objectives=objectives, levels=levels, budget=budget, tol=tol, extend=extend,
+                             jobs=jobs, out=out, resume=resume, force=force,
+                             log=lambda message: _say(f"refine: {message}", quiet))
+    except BAD_INPUT as exc:
+        _fail(str(exc))
+    except EnvironmentFailure as exc:
+        _fail(str(exc), code=1)
+    for line in res.reports:
+        typer.echo(line)
+    for kind, hist in res.models.items():
+        steps = "; ".join(f"level {h['level']}: {h['points']} points, front {h['front']}, hypervolume {h['hypervolume']:.6g}"
+                          for h in hist)
+        typer.echo(f"{kind}: {steps}")
+    typer.echo(f"{res.simulated} new points simulated in {res.seconds:.1f} s")
+    typer.echo(f"results: {out}")
 
 
 plot_app = typer.Typer(no_args_is_help=True, help="Carpet plots, front comparisons, frequency responses, time series.")

@@ -136,12 +136,14 @@ AxisConfig = Union[float, list[float], RangeStep, RangeNum]
 class ModelConfig(_Frozen):
     kind: Literal[MODEL_KINDS] = Field(..., description="model kind (docs/model.md section 2)")  # type: ignore[valid-type]
     grid: dict[str, AxisConfig] = Field(default_factory=dict, description="parameter -> axis (number, list, range)")
+    bounds: dict[str, tuple[float, float]] = Field(
+        default_factory=dict, description="parameter -> [low, high]: hard limits that `refine --extend` never passes")
 
 
 class ExecutionConfig(_Frozen):
     jobs: int | None = Field(None, ge=1, description="worker processes (default: all cores)")
     backend: Literal["loky", "dask"] = Field("loky", description="loky processes or a dask cluster")
-    chunk_size: int | None = Field(None, ge=1, description="points per task (default: about half a second of work each, at least four per worker)")
+    chunk_size: int | None = Field(None, ge=1, description="points per task (default: about 0.25 s of work each, at least eight per worker)")
     scheduler: str | None = Field(None, description="address of a dask scheduler (tcp://host:port)")
     max_points: int = Field(10_000_000, ge=1, description="largest sweep accepted (refused before allocating)")
 
@@ -408,6 +410,16 @@ def _check_semantics(cfg: SweepConfig) -> None:
                               f"{cfg.execution.max_points:,} points; raise the limit or coarsen the grids")
         if "Ba" in m.grid and "Ba_ratio" in m.grid:
             raise ConfigError(f"{src}: models[{i}].grid: give either Ba or Ba_ratio, not both")
+        for name, (low, high) in m.bounds.items():
+            if name not in m.grid:
+                raise ConfigError(f"{src}: models[{i}].bounds.{name}: not an axis of the grid "
+                                  f"(axes: {', '.join(m.grid) or 'none'})")
+            if not low <= high:
+                raise ConfigError(f"{src}: models[{i}].bounds.{name}: low {low:g} above high {high:g}")
+            values = axis_values(m.grid[name])
+            if values.min() < low or values.max() > high:
+                raise ConfigError(f"{src}: models[{i}].bounds.{name}: the grid ({values.min():g} to "
+                                  f"{values.max():g}) leaves [{low:g}, {high:g}]")
         if "B_min" in m.grid and "B_max" in m.grid:
             lo, hi = axis_values(m.grid["B_min"]).max(), axis_values(m.grid["B_max"]).min()
             if lo > hi:

@@ -12,6 +12,8 @@ from .errors import SuspsweepError
 
 DEFAULT_X = "fdyn_rms"     # safety [N]
 DEFAULT_Y = "zc_iso_rms"   # comfort [m/s^2]
+#: the hypervolume reference point lies this fraction of the fronts' range beyond their worst values
+REF_MARGIN = 0.1
 
 
 def front_mask_2d(x, y) -> np.ndarray:
@@ -123,3 +125,32 @@ def compare_to_reference(fronts: pd.DataFrame, reference: str = "standard", x: s
         table["comfort_gain"] = 1 - table[f"comfort_{y}"] / ref[f"comfort_{y}"]
         table["safety_gain"] = 1 - table[f"safety_{x}"] / ref[f"safety_{x}"]
     return table
+
+
+def reference_point(front: np.ndarray) -> np.ndarray:
+    """Hypervolume reference of a set of front points ``(n, d)`` (all minimised): each
+    objective's worst value plus :data:`REF_MARGIN` of its range (of its size if the range is 0)."""
+    hi, lo = front.max(axis=0), front.min(axis=0)
+    span = np.where(hi > lo, hi - lo, np.abs(hi))
+    return hi + REF_MARGIN * span
+
+
+def hypervolume(points: np.ndarray, ref: np.ndarray) -> float:
+    """Exact hypervolume of ``points`` ``(n, d)`` (minimised) against ``ref`` (moocore); points
+    not better than ``ref`` in every objective add nothing."""
+    import moocore
+
+    pts = np.asarray(points, dtype=float)
+    pts = pts[np.all(pts < ref, axis=1)] if pts.size else pts.reshape(0, len(ref))
+    return float(moocore.hypervolume(pts, ref=ref)) if len(pts) else 0.0
+
+
+def front_hypervolumes(fronts: pd.DataFrame, objectives, by: str | None = "model") -> tuple[np.ndarray, dict]:
+    """Hypervolume of every front in ``fronts`` against one common reference point: the fronts'
+    worst value of each objective plus :data:`REF_MARGIN` of their range (docs/sweep.md), so that
+    the fronts of one file compare. Returns ``(reference, {group: hypervolume})``."""
+    objectives = list(objectives)
+    values = fronts[objectives].to_numpy(dtype=float)
+    ref = reference_point(values)
+    groups = fronts.groupby(by, sort=False) if by else [(None, fronts)]
+    return ref, {name: hypervolume(g[objectives].to_numpy(dtype=float), ref) for name, g in groups}

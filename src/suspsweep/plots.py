@@ -179,6 +179,9 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
     df = results[(results["model"] == model) & (results["status"] == "ok")]
     if df.empty:
         raise SuspsweepError(f"no ok points of model {model!r} in the results")
+    # refined results: lines need the regular grid (level 0); the refined points become markers
+    refined = df[df["level"] > 0] if "level" in df.columns else df.iloc[0:0]
+    df = df[df["level"] == 0] if "level" in df.columns else df
     spec = REGISTRY.get(model)
     if spec is None or spec.lines is None:
         raise SuspsweepError(f"model {model!r} has no grid of natural frequency and damping to draw as a carpet")
@@ -207,6 +210,9 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
             line, = ax.plot(g[x], g[y], lw=0.9, label=f"$f_c$ = {f:g} Hz")
             _label(ax, f"{f:g} Hz", (g[x].iloc[0], g[y].iloc[0]), color=line.get_color())
             handles.append(line)
+    if not refined.empty:
+        handles.append(ax.scatter(refined[x], refined[y], s=3, color="0.45", alpha=0.5, lw=0, zorder=1,
+                                  label=f"refined points ({len(refined)}, levels 1-{int(refined['level'].max())})"))
     if front is not None and not front.empty:
         fr = front.sort_values(x)
         handles += ax.plot(fr[x], fr[y], "k--", lw=1.2, label="Pareto front")

@@ -1,0 +1,469 @@
+"""Front-focused refinement of a sweep: new points only where the Pareto front is.
+
+Orchestration. Each model kind is refined in its own grid (the config of the source results):
+the level-0 lattice is the grid's axes, level ``l`` bisects every axis ``l`` times. At each level,
+every cell of the current lattice that has a front point among its corners is split at the
+midpoints of its axes; only the sub-lattice points not computed yet are simulated, on the same
+road and with the same method as the source sweep (the sweep kernels, so a point's numbers are
+those a brute-force grid would give it). docs/sweep.md, "Refinement", says when this can miss a
+part of the front.
+
+With ``extend``, a front end (comfort- or safety-optimal point) that lies on a bound of the grid
+moves that bound outward by one grid step at a time, never past a parameter's physical range
+(:data:`suspsweep.models.PARAMS`), a ``bounds:`` limit of the model's config entry, or a model
+that is not stable.
+"""
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from collections.abc import Callable
+
+import numpy as np
+import pandas as pd
+
+from . import __version__
+from .config import SweepConfig, axis_values, config_from_dict
+from .errors import SuspsweepError
+from .models import PARAMS, resolve_columns
+from .pareto import REF_MARGIN, front_mask, hypervolume, reference_point
+from .storage import OutputLock, check_output, provenance_stamp, sha256_of, write_parquet_atomic, write_text_atomic
+
+MAX_EXTENSIONS = 25  # per model and bound: a guard, far beyond any sensible grid
+
+
+class RefineError(SuspsweepError):
+    """A refinement that cannot run as asked (wrong input file, bad option)."""
+
+
+# --- pure helpers -----------------------------------------------------------------------------------
+
+def bisect_values(values: np.ndarray, times: int) -> np.ndarray:
+    """An axis bisected ``times`` times: midpoints inserted between all neighbours, repeatedly."""
+    v = np.asarray(values, dtype=float)
+    for _ in range(times):
+        mids = 0.5 * (v[:-1] + v[1:])
+        out = np.empty(2 * v.size - 1)
+        out[0::2], out[1::2] = v, mids
+        v = out
+    return v
+
+
+def epsilon_indicator(approx: np.ndarray, reference: np.ndarray) -> float:
+    """Multiplicative epsilon indicator: the smallest ``e`` such that every point of ``reference``
+    is weakly dominated by some point of ``approx`` scaled by ``1/e`` (positive objectives).
+    ``e - 1`` is the worst relative gap of ``approx`` to ``reference`` in both objectives."""
+    ratios = approx[None, :, :] / reference[:, None, :]        # (n_ref, n_approx, d)
+    return float(np.max(np.min(np.max(ratios, axis=2), axis=1)))
+
+
+# --- state of one model's refinement ---------------------------------------------------------------
+
+@dataclass
+class ModelState:
+    kind: str
+    axes: list[str]
+    base: dict[str, np.ndarray]          # level-0 axis values (extended in place by --extend)
+    bounds: dict[str, tuple[float, float]]
+    ref: np.ndarray | None = None
+    history: list[dict] = field(default_factory=list)
+
+
+def _source_config(meta: dict, path: Path) -> SweepConfig:
+    raw = meta.get("config")
+    if not isinstance(raw, dict):
+        raise RefineError(f"{path}: carries no config in its provenance (not written by `suspsweep run`?)")
+    raw = json.loads(json.dumps(raw))
+    raw.pop("output", None)
+    base = Path(meta.get("source", ".")).parent if not str(meta.get("source", "")).startswith("<") else Path(".")
+    try:
+        return config_from_dict(raw, base_dir=base, source=f"{path} (provenance)")
+    except SuspsweepError as exc:
+        raise RefineError(str(exc)) from None
+
+
+def load_source(path: str | Path) -> tuple[pd.DataFrame, dict, SweepConfig]:
+    """A sweep results file to refine, its provenance and the config that computed it."""
+    from .postprocess import load_results
+
+    path = Path(path)
+    df, meta = load_results(path)
+    if "front_index" in df.columns or meta.get("kind") == "fronts":
+        raise RefineError(f"{path}: is a fronts file; refine needs the sweep results it came from")
+    if not meta:
+        raise RefineError(f"{path}: has no suspsweep provenance; refine needs the config it was computed with")
+    if "point_id" not in df.columns:
+        raise RefineError(f"{path}: not sweep results (no column 'point_id')")
+    return df, meta, _source_config(meta, path)
+
+
+@dataclass
+class RefineResult:
+    """The source rows plus every new point (``level``: 0 source grid and its extensions, 1, 2, ...),
+    what happened at each level, and the bound reports."""
+
+    frame: pd.DataFrame
+    models: dict[str, list[dict]]
+    reports: list[str]
+    simulated: int
+    seconds: float = 0.0
+
+    def to_pandas(self) -> pd.DataFrame:
+        return self.frame
+
+
+class _Runner:
+    """Simulates sets of new points of a model with the source's method, road and vehicle (the
+    sweep's executor and worker), numbering them after the source's points; keeps finished
+    batches in a part directory so that ``resume`` reuses them."""
+
+    def __init__(self, cfg: SweepConfig, source: pd.DataFrame, jobs: int | None, pdir: Path | None):
+        from .simulate import build_road
+        from .sweep import white_velocity_q
+        from .worker import make_context
+
+        self.cfg, self.jobs, self.pdir = cfg, jobs, pdir
+        self.vehicle = cfg.vehicle_obj
+        self.param_columns = [c for c in source.columns if c in PARAMS]
+        self.next_id = int(source["point_id"].max()) + 1 if len(source) else 0
+        exact = cfg.simulation.method == "exact"
+        self.road = None if exact else build_road(cfg)
+        self.ctx = make_context(cfg.simulation.method, self.vehicle, cfg.simulation.t_settle,
+                                white_velocity_q(cfg) if exact else None, self.road)
+        self.batch = 0
+        self.simulated = 0
+
+    def stability(self, kind: str, given: dict[str, np.ndarray]) -> np.ndarray:
+        """Whether each point is a stable model (and, for RK4, within the step limit)."""
+        from .linear import check_columns
+
+        n = len(next(iter(given.values())))
+        p = resolve_columns(self.vehicle, kind, given, n)
+        # the exact path has no step: dt = 0 puts every point inside RK4's region
+        stable, first, _ = check_columns(self.vehicle, kind, p, n, self.road.dt if self.road is not None else 0.0)
+        ok = stable.copy()
+        if first is not None:  # outside RK4's stability region from this point on: not usable
+            ok[first:] = False
+        return ok
+
+    def run(self, kind: str, given: dict[str, np.ndarray], level: int) -> pd.DataFrame:
+        from .simulate import StepSizeError, check_columns
+        from .sweep import _chunks, _Executor
+        from .worker import STABLE
+
+        n = len(next(iter(given.values())))
+        self.batch += 1
+        cached = self._cached(kind, given)
+        if cached is not None:
+            self.next_id = max(self.next_id, int(cached["point_id"].max()) + 1)
+            return cached
+        p = resolve_columns(self.vehicle, kind, given, n)
+        cols = {"point_id": np.arange(self.next_id, self.next_id + n, dtype=np.int64),
+                "model": np.full(n, kind, dtype=object)}
+        for c in self.param_columns:
+            cols[c] = p.get(c, np.full(n, math.nan))
+        self.next_id += n
+        points = pd.DataFrame(cols)
+        if self.road is not None:
+            try:
+                points[STABLE] = check_columns(self.vehicle, kind, p, n, self.road.dt)
+            except StepSizeError as exc:
+                raise RefineError(f"{self.cfg.source}: {exc}") from None
+        else:
+            points[STABLE] = True
+        frames = []
+        executor = _Executor(self.cfg, self.jobs, n)
+        with executor:
+            executor.run(self.ctx, _chunks(points, executor.chunk_size), lambda c: frames.append(pd.DataFrame(c)))
+        out = pd.concat(frames, ignore_index=True).sort_values("point_id", kind="stable").reset_index(drop=True)
+        out["status"] = out["status"].astype(str)
+        for col in ("safety_ok", "travel_ok"):
+            out[col] = out[col].astype(bool)
+        out["level"] = np.int64(level)
+        self.simulated += n
+        if self.pdir is not None:
+            write_parquet_atomic(out, self.pdir / f"batch-{self.batch:04d}.parquet")
+        return out
+
+    def _cached(self, kind: str, given: dict[str, np.ndarray]) -> pd.DataFrame | None:
+        if self.pdir is None:
+            return None
+        f = self.pdir / f"batch-{self.batch:04d}.parquet"
+        if not f.is_file():
+            return None
+        try:
+            frame = pd.read_parquet(f)
+        except Exception:
+            f.unlink(missing_ok=True)
+            return None
+        same = (len(frame) == len(next(iter(given.values()))) and set(frame["model"]) == {kind}
+                and all(np.array_equal(frame[a].to_numpy(), v) for a, v in given.items()))
+        if not same:  # not this batch (the options changed under a resume): recompute
+            for g in self.pdir.glob("batch-*.parquet"):
+                if g.name >= f.name:
+                    g.unlink(missing_ok=True)
+            return None
+        return frame
+
+
+def _key(frame: pd.DataFrame, axes: list[str]) -> set[tuple]:
+    return set(map(tuple, frame[axes].to_numpy(dtype=float).tolist()))
+
+
+def _front(frame: pd.DataFrame, objectives: list[str]) -> pd.DataFrame:
+    ok = frame[frame["status"] == "ok"].dropna(subset=objectives)
+    return ok[front_mask(ok[objectives].to_numpy())] if len(ok) else ok
+
+
+def _end_reports(state: ModelState, front: pd.DataFrame, objectives: list[str]) -> list[tuple[str, str, str, float]]:
+    """``(end, axis, side, value)`` for each front end on a bound of the (extended) level-0 grid."""
+    out = []
+    if front.empty:
+        return out
+    x, y = objectives[0], objectives[-1]
+    for end, row in (("comfort-optimal", front.loc[front[y].idxmin()]), ("safety-optimal", front.loc[front[x].idxmin()])):
+        for a in state.axes:
+            v, vals = float(row[a]), state.base[a]
+            if vals.size < 2:
+                continue
+            if v == vals.min():
+                out.append((end, a, "lower", v))
+            elif v == vals.max():
+                out.append((end, a, "upper", v))
+    return out
+
+
+def _limit_allows(state: ModelState, axis: str, value: float) -> str | None:
+    """Why ``value`` is not allowed for ``axis`` (None when it is)."""
+    spec = PARAMS[axis]
+    if (value <= spec.low) if spec.low_open else (value < spec.low):
+        return f"{axis} must be {'>' if spec.low_open else '>='} {spec.low:g}"
+    if value > spec.high:
+        return f"{axis} must be <= {spec.high:g}"
+    if axis in state.bounds:
+        low, high = state.bounds[axis]
+        if not low <= value <= high:
+            return f"bounds.{axis} is [{low:g}, {high:g}]"
+    return None
+
+
+def _slab(state: ModelState, axis: str, value: float) -> dict[str, np.ndarray]:
+    """Every level-0 lattice point with ``axis`` at ``value``."""
+    axes_vals = [np.array([value]) if a == axis else state.base[a] for a in state.axes]
+    mesh = np.meshgrid(*axes_vals, indexing="ij")
+    return {a: m.ravel() for a, m in zip(state.axes, mesh)}
+
+
+def _candidates(state: ModelState, front: pd.DataFrame, evaluated: set[tuple], level: int) -> tuple[list[tuple], list[int]]:
+    """New points of level ``level + 1`` around the front points of level ``level``, with each
+    one's distance (lattice steps of the new level, max norm) to the nearest front point."""
+    fine = [bisect_values(state.base[a], level + 1) for a in state.axes]
+    coarse = [bisect_values(state.base[a], level) for a in state.axes]
+    best: dict[tuple, int] = {}
+    for _, row in front.iterrows():  # a few dozen front points per level, not the sweep's points
+        ranges, centre = [], []
+        for a, c, f in zip(state.axes, coarse, fine):
+            i = int(np.searchsorted(c, float(row[a])))
+            if i >= c.size or c[i] != float(row[a]):
+                break  # a point off the lattice (should not happen): no cells around it
+            lo, hi = max(0, 2 * i - 2), min(f.size - 1, 2 * i + 2)
+            ranges.append(range(lo, hi + 1))
+            centre.append(2 * i)
+        else:
+            for idx in itertools.product(*ranges):
+                d = max(abs(j - c) for j, c in zip(idx, centre))
+                if idx not in best or d < best[idx]:
+                    best[idx] = d
+    pts, dist = [], []
+    for idx in sorted(best, key=lambda t: (best[t], t)):
+        values = tuple(float(f[j]) for f, j in zip(fine, idx))
+        if values not in evaluated:
+            pts.append(values)
+            dist.append(best[idx])
+    return pts, dist
+
+
+def _fingerprint(source_path: Path, options: dict) -> str:
+    blob = json.dumps({"source": sha256_of(source_path), "options": options, "version": __version__}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, budget: int | None = None,
+           tol: float = 1e-4, extend: bool = False, jobs: int | None = None, out: str | Path | None = None,
+           resume: bool = False, force: bool = False, log: Callable[[str], None] | None = None) -> RefineResult:
+    """Refine the fronts of a sweep results file.
+
+    Parameters
+    ----------
+    source_path : path
+        Results Parquet of ``suspsweep run`` (its provenance holds the config).
+    objectives : list of str
+        Minimised columns, e.g. ``["fdyn_rms", "zc_iso_rms"]`` [N, m/s^2].
+    levels : int
+        Refinement levels (>= 1); stops earlier when every model's hypervolume changed by less
+        than ``tol`` (relative) in a level, or when ``budget`` new points are spent.
+    budget : int, optional
+        Most new points in all (closest to the front first within a level).
+    extend : bool
+        Move grid bounds that a front end lies on outward first (one grid step at a time).
+    jobs, out, resume, force
+        As for :func:`suspsweep.sweep.run_sweep`; ``out`` is written atomically with provenance.
+
+    Returns
+    -------
+    RefineResult
+        ``frame``: the source rows and the new ones, with a ``level`` column.
+    """
+    import time
+
+    t0 = time.perf_counter()
+    source_path = Path(source_path)
+    if levels < 1:
+        raise RefineError(f"--levels must be at least 1, got {levels}")
+    if budget is not None and budget < 1:
+        raise RefineError(f"--budget must be at least 1, got {budget}")
+    df, meta, cfg = load_source(source_path)
+    missing = [o for o in objectives if o not in df.columns]
+    if missing:
+        raise RefineError(f"{source_path}: no column {missing[0]!r} to use as an objective")
+    path = Path(out) if out is not None else None
+    if path is None:
+        return _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, None, log, t0)
+    check_output(path, force=True)
+    with OutputLock(path):
+        if path.exists() and not force:
+            raise RefineError(f"{path}: output exists; use --force to replace it")
+        from .sweep import parts_dir
+
+        pdir = parts_dir(path)
+        options = {"objectives": objectives, "levels": levels, "budget": budget, "tol": tol, "extend": extend}
+        fp = _fingerprint(source_path, options)
+        if pdir.exists():
+            if not (resume or force):
+                raise RefineError(f"{pdir}: an interrupted refinement left parts here; use --resume or --force")
+            man = pdir / "manifest.json"
+            try:
+                found = json.loads(man.read_text(encoding="utf-8")).get("fingerprint")
+            except (OSError, ValueError):
+                found = None
+            if force or found != fp:
+                if resume and not force and found is not None:
+                    raise RefineError(f"{pdir}: parts were computed from another source or other options; "
+                                      "run with --force to start over")
+                shutil.rmtree(pdir)
+        pdir.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(pdir / "manifest.json", json.dumps({"fingerprint": fp, "version": __version__}))
+        res = _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, pdir, log, t0)
+        prov = {**meta, **provenance_stamp("refined_results", cfg),
+                "refine": {"source": {"path": str(source_path), "sha256": sha256_of(source_path),
+                                      "fingerprint": meta.get("fingerprint")},
+                           "objectives": objectives, "levels_asked": levels, "budget": budget, "tol": tol,
+                           "extend": extend, "reference": "worst value of the source front plus "
+                           f"{REF_MARGIN:g} of its range", "models": res.models, "reports": res.reports}}
+        from .nomenclature import units_of
+
+        write_parquet_atomic(res.frame, path, prov, units_of(res.frame.columns))
+        shutil.rmtree(pdir, ignore_errors=True)
+        return res
+
+
+def _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, pdir, log, t0) -> RefineResult:
+    import time
+
+    say = log or (lambda message: None)
+    runner = _Runner(cfg, df, jobs, pdir)
+    frame = df.copy()
+    frame["level"] = np.int64(0)
+    states: dict[str, ModelState] = {}
+    for m in cfg.models:
+        if m.kind in states or not m.grid:
+            continue
+        states[m.kind] = ModelState(m.kind, list(m.grid), {a: np.sort(axis_values(m.grid[a]).astype(float)) for a in m.grid},
+                                    dict(m.bounds))
+    reports: list[str] = []
+    remaining = budget
+
+    def rows_of(kind):
+        return frame[frame["model"] == kind]
+
+    for kind, st in states.items():
+        front = _front(rows_of(kind), objectives)
+        if front.empty:
+            reports.append(f"{kind}: no ok points, nothing to refine")
+            continue
+        st.ref = reference_point(front[objectives].to_numpy())
+        st.history.append({"level": 0, "points": int(len(rows_of(kind))), "new": 0, "front": int(len(front)),
+                           "hypervolume": hypervolume(front[objectives].to_numpy(), st.ref)})
+        # a front end on a bound of the grid: report it, and with --extend move the bound
+        blocked: set[tuple[str, str]] = set()
+        for _ in range(MAX_EXTENSIONS * 2 * len(st.axes)):
+            ends = [e for e in _end_reports(st, front, objectives) if (e[1], e[2]) not in blocked]
+            if not ends:
+                break
+            end, axis, side, value = ends[0]
+            where = f"{kind}: the {end} end lies on {axis} = {value:g}, the {side} bound"
+            if not extend:
+                reports.append(where)
+                blocked.add((axis, side))
+                continue
+            vals = st.base[axis]
+            step = (vals[1] - vals[0]) if side == "lower" else (vals[-1] - vals[-2])
+            new = float(vals[0] - step) if side == "lower" else float(vals[-1] + step)
+            if abs(new) < 1e-9 * abs(step):  # 0.1 - 0.1 is 2e-16 in floats: the bound is 0
+                new = 0.0
+            why = _limit_allows(st, axis, new)
+            slab = _slab(st, axis, new)
+            if why is None and not runner.stability(kind, slab).all():
+                why = "the model is not stable (or not within the RK4 step) there"
+            if why is not None or (remaining is not None and remaining < len(slab[axis])):
+                reports.append(f"{where}; not extended to {new:g}: {why or 'the budget is spent'}")
+                blocked.add((axis, side))
+                continue
+            added = runner.run(kind, slab, 0)
+            if remaining is not None:
+                remaining -= len(added)
+            frame = pd.concat([frame, added], ignore_index=True)
+            st.base[axis] = np.sort(np.append(vals, new))
+            front = _front(rows_of(kind), objectives)
+            say(f"{kind}: extended {axis} to {new:g} ({len(added)} points)")
+        if extend:
+            for end, axis, side, value in _end_reports(st, front, objectives):
+                reports.append(f"{kind}: after --extend the {end} end lies on {axis} = {value:g}, the {side} bound")
+    # refinement levels
+    done = {k: False for k in states}
+    for level in range(levels):
+        spent_all = False
+        for kind, st in states.items():
+            if done[kind] or st.ref is None:
+                continue
+            rows = rows_of(kind)
+            front = _front(rows, objectives)
+            pts, dist = _candidates(st, front, _key(rows, st.axes), level)
+            if remaining is not None and len(pts) > remaining:
+                pts = pts[:remaining]
+                spent_all = True
+            if pts:
+                given = {a: np.array([p[i] for p in pts]) for i, a in enumerate(st.axes)}
+                added = runner.run(kind, given, level + 1)
+                frame = pd.concat([frame, added], ignore_index=True)
+                if remaining is not None:
+                    remaining -= len(added)
+            rows = rows_of(kind)
+            front = _front(rows, objectives)
+            hv = hypervolume(front[objectives].to_numpy(), st.ref)
+            prev = st.history[-1]["hypervolume"]
+            st.history.append({"level": level + 1, "points": int(len(rows)), "new": len(pts), "front": int(len(front)),
+                               "hypervolume": hv})
+            say(f"{kind}: level {level + 1}: {len(pts)} new points, front {len(front)}, hypervolume {hv:.6g}")
+            if not pts or (prev > 0 and abs(hv - prev) / prev < tol):
+                done[kind] = True
+        if spent_all or all(done.values()) or remaining == 0:
+            break
+    frame = frame.sort_values("point_id", kind="stable").reset_index(drop=True)
+    return RefineResult(frame, {k: st.history for k, st in states.items()}, reports, runner.simulated,
+                        time.perf_counter() - t0)
