@@ -73,17 +73,20 @@ lint: $(STAMP)
 torture: $(STAMP)
 	$(BIN)/python -m pytest -q tests/test_torture.py
 
+# pymoo (NSGA-II baseline of the refinement benchmark) is a bench-only dependency
 bench: $(STAMP)
 	mkdir -p results
+	$(BIN)/pip install --quiet -e '.[bench]'
 	$(BIN)/python bench/bench_kernel.py --out results/bench_kernel.md
 	$(BIN)/python bench/bench_sweep.py --out results/bench_sweep.md
-	cat results/bench_kernel.md results/bench_sweep.md $(wildcard results/bench_scale.md) > results/bench.md
+	$(BIN)/python bench/bench_refine.py --out results/bench_refine.md
+	cat results/bench_kernel.md results/bench_sweep.md results/bench_refine.md $(wildcard results/bench_scale.md) > results/bench.md
 
 # whole `suspsweep run` processes from 10^3 to 10^6 points, 1 and 2 jobs, beside the machine's ceiling
 bench-scale: $(STAMP)
 	mkdir -p results
 	$(BIN)/python bench/bench_scale.py --out results/bench_scale.md
-	cat $(wildcard results/bench_kernel.md results/bench_sweep.md) results/bench_scale.md > results/bench.md
+	cat $(wildcard results/bench_kernel.md results/bench_sweep.md results/bench_refine.md) results/bench_scale.md > results/bench.md
 	@echo "wrote results/bench.md"
 
 docs: $(STAMP)

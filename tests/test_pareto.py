@@ -90,3 +90,17 @@ def test_gains_against_standard():
     assert t.loc["standard", "comfort_gain"] == 0.0
     with pytest.raises(ValueError, match="no column 'nope'"):
         pareto_fronts(_results(), ["fdyn_rms", "nope"])
+
+
+def test_hypervolume_of_a_staircase_by_hand():
+    """Three points (1, 3), (2, 2), (3, 1) against (4, 4): strips of 1 x 1, 1 x 2 and 1 x 3."""
+    from suspsweep.pareto import front_hypervolumes, hypervolume, reference_point
+
+    pts = np.array([[1.0, 3.0], [2.0, 2.0], [3.0, 1.0]])
+    assert hypervolume(pts, np.array([4.0, 4.0])) == pytest.approx(6.0)
+    assert hypervolume(np.vstack([pts, [[5.0, 0.5]]]), np.array([4.0, 4.0])) == pytest.approx(6.0)  # beyond ref
+    np.testing.assert_allclose(reference_point(pts), [3.2, 3.2])
+    fronts = pd.DataFrame({"model": ["a"] * 3 + ["b"], "x": [1.0, 2.0, 3.0, 1.0], "y": [3.0, 2.0, 1.0, 1.0]})
+    ref, hv = front_hypervolumes(fronts, ["x", "y"])
+    np.testing.assert_allclose(ref, [3.2, 3.2])
+    assert hv["b"] == pytest.approx(2.2 * 2.2) and hv["a"] < hv["b"]

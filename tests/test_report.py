@@ -18,6 +18,7 @@ def test_make_report_on_quick_config(tmp_path):
     assert md.malformed_rows(text) == [] and len(md.tables_of(text)) >= 4
     assert text.startswith("<!-- suspsweep: {")
     for heading in ("## Claims and numbers", "## Figures", "## Sensitivity to what the paper does not state",
+                    "## Where the grid stops: `suspsweep refine --extend`",
                     "## Second paper: force-controlled semi-active damping (Whitlock, Sect. S)"):
         assert heading in text
     assert "| Type 2 comfort-optimal `zc_iso_rms` vs standard | about -25% |" in text

@@ -532,6 +532,8 @@ def report(
     out: Path = typer.Option(Path("docs/reproduction.md"), "--out", help="Markdown report to write."),
     figures: Optional[Path] = typer.Option(None, "--figures", help="Folder for the figures (default: <out dir>/figures)."),
     jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Worker processes for the sweep."),
+    results: Optional[Path] = typer.Option(None, "--results", help="Use these results (e.g. refined ones) instead of "
+                                           "running the config's sweep."),
     no_sensitivity: bool = _flag("--no-sensitivity", "Skip the sensitivity study."),
     closed_loop: Optional[Path] = typer.Option(None, "--closed-loop", help="Closed-loop config for the Table 1 section."),
     second_paper: Optional[Path] = typer.Option(None, "--second-paper", help="Semi-active config for the second paper's "
@@ -547,9 +549,14 @@ def report(
         cfg = load_config(config)
         cl_cfg = load_config(closed_loop) if closed_loop is not None else None
         sp_cfg = load_config(second_paper) if second_paper is not None else None
+        given = None
+        if results is not None:
+            from .postprocess import load_results
+
+            given = load_results(results)[0]
         t0 = time.monotonic()
         path = build_report(cfg, out, figures or out.parent / "figures", jobs=jobs, sensitivity=not no_sensitivity,
-                            closed_loop=cl_cfg, second_paper=sp_cfg,
+                            closed_loop=cl_cfg, second_paper=sp_cfg, results=given,
                             progress=lambda msg: _say(f"report: {msg} ({time.monotonic() - t0:.0f} s)", quiet))
     except BAD_INPUT as exc:
         _fail(str(exc))

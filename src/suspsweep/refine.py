@@ -414,8 +414,8 @@ def _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend,
             vals = st.base[axis]
             step = (vals[1] - vals[0]) if side == "lower" else (vals[-1] - vals[-2])
             new = float(vals[0] - step) if side == "lower" else float(vals[-1] + step)
-            if abs(new) < 1e-9 * abs(step):  # 0.1 - 0.1 is 2e-16 in floats: the bound is 0
-                new = 0.0
+            # a grid step taken again and again drifts (0.8 - 0.1 = 0.7000000000000001): keep 12 digits
+            new = 0.0 if abs(new) < 1e-9 * abs(step) else float(f"{new:.12g}")
             why = _limit_allows(st, axis, new)
             slab = _slab(st, axis, new)
             if why is None and not runner.stability(kind, slab).all():
@@ -431,9 +431,11 @@ def _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend,
             st.base[axis] = np.sort(np.append(vals, new))
             front = _front(rows_of(kind), objectives)
             say(f"{kind}: extended {axis} to {new:g} ({len(added)} points)")
-        if extend:
+        if extend:  # ends still on a bound that no limit explains: the guard on extensions stopped them
             for end, axis, side, value in _end_reports(st, front, objectives):
-                reports.append(f"{kind}: after --extend the {end} end lies on {axis} = {value:g}, the {side} bound")
+                if (axis, side) not in blocked:
+                    reports.append(f"{kind}: after {MAX_EXTENSIONS} extensions the {end} end still lies on "
+                                   f"{axis} = {value:g}, the {side} bound")
     # refinement levels
     done = {k: False for k in states}
     for level in range(levels):

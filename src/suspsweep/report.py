@@ -58,24 +58,60 @@ def _gains(results: pd.DataFrame) -> dict[str, float]:
     return out
 
 
+def _extended(cfg: SweepConfig) -> list[str]:
+    """The comfort-optimal gains on the paper's grid and after `suspsweep refine --extend` (one
+    level), both on the exact path, and the bounds the front ends still lie on."""
+    import tempfile
+
+    from .refine import refine
+
+    _, exact = _variant(cfg, "exact")
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "grid.parquet"
+        base = run_sweep(exact, out=src)
+        res = refine(src, objectives=["fdyn_rms", "zc_iso_rms"], levels=1, extend=True)
+    g0, g1 = _gains(base), _gains(res.frame)
+    s1 = optimal_settings(pareto_fronts(res.frame))
+    fmt = lambda p: ", ".join(f"{k} = {v:g}" for k, v in p.items())
+    L = ["## Where the grid stops: `suspsweep refine --extend`", "",
+         "The comfort-optimal end of every front lies on a lower bound of the paper's grid. "
+         "`suspsweep refine --extend` moves such bounds outward one grid step at a time until the end leaves "
+         "them or a limit stops it (parameter ranges, a model that is no longer stable), then refines one "
+         f"level around the fronts; exact path, {len(res.frame)} points in all ({res.simulated} new).", "",
+         "| model | comfort-optimal `zc_iso_rms` vs standard, paper's grid | after `--extend` | comfort setting after `--extend` |",
+         "|---|---:|---:|---|"]
+    for m in ("type1", "type2"):
+        if f"{m}_comfort" in g0 and m in s1:
+            L.append(f"| {m} | {_pct(g0[f'{m}_comfort'])} | {_pct(g1.get(f'{m}_comfort'))} | {fmt(s1[m]['comfort'])} |")
+    if "standard" in s1:
+        L.append(f"| standard (the reference) | | | {fmt(s1['standard']['comfort'])} |")
+    L += ["", "What stopped the extension:", ""] + [f"- {r}" for r in res.reports] + [
+        "", "Without a bound, the comfort-optimal end runs to ever softer settings at an ever larger `fdyn_rms`: "
+        "the comfort gains at that end measure how far each model can be softened before it turns unstable, "
+        "not a setting anyone would drive; the paper's gains are those of its grid.", ""]
+    return L
+
+
 def _pct(v: float) -> str:
     return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:+.1%}"
 
 
 def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: int | None = None,
                  sensitivity: bool = True, closed_loop: SweepConfig | None = None, progress=None,
-                 second_paper: SweepConfig | None = None) -> Path:
+                 second_paper: SweepConfig | None = None, results: pd.DataFrame | None = None) -> Path:
     """Write the Markdown report to ``out`` and its figures into ``figures``; returns ``out``.
 
-    ``progress(message)`` is called at the start of every stage.
+    ``progress(message)`` is called at the start of every stage. ``results``: rows to report on
+    (e.g. of ``suspsweep refine``) instead of running ``cfg``'s sweep.
     """
     from .plots import plot_carpet, plot_fronts, plot_freqresp, road_caption
 
     say = progress or (lambda message: None)
     out, figures = Path(out), Path(figures)
     figures.mkdir(parents=True, exist_ok=True)
-    say(f"sweep of {Path(cfg.source).name} ({cfg.simulation.method})")
-    results = run_sweep(cfg, jobs=jobs)
+    if results is None:
+        say(f"sweep of {Path(cfg.source).name} ({cfg.simulation.method})")
+        results = run_sweep(cfg, jobs=jobs)
     caption = road_caption({"config": cfg.to_dict()})
     say("fronts and figures")
     fronts = pareto_fronts(results)
@@ -161,6 +197,8 @@ def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: i
                        ("freqresp", "Frequency responses of the comfort and safety settings (cf. Fig. 5)")):
         if key in figs:
             L += [f"### {title}", "", f"![{title}]({rel(figs[key])})", ""]
+    say("grid bounds (refine --extend, exact path)")
+    L += _extended(cfg)
     say("adaptation maps")
     L += _adaptation(cfg, fronts, results, figures, rel)
     if sensitivity:

@@ -1,0 +1,214 @@
+"""Front-focused refinement (`suspsweep refine`): against brute force, no point twice, bounds and
+--extend, jobs, resume, bad inputs, and the post-processors on a refined file."""
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from suspsweep.cli import app
+from suspsweep.config import axis_values
+from suspsweep.pareto import front_mask, hypervolume, reference_point
+from suspsweep.refine import RefineError, bisect_values, epsilon_indicator, refine
+from suspsweep.sweep import run_sweep
+
+OBJ = ["fdyn_rms", "zc_iso_rms"]
+TYPE2 = {"kind": "type2", "grid": {"fc_low": {"start": 0.8, "stop": 1.6, "num": 5},
+                                   "Dc_low": {"start": 0.18, "stop": 0.7, "num": 5},
+                                   "Dc_high": {"start": 0.0, "stop": 0.6, "num": 4}}}
+STANDARD = {"kind": "standard", "grid": {"fc": {"start": 1.0, "stop": 1.6, "step": 0.1}, "Dc": [0.2, 0.3, 0.4, 0.5]}}
+
+
+@pytest.fixture
+def exact_cfg(make_config):
+    def build(models, **sections):
+        return make_config(models=models, simulation={"method": "exact", "dt": 0.001, "duration": 10},
+                           execution={"jobs": 1}, **sections)
+    return build
+
+
+def _source(tmp_path, cfg, name="src.parquet"):
+    out = tmp_path / name
+    run_sweep(cfg, out=out)
+    return out
+
+
+def _front_of(df):
+    ok = df[df["status"] == "ok"]
+    return ok[front_mask(ok[OBJ].to_numpy())]
+
+
+def test_bisect_values_inserts_midpoints():
+    np.testing.assert_allclose(bisect_values(np.array([0.0, 1.0, 3.0]), 2), [0, 0.25, 0.5, 0.75, 1, 1.5, 2, 2.5, 3])
+
+
+def test_refinement_equals_brute_force_at_the_final_resolution(tmp_path, exact_cfg):
+    """Two levels around the front find exactly the front of the grid bisected twice everywhere
+    (17 x 17 x 13 points), with a fraction of its points."""
+    cfg = exact_cfg([TYPE2])
+    res = refine(_source(tmp_path, cfg), objectives=OBJ, levels=2, tol=0)
+    fine = {a: list(map(float, bisect_values(np.sort(axis_values(cfg.models[0].grid[a])), 2))) for a in TYPE2["grid"]}
+    brute = run_sweep(exact_cfg([{"kind": "type2", "grid": fine}]))
+    axes = list(TYPE2["grid"])
+    got, want = _front_of(res.frame), _front_of(brute)
+    assert set(map(tuple, got[axes].to_numpy().tolist())) == set(map(tuple, want[axes].to_numpy().tolist()))
+    ref = reference_point(_front_of(res.frame[res.frame["level"] == 0])[OBJ].to_numpy())
+    assert hypervolume(got[OBJ].to_numpy(), ref) == pytest.approx(hypervolume(want[OBJ].to_numpy(), ref), rel=1e-12)
+    assert epsilon_indicator(got[OBJ].to_numpy(), want[OBJ].to_numpy()) == pytest.approx(1.0)
+    assert len(res.frame) < 0.5 * len(brute)
+    # the new points' numbers are the brute-force grid's, bit for bit
+    merged = res.frame.merge(brute, on=axes, suffixes=("", "_bf"))
+    assert len(merged) == len(res.frame)
+    np.testing.assert_array_equal(merged["zc_iso_rms"], merged["zc_iso_rms_bf"])
+
+
+def test_no_point_is_simulated_twice(tmp_path, exact_cfg):
+    cfg = exact_cfg([TYPE2, STANDARD])
+    src = _source(tmp_path, cfg)
+    res = refine(src, objectives=OBJ, levels=3, tol=0)
+    frame = res.frame
+    for kind, axes in (("type2", list(TYPE2["grid"])), ("standard", list(STANDARD["grid"]))):
+        rows = frame[frame["model"] == kind]
+        assert not rows.duplicated(subset=axes).any(), kind
+    assert res.simulated == len(frame) - len(pd.read_parquet(src))
+    assert frame["point_id"].is_unique
+    assert sorted(set(frame["level"])) == [0, 1, 2, 3]
+
+
+def test_a_front_end_on_a_bound_is_reported_and_extend_moves_it(tmp_path, exact_cfg):
+    """The comfort end of the standard front sits on the softest spring of the grid (fc = 1.0);
+    --extend lowers fc by 0.1 at a time and stops at the model's hard limit bounds.fc."""
+    cfg = exact_cfg([{**STANDARD, "bounds": {"fc": [0.7, 2.0]}}])
+    src = _source(tmp_path, cfg)
+    plain = refine(src, objectives=OBJ, levels=1)
+    assert "standard: the comfort-optimal end lies on fc = 1, the lower bound" in plain.reports
+    ext = refine(src, objectives=OBJ, levels=1, extend=True)
+    assert ext.frame["fc"].min() == pytest.approx(0.7)
+    assert any("not extended to 0.6: bounds.fc is [0.7, 2]" in r for r in ext.reports), ext.reports
+    slab = ext.frame[(ext.frame["level"] == 0) & np.isclose(ext.frame["fc"], 0.7)]
+    level0 = ext.frame[ext.frame["level"] == 0]
+    assert len(slab) == level0["Dc"].nunique() >= len(STANDARD["grid"]["Dc"])  # a whole slab at the new bound
+
+
+def test_extend_stops_at_a_physical_limit(tmp_path, exact_cfg):
+    cfg = exact_cfg([{"kind": "standard", "grid": {"fc": [1.0, 1.2], "Dc": [0.05, 0.1, 0.2]}}])
+    res = refine(_source(tmp_path, cfg), objectives=OBJ, levels=1, extend=True)
+    assert res.frame["Dc"].min() >= 0.0
+    assert any("Dc must be >= 0" in r or "not stable" in r for r in res.reports), res.reports
+
+
+def test_results_are_identical_for_any_jobs(tmp_path, exact_cfg, make_config):
+    cfg = make_config(models=[TYPE2], simulation={"method": "rk4", "dt": 0.001, "duration": 4, "t_settle": 1},
+                      execution={"jobs": 1})
+    src = _source(tmp_path, cfg)
+    one = refine(src, objectives=OBJ, levels=1, jobs=1)
+    cfg2 = make_config(models=[TYPE2], simulation={"method": "rk4", "dt": 0.001, "duration": 4, "t_settle": 1},
+                       execution={"jobs": 2, "chunk_size": 7})
+    src2 = _source(tmp_path, cfg2, "src2.parquet")
+    two = refine(src2, objectives=OBJ, levels=1, jobs=2)
+    pd.testing.assert_frame_equal(one.frame, two.frame, check_exact=True)
+
+
+def test_rk4_refinement_uses_the_source_road(tmp_path, make_config):
+    """A refined RK4 point equals the same point in a plain sweep of the source config."""
+    cfg = make_config(models=[TYPE2], simulation={"method": "rk4", "dt": 0.001, "duration": 4, "t_settle": 1},
+                      execution={"jobs": 1})
+    res = refine(_source(tmp_path, cfg), objectives=OBJ, levels=1)
+    new = res.frame[res.frame["level"] == 1].iloc[:3]
+    grid = {a: [float(v)] for a, v in new.iloc[0][list(TYPE2["grid"])].items()}
+    direct = run_sweep(make_config(models=[{"kind": "type2", "grid": grid}],
+                                   simulation={"method": "rk4", "dt": 0.001, "duration": 4, "t_settle": 1},
+                                   execution={"jobs": 1}))
+    assert direct["zc_iso_rms"].iloc[0] == new["zc_iso_rms"].iloc[0]
+    assert direct["fdyn_rms"].iloc[0] == new["fdyn_rms"].iloc[0]
+
+
+def test_budget_caps_the_new_points(tmp_path, exact_cfg):
+    src = _source(tmp_path, exact_cfg([TYPE2]))
+    res = refine(src, objectives=OBJ, levels=3, budget=40)
+    assert res.simulated == 40
+
+
+def test_resume_reuses_finished_levels(tmp_path, exact_cfg, monkeypatch):
+    from suspsweep import refine as refine_mod
+
+    src = _source(tmp_path, exact_cfg([TYPE2]))
+    out = tmp_path / "refined.parquet"
+    clean = refine(src, objectives=OBJ, levels=2, tol=0)
+    real = refine_mod._Runner.run
+    calls = {"n": 0}
+
+    def failing(self, *args, **kw):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(self, *args, **kw)
+
+    monkeypatch.setattr(refine_mod._Runner, "run", failing)
+    with pytest.raises(KeyboardInterrupt):
+        refine(src, objectives=OBJ, levels=2, tol=0, out=out)
+    assert not out.exists() and (tmp_path / "refined.parquet.parts" / "batch-0001.parquet").is_file()
+    monkeypatch.setattr(refine_mod._Runner, "run", real)
+    with pytest.raises(RefineError, match="--resume or --force"):
+        refine(src, objectives=OBJ, levels=2, tol=0, out=out)
+    resumed = refine(src, objectives=OBJ, levels=2, tol=0, out=out, resume=True)
+    assert resumed.simulated == clean.simulated - clean.models["type2"][1]["new"]
+    pd.testing.assert_frame_equal(pd.read_parquet(out), clean.frame, check_exact=True)
+
+
+def test_refined_file_feeds_pareto_adapt_and_plots(tmp_path, exact_cfg):
+    runner = CliRunner()
+    src = _source(tmp_path, exact_cfg([TYPE2, STANDARD]))
+    out = tmp_path / "refined.parquet"
+    res = runner.invoke(app, ["refine", str(src), "--out", str(out), "--levels", "1"])
+    assert res.exit_code == 0, res.output
+    assert "type2: level 0:" in res.output and "results:" in res.output
+    res = runner.invoke(app, ["pareto", str(out), "--out", str(tmp_path / "f.parquet"), "--plot", str(tmp_path / "f.png")])
+    assert res.exit_code == 0, res.output
+    assert "hypervolume (reference fdyn_rms=" in res.output
+    res = runner.invoke(app, ["plot", "carpet", str(out), "--model", "type2", "--out", str(tmp_path / "c.png")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["adapt", str(tmp_path / "f.parquet"), "--model", "type2", "--results", str(out),
+                              "--out", str(tmp_path / "m.json")])
+    assert res.exit_code == 0, res.output
+    meta = __import__("suspsweep.storage", fromlist=["read_metadata"]).read_metadata(out)
+    assert meta["refine"]["source"]["path"] == str(src) and len(meta["refine"]["models"]["type2"]) == 2
+
+
+@pytest.mark.parametrize("case", ["fronts", "no_provenance", "levels0"])
+def test_bad_inputs_exit_2_with_one_line(tmp_path, exact_cfg, case):
+    runner = CliRunner()
+    src = _source(tmp_path, exact_cfg([STANDARD]))
+    args = ["refine", str(src), "--out", str(tmp_path / "r.parquet")]
+    if case == "fronts":
+        fronts = tmp_path / "fronts.parquet"
+        assert runner.invoke(app, ["pareto", str(src), "--out", str(fronts)]).exit_code == 0
+        args[1], want = str(fronts), "is a fronts file"
+    elif case == "no_provenance":
+        plain = tmp_path / "plain.parquet"
+        pd.read_parquet(src).to_parquet(plain)
+        args[1], want = str(plain), "has no suspsweep provenance"
+    else:
+        args += ["--levels", "0"]
+        want = "--levels must be at least 1"
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and want in lines[0], res.output
+    assert not (tmp_path / "r.parquet").exists()
+
+
+def test_report_takes_refined_results(tmp_path):
+    """`suspsweep report --results REFINED` reports on the refined rows instead of rerunning the grid."""
+    root = Path(__file__).resolve().parents[1]
+    runner = CliRunner()
+    src, refined = tmp_path / "q.parquet", tmp_path / "qr.parquet"
+    quick = str(root / "configs" / "quick.yaml")
+    assert runner.invoke(app, ["run", quick, "--method", "exact", "--out", str(src)]).exit_code == 0
+    assert runner.invoke(app, ["refine", str(src), "--out", str(refined), "--levels", "1"]).exit_code == 0
+    out = tmp_path / "report.md"
+    res = runner.invoke(app, ["report", quick, "--results", str(refined), "--out", str(out), "--no-sensitivity", "-q"])
+    assert res.exit_code == 0, res.output
+    n = len(pd.read_parquet(refined))
+    assert f"{n} points" in out.read_text()
