@@ -169,6 +169,10 @@ def test_refined_file_feeds_pareto_adapt_and_plots(tmp_path, exact_cfg):
     assert "hypervolume (reference fdyn_rms=" in res.output
     res = runner.invoke(app, ["plot", "carpet", str(out), "--model", "type2", "--out", str(tmp_path / "c.png")])
     assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["plot", "fronts", str(src), str(out), "--model", "type2", "--out", str(tmp_path / "fr.png")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["info", str(out)])
+    assert res.exit_code == 0 and "sweep results" in res.output, res.output
     res = runner.invoke(app, ["adapt", str(tmp_path / "f.parquet"), "--model", "type2", "--results", str(out),
                               "--out", str(tmp_path / "m.json")])
     assert res.exit_code == 0, res.output
@@ -212,3 +216,12 @@ def test_report_takes_refined_results(tmp_path):
     assert res.exit_code == 0, res.output
     n = len(pd.read_parquet(refined))
     assert f"{n} points" in out.read_text()
+
+
+def test_three_objectives(tmp_path, exact_cfg):
+    """Any number of objectives: the front and the hypervolume are taken in all of them."""
+    src = _source(tmp_path, exact_cfg([TYPE2]))
+    res = refine(src, objectives=OBJ + ["zcw_rms"], levels=1)
+    hist = res.models["type2"]
+    assert len(hist) == 2 and hist[1]["hypervolume"] >= hist[0]["hypervolume"] > 0
+    assert res.simulated > 0

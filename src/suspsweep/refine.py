@@ -359,7 +359,9 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
         pdir.mkdir(parents=True, exist_ok=True)
         write_text_atomic(pdir / "manifest.json", json.dumps({"fingerprint": fp, "version": __version__}))
         res = _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, pdir, log, t0)
-        prov = {**meta, **provenance_stamp("refined_results", cfg),
+        # the source's provenance (its config file, road, inputs) with this file's kind and versions
+        prov = {**meta, **provenance_stamp("refined_results", cfg, with_config=False),
+                "source": meta.get("source"), "seed": meta.get("seed"),
                 "refine": {"source": {"path": str(source_path), "sha256": sha256_of(source_path),
                                       "fingerprint": meta.get("fingerprint")},
                            "objectives": objectives, "levels_asked": levels, "budget": budget, "tol": tol,
