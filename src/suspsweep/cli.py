@@ -236,10 +236,14 @@ def run(
         if target is None:
             _fail(f"{config}: output: no output path; give --out or set output in the config")
         check_output(target, force or resume)
-        size = sweep_size(cfg)
+        from .config import scenarios_of
+
+        n_scen = len(scenarios_of(cfg))
+        size = {k: v * max(n_scen, 1) for k, v in sweep_size(cfg).items()}
         n_jobs = jobs or cfg.execution.jobs or os.cpu_count()
         # said once the sweep is set up (checked, output locked), before the first chunk
         header = (f"sweep: {size['total']} points (" + ", ".join(f"{k} {v}" for k, v in size.items() if k != "total")
+                  + (f"; {n_scen} scenarios" if n_scen else "")
                   + f"), {cfg.simulation.method}, {n_jobs} job{'s' if n_jobs != 1 else ''} -> {target}")
         progress = Progress("sweep", quiet, header=header)
         try:
@@ -269,20 +273,32 @@ def validate(config: Path = typer.Argument(..., help="YAML sweep config; - reads
              set_: list[str] = typer.Option([], "--set", help="Override any config key.")) -> None:
     """Check a config without running it (the checks of `run`: every point's step size, the road
     file); print the size of the sweep."""
+    from .config import scenarios_of
     from .points import preflight, sweep_size
 
     try:
         cfg = load_config(config, set_)
+        scen = scenarios_of(cfg)
+        configs = [s.config for s in scen] or [cfg]
         size = sweep_size(cfg)
-        pre = preflight(cfg)
+        unstable = sum(int((~preflight(c).stable).sum()) for c in configs)
     except BAD_INPUT as exc:
         _fail(str(exc))
     steps = int(round(cfg.simulation.duration / cfg.simulation.dt))
-    unstable = int((~pre.stable).sum())
-    typer.echo(f"{config}: ok: {size['total']} points ("
-               + ", ".join(f"{k} {v}" for k, v in size.items() if k != "total")
-               + f"); {cfg.simulation.method}, {steps} steps of {cfg.simulation.dt:g} s per point; "
+    per = ", ".join(f"{k} {v}" for k, v in size.items() if k != "total")
+    head = (f"{len(scen)} scenarios x {size['total']} points = {len(scen) * size['total']} points ({per} per scenario)"
+            if scen else f"{size['total']} points ({per})")
+    typer.echo(f"{config}: ok: {head}; {cfg.simulation.method}, {steps} steps of {cfg.simulation.dt:g} s per point; "
                f"road {cfg.road.kind}" + (f"; {unstable} unstable points (not simulated)" if unstable else ""))
+
+
+def _group_label(by: list[str]):
+    """``key -> "type2, vehicle.mc=400"`` for groups of a groupby over ``by`` (the model bare)."""
+    def label(key) -> str:
+        key = key if isinstance(key, tuple) else (key,)
+        return ", ".join(str(v) if b == "model" else f"{b}={v:g}" if isinstance(v, float) else f"{b}={v}"
+                         for b, v in zip(by, key))
+    return label
 
 
 def _default_png(src: Path, suffix: str) -> Path:
@@ -294,7 +310,8 @@ def pareto(
     results: Path = typer.Argument(..., help="Results Parquet of a sweep."),
     x: str = typer.Option("fdyn_rms", "--x", help="First objective (minimised)."),
     y: str = typer.Option("zc_iso_rms", "--y", help="Second objective (minimised)."),
-    by: str = typer.Option("model", "--by", help="One front per value of this column."),
+    by: Optional[str] = typer.Option(None, "--by", help="One front per value of these columns, comma-separated "
+                                     "(default: model, and scenario_id for a scenario sweep)."),
     objective: list[str] = typer.Option([], "--objective", help="Further objectives, e.g. zcw_rms."),
     feasible_only: bool = _flag("--feasible-only", "Drop points failing safety_ok or travel_ok."),
     out: Optional[Path] = typer.Option(None, "--out", help="Write the front points to this Parquet file."),
@@ -304,17 +321,32 @@ def pareto(
     """Pareto fronts per model; prints comfort- and safety-optimal points and gains vs standard."""
     from .postprocess import format_summary, load_results, make_fronts, optimal_settings, summary_table, write_fronts
 
+    from .pareto import by_columns, front_extremes
+
     try:
         check_outputs([out, plot], force)
         df, meta = load_results(results)
-        fronts, fmeta = make_fronts(df, meta, results, x=x, y=y, extra=objective, by=by, feasible_only=feasible_only)
+        by_cols = by_columns(by) if by is not None else ["model"] + (["scenario_id"] if "scenario_id" in df.columns else [])
+        fronts, fmeta = make_fronts(df, meta, results, x=x, y=y, extra=objective, by=by_cols,
+                                    feasible_only=feasible_only)
     except BAD_INPUT as exc:
         _fail(str(exc))
     if fronts.empty:
         _fail(f"{results}: no {'feasible ' if feasible_only else ''}ok points to build a front from")
-    typer.echo(f"{len(fronts)} front points of {len(df)} ({', '.join(f'{k}: {v}' for k, v in fronts.groupby(by).size().items())})")
-    if by == "model":
+    groups = fronts.groupby(by_cols if len(by_cols) > 1 else by_cols[0], sort=False)
+    typer.echo(f"{len(fronts)} front points of {len(df)} ({', '.join(f'{_group_label(by_cols)(k)}: {len(g)}' for k, g in groups)})")
+    if by_cols == ["model"]:
         typer.echo(format_summary(summary_table(fronts, x, y), optimal_settings(fronts, x, y), x, y))
+    else:
+        from .models import params_of_row
+
+        for key, g in groups:
+            c, s_ = front_extremes(g, x, y)
+            name = ", ".join(f"{b}={v}" for b, v in zip(by_cols, key if isinstance(key, tuple) else (key,)))
+            fmt = lambda r: ", ".join(f"{k}={v:g}" for k, v in params_of_row(r).items()) if "model" in r else ""
+            typer.echo(f"{name}: comfort-optimal {y}={c[y]:.4g} at {x}={c[x]:.4g} ({fmt(c)}); "
+                       f"safety-optimal {x}={s_[x]:.4g} at {y}={s_[y]:.4g} ({fmt(s_)})")
+    by = by_cols
     from .pareto import front_hypervolumes
 
     objectives = [x, y] + [c for c in objective if c not in (x, y)]
@@ -327,8 +359,10 @@ def pareto(
     if plot is not None:
         from .plots import plot_fronts, road_caption
 
-        groups = dict(tuple(fronts.groupby(by, sort=False)))
-        pts = dict(tuple(df.groupby(by, sort=False))) if by == "model" else None
+        label = _group_label(by)
+        key = by if len(by) > 1 else by[0]
+        groups = {label(k): g for k, g in fronts.groupby(key, sort=False)}
+        pts = {label(k): g for k, g in df.groupby(key, sort=False)} if by == ["model"] else None
         plot_fronts(groups, plot, pts, x=x, y=y, caption=road_caption(meta))
         typer.echo(f"plot: {plot}")
 
@@ -372,6 +406,59 @@ def refine(
     typer.echo(f"results: {out}")
 
 
+@app.command()
+def robust(
+    results: Path = typer.Argument(..., help="Results Parquet of a scenario sweep."),
+    model: ReferenceKind = typer.Option("type2", "--model", help="Model whose settings to rank."),
+    x: str = typer.Option("fdyn_rms", "--x", help="Safety objective (minimised)."),
+    y: str = typer.Option("zc_iso_rms", "--y", help="Comfort objective (minimised); the regret is taken in it."),
+    feasible_only: bool = _flag("--feasible-only", "Only settings that pass safety_ok and travel_ok everywhere."),
+    top: int = typer.Option(5, "--top", min=1, help="How many of the most robust settings to print."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Every setting's regrets as Parquet (or .csv)."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Regret against the settings (PNG/SVG/PDF)."),
+    force: bool = _force(),
+) -> None:
+    """Robust settings: each setting's worst comfort regret (at equal fdyn_rms) over the scenarios."""
+    from .postprocess import load_results
+    from .robust import own_optimum_regrets, regret_table
+
+    kind = model.value
+    try:
+        check_outputs([out, plot], force)
+        df, meta = load_results(results)
+        table = regret_table(df, kind, x, y, feasible_only)
+        own = own_optimum_regrets(df, table, kind, x, y)
+    except BAD_INPUT as exc:
+        _fail(str(exc))
+    labels = {int(e["scenario_id"]): ", ".join(f"{k}={v}" for k, v in e.get("assignments", {}).items())
+              for e in meta.get("scenarios", [])}
+    params = [c for c in table.columns if not c.startswith("regret_") and c not in ("worst_regret", "worst_scenario")]
+    typer.echo(f"{kind}: {len(table)} settings in {len(labels) or df['scenario_id'].nunique()} scenarios; "
+               f"most robust (worst comfort regret at equal {x}):")
+    for _, r in table.head(top).iterrows():
+        typer.echo(f"  {', '.join(f'{p}={r[p]:g}' for p in params)}: worst regret {r['worst_regret']:.2%} "
+                   f"(scenario {int(r['worst_scenario'])}: {labels.get(int(r['worst_scenario']), '')})")
+    typer.echo("each scenario's own optimum elsewhere:")
+    for _, r in own.iterrows():
+        typer.echo(f"  scenario {int(r['scenario_id'])} {r['end']}-optimal ({', '.join(f'{p}={r[p]:g}' for p in params)}): "
+                   f"worst regret elsewhere {r['worst_regret_elsewhere']:.2%} (scenario {int(r['in_scenario'])})")
+    if out is not None:
+        from .storage import provenance_stamp, write_csv_atomic, write_parquet_atomic
+
+        prov = {**provenance_stamp("robust"), "results": str(results), "model": kind, "objectives": [x, y],
+                "feasible_only": feasible_only, "scenarios": meta.get("scenarios")}
+        if out.suffix.lower() == ".csv":
+            write_csv_atomic(table, out, prov)
+        else:
+            write_parquet_atomic(table, out, prov)
+        typer.echo(f"regrets: {out}")
+    if plot is not None:
+        from .plots import plot_regret, road_caption
+
+        plot_regret(table, plot, kind, labels, road_caption(meta))
+        typer.echo(f"plot: {plot}")
+
+
 plot_app = typer.Typer(no_args_is_help=True, help="Carpet plots, front comparisons, frequency responses, time series.")
 app.add_typer(plot_app, name="plot")
 
@@ -381,18 +468,19 @@ def plot_carpet_cmd(
     results: Path = typer.Argument(..., help="Results Parquet of a sweep."),
     model: ReferenceKind = typer.Option("type1", "--model", help="Model whose conflict diagram to draw."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file (default: next to the results)."),
+    scenario: Optional[int] = typer.Option(None, "--scenario", help="Scenario id of a scenario sweep."),
     force: bool = _force(),
 ) -> None:
     """Conflict diagram of one model (first paper, Fig. 4 upper)."""
     from .pareto import pareto_fronts
     from .plots import plot_carpet, road_caption
-    from .postprocess import load_results, require_columns
+    from .postprocess import load_results, require_columns, select_scenario
 
     kind = model.value
     target = out or _default_png(results, f"carpet_{kind}")
     try:
         check_output(target, force)
-        df, meta = load_results(results)
+        df, meta = select_scenario(*load_results(results), scenario, results)
         require_columns(df, results, ["fc", "Dc"] if kind == "standard" else ["fc_low", "Dc_low", "Dc_high"],
                         numeric=True, rows=df["model"] == kind)
         front = pareto_fronts(df[df["model"] == kind])
@@ -406,10 +494,12 @@ def plot_carpet_cmd(
 def plot_fronts_cmd(
     results: list[Path] = typer.Argument(..., help="One or more results Parquet files."),
     model: list[str] = typer.Option([], "--model", help="Models to show (default: all)."),
+    by: Optional[str] = typer.Option(None, "--by", help="One front per value of this column within each model, "
+                                     "e.g. vehicle.mc of a scenario sweep (default: scenario_id if present)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file (default: next to the first results)."),
     force: bool = _force(),
 ) -> None:
-    """Fronts of several models or files overlaid (first paper, Fig. 4 lower)."""
+    """Fronts of several models, files or scenarios overlaid (first paper, Fig. 4 lower)."""
     from .pareto import pareto_fronts
     from .plots import plot_fronts, road_caption
     from .postprocess import load_results
@@ -422,12 +512,20 @@ def plot_fronts_cmd(
         for r in results:
             df, meta = load_results(r)
             caption = caption or road_caption(meta)
+            split = by or ("scenario_id" if "scenario_id" in df.columns else None)
+            if split is not None and split not in df.columns:
+                _fail(f"{r}: no column {split!r} to split the fronts by")
             for kind, g in df.groupby("model", sort=False):
                 if model and kind not in model:
                     continue
                 label = kind if len(results) == 1 else f"{kind} ({r.stem})"
-                fronts[label] = pareto_fronts(g)
-                points[label] = g
+                if split is None:
+                    fronts[label] = pareto_fronts(g)
+                    points[label] = g
+                    continue
+                for value, h in g.groupby(split, sort=True):  # per scenario: no thin per-frequency lines
+                    shown = f"{value:g}" if isinstance(value, float) else str(value)
+                    fronts[f"{label}, {split} = {shown}"] = pareto_fronts(h, by=None if split == "model" else "model")
         if not fronts:
             _fail(f"{results[0]}: none of the models {', '.join(model)} in the results")
         path = plot_fronts(fronts, target, points, caption=caption)
@@ -443,6 +541,7 @@ def plot_freqresp_cmd(
     set_: list[str] = typer.Option([], "--set", help="MODEL.PARAM=VALUE, e.g. type2.fc_low=0.8 (one setting per model)."),
     f_max: float = typer.Option(30.0, "--f-max", help="Upper frequency [Hz]."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file."),
+    scenario: Optional[int] = typer.Option(None, "--scenario", help="Scenario id of a scenario sweep (its vehicle)."),
     force: bool = _force(),
 ) -> None:
     """|H zg->zc''| and |H zg->Fdyn| (first paper, Fig. 5)."""
@@ -455,10 +554,19 @@ def plot_freqresp_cmd(
     try:
         check_output(target, force)
         cfg = load_config(config)
+        if scenario is not None:
+            from .config import scenarios_of
+
+            scen = scenarios_of(cfg)
+            if not 0 <= scenario < len(scen):
+                _fail(f"{config}: no scenario {scenario} (it has {len(scen)})")
+            cfg = scen[scenario].config
         vehicle = cfg.vehicle_obj
         settings: dict[str, dict] = {}
         if results is not None:
-            df, _ = load_results(results)
+            from .postprocess import select_scenario
+
+            df, _ = select_scenario(*load_results(results), scenario, results)
             lin = df[df["model"].isin(LINEAR_KINDS)]
             settings = {m: {k: v for k, v in s.items() if k in ("comfort", "safety")}
                         for m, s in optimal_settings(pareto_fronts(lin)).items()}
@@ -571,6 +679,7 @@ def adapt(
     out: Optional[Path] = typer.Option(None, "--out", help="Maps as JSON (with provenance)."),
     table: Optional[Path] = typer.Option(None, "--table", help="Maps on a q grid as CSV."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Plot of the parameters against q."),
+    scenario: Optional[int] = typer.Option(None, "--scenario", help="Scenario id of a scenario sweep."),
     force: bool = _force(),
 ) -> None:
     """Fit the qfdyn / qsusp adaptation maps of a model from its Pareto front."""
@@ -581,7 +690,7 @@ def adapt(
     kind = model.value
     try:
         check_outputs([out, table, plot], force)
-        maps, losses, method = adaptation_maps(fronts, kind, results)
+        maps, losses, method = adaptation_maps(fronts, kind, results, scenario)
     except BAD_INPUT as exc:  # AdaptError is a ValueError
         _fail(str(exc))
     typer.echo(f"{kind}: comfort-optimal (q=0) {maps.comfort}, safety-optimal (q=2) {maps.safety}")
@@ -600,6 +709,8 @@ def adapt(
         from .plots import plot_maps
 
         fr, _ = load_results(fronts)
+        if scenario is not None and "scenario_id" in fr.columns:
+            fr = fr[fr["scenario_id"] == scenario]
         plot_maps(maps, plot, qfdyn_map(fr, kind)[1])
         typer.echo(f"plot: {plot}")
 

@@ -210,6 +210,9 @@ class SweepConfig(_Frozen):
     output: str | None = Field(None, description="results Parquet, relative to the config file")
     hybrid: HybridConfig = Field(default_factory=HybridConfig)
     compare: CompareConfig = Field(default_factory=CompareConfig)
+    scenarios: dict[str, Any] | None = Field(
+        None, description="scenario axes: dotted config key -> list or range (vehicle.mc: [400, 500, 600]); "
+        "Cartesian, or paired with zip: true (docs/sweep.md)")
     #: folder of the config file; relative paths resolve against it (not a YAML key)
     base_dir: str = Field(".", exclude=True)
     source: str = Field("<config>", exclude=True)
@@ -608,7 +611,29 @@ def config_from_dict(raw: dict, *, base_dir: str | Path = ".", source: str = "<c
     except ValidationError as err:
         raise ConfigError(one_line(_format_validation_error(err, source), 300)) from None
     _check_semantics(cfg)
+    if cfg.scenarios is not None:
+        from .scenarios import expand_scenarios
+
+        scenarios = expand_scenarios(cfg.to_dict(), cfg.base_dir, source)  # every one validated now
+        total = sum(_grid_points(s.config) for s in scenarios)
+        if total > cfg.execution.max_points:
+            raise ConfigError(f"{source}: scenarios: {len(scenarios)} scenarios make {total:,} points, more than "
+                              f"execution.max_points = {cfg.execution.max_points:,}")
     return cfg
+
+
+def _grid_points(cfg: SweepConfig) -> int:
+    return sum(int(np.prod([axis_size(a) for a in m.grid.values()])) if m.grid else 1 for m in cfg.models)
+
+
+def scenarios_of(cfg: SweepConfig):
+    """The scenarios of a config (:func:`suspsweep.scenarios.expand_scenarios`); ``[]`` without a
+    ``scenarios:`` block."""
+    if cfg.scenarios is None:
+        return []
+    from .scenarios import expand_scenarios
+
+    return expand_scenarios(cfg.to_dict(), cfg.base_dir, cfg.source)
 
 
 def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> SweepConfig:

@@ -67,9 +67,19 @@ def front_mask(values) -> np.ndarray:
     return mask
 
 
+def by_columns(by) -> list[str]:
+    """``by`` as a list of column names: None, one name, a comma-separated string or a list."""
+    if by is None:
+        return []
+    if isinstance(by, str):
+        return [b.strip() for b in by.split(",") if b.strip()]
+    return list(by)
+
+
 def pareto_fronts(results: pd.DataFrame, objectives: list[str] | tuple[str, ...] = (DEFAULT_X, DEFAULT_Y),
-                  by: str | None = "model", feasible_only: bool = False) -> pd.DataFrame:
-    """Front points of ``results`` per group ``by`` (None: one front over everything).
+                  by: str | list[str] | None = "model", feasible_only: bool = False) -> pd.DataFrame:
+    """Front points of ``results`` per group ``by`` (a column, several, or None: one front over
+    everything; a scenario sweep's fronts are per ``["model", "scenario_id"]``).
 
     Points whose ``status`` is not ``ok`` are ignored; with ``feasible_only`` also those failing
     ``safety_ok`` or ``travel_ok``. Rows keep every column of ``results`` and gain ``front_index``:
@@ -77,7 +87,8 @@ def pareto_fronts(results: pd.DataFrame, objectives: list[str] | tuple[str, ...]
     ``zc_iso_rms``), counting along the front.
     """
     objectives = list(objectives)
-    missing = [c for c in objectives + ([by] if by else []) if c not in results.columns]
+    by = by_columns(by)
+    missing = [c for c in objectives + by if c not in results.columns]
     if missing:
         raise SuspsweepError(f"results have no column {missing[0]!r} (columns: {', '.join(map(str, results.columns))})")
     ok = results
@@ -86,7 +97,7 @@ def pareto_fronts(results: pd.DataFrame, objectives: list[str] | tuple[str, ...]
     if feasible_only:
         ok = ok[ok["safety_ok"].astype(bool) & ok["travel_ok"].astype(bool)]
     ok = ok.dropna(subset=objectives)
-    groups = ok.groupby(by, sort=False) if by else [(None, ok)]
+    groups = ok.groupby(by if len(by) > 1 else by[0], sort=False) if by else [(None, ok)]
     frames = []
     for _, g in groups:
         m = front_mask(g[objectives].to_numpy())
@@ -152,5 +163,6 @@ def front_hypervolumes(fronts: pd.DataFrame, objectives, by: str | None = "model
     objectives = list(objectives)
     values = fronts[objectives].to_numpy(dtype=float)
     ref = reference_point(values)
-    groups = fronts.groupby(by, sort=False) if by else [(None, fronts)]
+    by = by_columns(by)
+    groups = fronts.groupby(by if len(by) > 1 else by[0], sort=False) if by else [(None, fronts)]
     return ref, {name: hypervolume(g[objectives].to_numpy(dtype=float), ref) for name, g in groups}

@@ -253,9 +253,13 @@ def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict
     from .pareto import front_mask_2d
 
     fig, ax = plt.subplots(figsize=(9, 6.3))
+    models = [fr["model"].iloc[0] if "model" in fr and len(fr) else label for label, fr in fronts.items()]
+    repeated = len(set(models)) < len(models)  # several fronts of one model (scenarios, files): a colour each
     for i, (label, fr) in enumerate(fronts.items()):
-        model = fr["model"].iloc[0] if "model" in fr and len(fr) else label
+        model = models[i]
         color, ls = style(model, i)
+        if repeated:
+            color = f"C{i % 10}"
         if results is not None and label in results:
             pts = results[label]
             pts = pts[pts["status"] == "ok"]
@@ -375,3 +379,26 @@ def plot_damper_forces(panels: list[dict], band: tuple, path: str | Path) -> Pat
     axes[0][0].set_ylabel("reference damping force (N)")
     fig.suptitle("Desired damper forces vs the damper's band (cf. first paper, Fig. 6)")
     return _save(fig, path)
+
+
+def plot_regret(table: pd.DataFrame, path: str | Path, model: str, scenario_labels: dict[int, str],
+                caption: str = "") -> Path:
+    """Worst-case comfort regret of every setting (sorted), with each scenario's regret beside it."""
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    import numpy as np
+
+    rank = np.arange(len(table))
+    for i, col in enumerate(c for c in table.columns if c.startswith("regret_")):
+        sid = int(col.split("_")[1])
+        ax.plot(rank, 100 * table[col], ".", ms=2, alpha=0.4, color=f"C{i % 10}",
+                label=f"scenario {sid}: {scenario_labels.get(sid, '')}")
+    ax.plot(rank, 100 * table["worst_regret"], "k-", lw=1.8, label="worst over the scenarios")
+    ax.set_xlabel(f"settings of {label_of(model)}, by worst regret (-)")
+    ax.set_ylabel("comfort regret at equal or lower $F_{dyn}$ (%)")
+    ax.set_yscale("symlog", linthresh=1.0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", ncol=2)
+    best = table.iloc[0]
+    ax.set_title(f"Robust settings, {label_of(model)}: smallest worst regret {100 * best['worst_regret']:.2f} %"
+                 + (f"\n{caption}" if caption else ""), fontsize=10)
+    return _save(fig, Path(path))

@@ -57,6 +57,33 @@ def load_results(path: str | Path) -> tuple[pd.DataFrame, dict]:
     return df, meta
 
 
+def select_scenario(df: pd.DataFrame, meta: dict, scenario: int | None, path) -> tuple[pd.DataFrame, dict]:
+    """The rows and provenance of one scenario of a scenario sweep (its own config and road in the
+    provenance); a plain sweep passes through. A scenario sweep needs ``scenario``."""
+    if "scenario_id" not in df.columns:
+        if scenario is not None:
+            raise StorageError(f"{path}: not a scenario sweep (no column 'scenario_id'); drop --scenario")
+        return df, meta
+    ids = sorted(int(i) for i in df["scenario_id"].unique())
+    if scenario is None or scenario not in ids:
+        shown = ", ".join(map(str, ids[:12])) + (" ..." if len(ids) > 12 else "")
+        raise StorageError(f"{path}: holds {len(ids)} scenarios ({shown}); pick one with --scenario"
+                           + (f" (no scenario {scenario})" if scenario is not None else ""))
+    rows = df[df["scenario_id"] == scenario]
+    meta = dict(meta)
+    entry = next((e for e in meta.get("scenarios", []) if e.get("scenario_id") == scenario), None)
+    if isinstance(meta.get("config"), dict):
+        from .config import config_from_dict, scenarios_of
+
+        base = Path(meta.get("source", ".")).parent
+        sc = scenarios_of(config_from_dict(json_copy(meta["config"]), base_dir=base, source=str(path)))
+        meta["config"] = sc[scenario].config.to_dict()
+    if entry is not None:
+        meta["road"] = {**meta.get("road", {}), **entry.get("road", {})}
+        meta["seed"] = entry.get("road_seed", meta.get("seed"))
+    return rows, meta
+
+
 def load_timeseries(path: str | Path) -> tuple[pd.DataFrame, dict]:
     """A time-series Parquet file (``suspsweep simulate --out``) and its provenance."""
     path = Path(path)
@@ -150,11 +177,13 @@ def optimal_settings(fronts: pd.DataFrame, x: str = DEFAULT_X, y: str = DEFAULT_
 
 
 def make_fronts(results: pd.DataFrame, meta: dict, source: str | Path, *, x: str = DEFAULT_X,
-                y: str = DEFAULT_Y, extra: list[str] | None = None, by: str = "model",
+                y: str = DEFAULT_Y, extra: list[str] | None = None, by: str | list[str] = "model",
                 feasible_only: bool = False) -> tuple[pd.DataFrame, dict]:
     """Fronts of a results table and the provenance to store with them."""
+    from .pareto import by_columns
+
     objectives = [x, y] + [c for c in (extra or []) if c not in (x, y)]
-    missing = [c for c in objectives + [by] if c not in results.columns]
+    missing = [c for c in objectives + by_columns(by) if c not in results.columns]
     if missing:
         raise StorageError(f"{source}: no column {missing[0]!r} (columns: {', '.join(map(str, results.columns))})")
     require_columns(results, source, objectives, numeric=True)
@@ -229,9 +258,11 @@ def point_evaluator(meta: dict, kind: str):
     return lambda settings: run_points(vehicle, road, cfg.simulation.t_settle, [(kind, p) for p in settings]), "rk4"
 
 
-def adaptation_maps(fronts_path: str | Path, kind: str, results_path: str | Path | None = None):
+def adaptation_maps(fronts_path: str | Path, kind: str, results_path: str | Path | None = None,
+                    scenario: int | None = None):
     """Maps of ``model`` from a fronts file (and the sweep it names, or ``results_path``),
-    with the schedule's distance from the front. Returns ``(maps, losses, method)``."""
+    with the schedule's distance from the front; ``scenario`` picks one scenario of a scenario
+    sweep. Returns ``(maps, losses, method)``."""
     from .adapt import build_maps, schedule_losses
 
     fronts, fmeta = load_results(fronts_path)
@@ -241,6 +272,9 @@ def adaptation_maps(fronts_path: str | Path, kind: str, results_path: str | Path
     if not src.is_file():
         raise StorageError(f"{fronts_path}: its sweep results {str(src)!r} are not there; give --results")
     results, rmeta = load_results(src)
+    results, rmeta = select_scenario(results, rmeta, scenario, src)
+    if "scenario_id" in fronts.columns:
+        fronts = fronts[fronts["scenario_id"] == scenario]
     rmeta = {**rmeta, "source": str(src)}
     prov = {**provenance_stamp("maps"), "fronts": display_path(fronts_path), "results": display_path(src),
             "fingerprint": rmeta.get("fingerprint"), "objectives": fmeta.get("objectives"), "seed": rmeta.get("seed"),

@@ -299,12 +299,17 @@ def _adaptation(cfg: SweepConfig, fronts: pd.DataFrame, results: pd.DataFrame, f
 def _sensitivity(cfg: SweepConfig) -> list[str]:
     """Gains of Type 1 / Type 2 over standard when the unstated values change (exact path)."""
     v = cfg.vehicle
-    variants = [_variant(cfg, "this report's setting, exact path", None)]
-    for cw in (150_000, 350_000):
-        variants.append(_variant(cfg, f"tire stiffness cw = {cw:,} N/m (here {v.cw:,.0f})", {"cw": cw}))
-    for dw in (100.0, 300.0):
-        variants.append(_variant(cfg, f"tire damping dw = {dw:g} N s/m (here {v.dw:g})", {"dw": dw}))
-    variants.append(_variant(cfg, "d_high refers to c_phys instead of c_low", {"d_high_ref": "c_phys"}))
+    # the unstated vehicle values: one scenario sweep (zip: one value changed per scenario)
+    cases = [("this report's setting, exact path", {})]
+    cases += [(f"tire stiffness cw = {cw:,} N/m (here {v.cw:,.0f})", {"cw": float(cw)}) for cw in (150_000, 350_000)]
+    cases += [(f"tire damping dw = {dw:g} N s/m (here {v.dw:g})", {"dw": dw}) for dw in (100.0, 300.0)]
+    cases += [("d_high refers to c_phys instead of c_low", {"d_high_ref": "c_phys"})]
+    axes = {f"vehicle.{k}": [c.get(k, getattr(v, k)) for _, c in cases] for k in ("cw", "dw", "d_high_ref")}
+    _, exact = _variant(cfg, "", None)
+    study = exact.edited(lambda raw: raw.update(scenarios={"zip": True, **axes}))
+    by_scenario = run_sweep(study)
+    scenario_rows = [(label, by_scenario[by_scenario["scenario_id"] == i]) for i, (label, _) in enumerate(cases)]
+    variants = []
     for lower in (0.10, 0.25):
         variants.append(_variant(cfg, f"lower bound of Dc, Dc_low = {lower:g} (here 0.18)", lower=lower))
     # RK4 rows: what the exact path cannot do (a nonlinear damper, a road other than white velocity)
@@ -316,16 +321,19 @@ def _sensitivity(cfg: SweepConfig) -> list[str]:
             variants.append(_variant(cfg, f"ISO 8608 harmonic road, waviness w = {w:g} (RK4)", method="rk4",
                                      road={"kind": "iso8608", "waviness": w}))
     rows = ["## Sensitivity to what the paper does not state", "",
-            "Each row reruns the whole sweep with one value changed, by the exact Lyapunov path "
+            "Each row is the whole sweep with one value changed, by the exact Lyapunov path "
             "(linear models on white road velocity, identical to RK4 within the run-length error) unless "
             "it says RK4: the asymmetric damper (the first paper's damper, linearised separately in "
             "compression and tension with the mean coefficient that Dc names) and roads of another "
             "waviness (`Gd(n) = Gd(n0) (n/n0)^-w`, same class and speed) need the time-domain kernel. "
-            "Negative = better than standard.", "",
+            "The first six rows are the scenarios of one scenario sweep (`scenarios:` with `zip: true` over "
+            "`vehicle.cw`, `vehicle.dw`, `vehicle.d_high_ref`); the grid bounds and the RK4 rows are reruns "
+            "(a scenario cannot change a grid). Negative = better than standard.", "",
             "| variant | Type 1 comfort | Type 2 comfort | Type 1 safety | Type 2 safety |",
             "|---|---:|---:|---:|---:|"]
-    for label, c in variants:
-        g = _gains(run_sweep(c))
+    runs = scenario_rows + [(label, run_sweep(c)) for label, c in variants]
+    for label, results in runs:
+        g = _gains(results)
         rows.append(f"| {label} | {_pct(g.get('type1_comfort'))} | {_pct(g.get('type2_comfort'))} | "
                     f"{_pct(g.get('type1_safety'))} | {_pct(g.get('type2_safety'))} |")
     rows.append("")

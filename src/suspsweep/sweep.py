@@ -365,7 +365,8 @@ class _Executor:
             return
         from concurrent.futures import FIRST_COMPLETED, wait
 
-        self.tmp = tempfile.TemporaryDirectory(prefix="suspsweep-")
+        if self.tmp is None:  # one folder for every road of the sweep (one per scenario)
+            self.tmp = tempfile.TemporaryDirectory(prefix="suspsweep-")
         shared = share_road(ctx, self.tmp.name)
         pending, queue = set(), list(reversed(chunks))
         # a bounded number in flight: the parent holds few pickled chunks at a time
@@ -446,14 +447,13 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
         if pdir.exists() and not (force or resume):
             raise SweepError(f"{pdir}: an interrupted run left parts here; use --resume to continue "
                              f"it or --force to start over")
-    executor = _Executor(cfg, jobs, sweep_size(cfg)["total"])
+    units = _units(cfg)
+    executor = _Executor(cfg, jobs, sum(sweep_size(u.config)["total"] for u in units))
     with executor:  # workers start now and warm up while the points and the road are built
         executor.warm_up(ChunkContext(cfg.simulation.method, cfg.vehicle_obj, cfg.simulation.t_settle))
-        pre = preflight(cfg)  # everything that can be checked, before anything is created
-        points, road = pre.points, pre.road
-        points[STABLE] = pre.stable
+        points, roads = _scenario_points(units)  # everything that can be checked, before anything is created
         total = len(points)
-        digests = input_digests(cfg)
+        digests = _unit_digests(cfg, units)
         fp = fingerprint(cfg, digests)
         done_frames: list[pd.DataFrame] = []
         pdir = None
@@ -467,14 +467,71 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
             write_text_atomic(pdir / MANIFEST, json.dumps({"fingerprint": fp, "total": total, "version": __version__,
                                                            "config": _numeric_config(cfg), "inputs": digests}))
         try:
-            return _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress, digests)
+            return _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, progress, digests)
         except EnvironmentFailure as exc:
             raise EnvironmentFailure(f"{exc}; the finished chunks are kept in {pdir}, rerun with --resume") from None
 
 
-def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress, digests) -> SweepResult:
-    ctx = make_context(cfg.simulation.method, cfg.vehicle_obj, cfg.simulation.t_settle,
-                       white_velocity_q(cfg) if cfg.simulation.method == "exact" else None, road)
+@dataclass(frozen=True)
+class _Unit:
+    """A config to sweep on its own road: the config itself, or one of its scenarios."""
+
+    config: SweepConfig
+    scenario: object = None  # suspsweep.scenarios.Scenario
+
+
+def _units(cfg: SweepConfig) -> list[_Unit]:
+    from .config import scenarios_of
+
+    scen = scenarios_of(cfg)
+    return [_Unit(s.config, s) for s in scen] if scen else [_Unit(cfg)]
+
+
+def scenario_columns(cfg: SweepConfig) -> list[str]:
+    """The columns a scenario sweep adds after ``point_id``: ``scenario_id`` and one per scenario
+    key (``[]`` without scenarios)."""
+    from .scenarios import scenario_axes
+
+    if cfg.scenarios is None:
+        return []
+    keys, _, _ = scenario_axes(cfg.scenarios, f"{cfg.source}: scenarios")
+    return ["scenario_id"] + keys
+
+
+def _scenario_points(units: list[_Unit]) -> tuple[pd.DataFrame, dict[int, Road | None]]:
+    """The points of every unit (numbered across all), with the stability flags; the road of each
+    scenario (key -1 without scenarios)."""
+    frames, roads, offset = [], {}, 0
+    for u in units:
+        pre = preflight(u.config)
+        cols = dict(pre.columns)
+        n = len(cols["point_id"])
+        cols["point_id"] = cols["point_id"] + offset
+        offset += n
+        extra = {}
+        if u.scenario is not None:
+            extra["scenario_id"] = np.full(n, u.scenario.index, dtype=np.int64)
+            for k, v in u.scenario.assignments.items():
+                extra[k] = np.full(n, v, dtype=float if isinstance(v, float) else object)
+        ordered = {"point_id": cols.pop("point_id"), **extra, **cols}
+        frame = pd.DataFrame(ordered)
+        frame[STABLE] = pre.stable
+        frames.append(frame)
+        roads[u.scenario.index if u.scenario is not None else -1] = pre.road
+    return pd.concat(frames, ignore_index=True), roads
+
+
+def _unit_digests(cfg: SweepConfig, units: list[_Unit]) -> dict:
+    if units[0].scenario is None:
+        return input_digests(cfg)
+    out = {}
+    for u in units:
+        for key, d in input_digests(u.config).items():
+            out[f"scenarios[{u.scenario.index}].{key}"] = d
+    return out
+
+
+def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, progress, digests) -> SweepResult:
     total = len(points)
     done_ids = set()
     for f in done_frames:
@@ -498,7 +555,15 @@ def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress, d
         if progress:
             progress(state["done"], total)
 
-    executor.run(ctx, _chunks(todo, executor.chunk_size), on_chunk)
+    for u in units:  # one context (vehicle, road) per scenario; chunks never mix scenarios
+        c = u.config
+        key = u.scenario.index if u.scenario is not None else -1
+        sub = todo if u.scenario is None else todo[todo["scenario_id"] == key]
+        if sub.empty:
+            continue
+        ctx = make_context(c.simulation.method, c.vehicle_obj, c.simulation.t_settle,
+                           white_velocity_q(c) if c.simulation.method == "exact" else None, roads[key])
+        executor.run(ctx, _chunks(sub, executor.chunk_size), on_chunk)
     frame = (pd.concat(results, ignore_index=True) if results else points.iloc[0:0].drop(columns=[STABLE]))
     frame = frame.drop_duplicates("point_id").sort_values("point_id", kind="stable").reset_index(drop=True)
     if len(frame) != total:  # pragma: no cover - would be a bug
@@ -507,6 +572,12 @@ def _sweep(cfg, executor, points, road, path, pdir, done_frames, t0, progress, d
     for col in ("safety_ok", "travel_ok"):
         frame[col] = frame[col].astype(bool)
     if path is not None:
-        write_parquet_atomic(frame, path, provenance(cfg, road, digests), units_of(frame.columns))
+        meta = provenance(cfg, roads[min(roads)], digests)
+        if units[0].scenario is not None:  # the road entry is scenario 0's; each scenario's own below
+            meta["scenarios"] = [{"scenario_id": u.scenario.index, "assignments": u.scenario.assignments,
+                                  "road_seed": getattr(u.config.road, "seed", None),
+                                  "road": dict(roads[u.scenario.index].info) if roads[u.scenario.index] is not None
+                                  else {"q": white_velocity_q(u.config)}} for u in units]
+        write_parquet_atomic(frame, path, meta, units_of(frame.columns))
         shutil.rmtree(pdir, ignore_errors=True)
     return SweepResult(frame, path, len(todo), reused, time.perf_counter() - t0)

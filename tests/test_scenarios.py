@@ -1,0 +1,153 @@
+"""Scenario studies: expansion, seeds, equality with plain runs, fronts per scenario, robust
+settings against brute force, bad keys."""
+import itertools
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from suspsweep import load_config
+from suspsweep.cli import app
+from suspsweep.config import ConfigError, scenarios_of
+from suspsweep.pareto import pareto_fronts
+from suspsweep.robust import regret_table
+from suspsweep.sweep import run_sweep
+
+MODELS = [{"kind": "standard", "grid": {"fc": [0.9, 1.2, 1.5], "Dc": [0.2, 0.35, 0.5]}},
+          {"kind": "type2", "grid": {"fc_low": [0.9, 1.3], "Dc_low": [0.2, 0.5], "Dc_high": [0.0, 0.3]}}]
+
+
+def _raw(scenarios, method="rk4", road=None):
+    return {"vehicle": {"mc": 500, "mw": 70, "cw": 250000, "dw": 0, "fc_phys": 1.1, "Dc_phys": 0.21},
+            "road": road or {"kind": "iso8608", "iso_class": "B", "speed_kmh": 100, "seed": 7},
+            "simulation": {"method": method, "dt": 0.001, "duration": 4, "t_settle": 1},
+            "models": MODELS, "execution": {"jobs": 1}, "scenarios": scenarios}
+
+
+def _cfg(tmp_path, raw, name="s.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return load_config(p)
+
+
+def test_cartesian_and_zip_expansion(tmp_path):
+    cart = scenarios_of(_cfg(tmp_path, _raw({"vehicle.mc": [400, 500, 600], "road.iso_class": ["B", "C"]})))
+    assert [s.assignments for s in cart] == [{"vehicle.mc": m, "road.iso_class": c}
+                                             for m, c in itertools.product([400.0, 500.0, 600.0], ["B", "C"])]
+    assert [s.config.vehicle.mc for s in cart] == [400, 400, 500, 500, 600, 600]
+    zipped = scenarios_of(_cfg(tmp_path, _raw({"zip": True, "vehicle.mc": [400, 600],
+                                               "road.speed_kmh": {"start": 50, "stop": 150, "num": 2}})))
+    assert [(s.config.vehicle.mc, s.config.road.speed_kmh) for s in zipped] == [(400, 50), (600, 150)]
+    with pytest.raises(ConfigError, match="zip: true needs axes of equal length, got vehicle.mc 2, road.speed_kmh 3"):
+        _cfg(tmp_path, _raw({"zip": True, "vehicle.mc": [400, 600], "road.speed_kmh": [50, 100, 150]}))
+
+
+def test_scenario_seeds_do_not_shift_when_a_scenario_is_added(tmp_path):
+    two = scenarios_of(_cfg(tmp_path, _raw({"vehicle.mc": [400, 600]})))
+    three = scenarios_of(_cfg(tmp_path, _raw({"vehicle.mc": [400, 500, 600]})))
+    seed = {s.assignments["vehicle.mc"]: s.config.road.seed for s in three}
+    assert [s.config.road.seed for s in two] == [seed[400.0], seed[600.0]]
+    assert len(set(seed.values())) == 3  # each scenario its own realisation
+
+
+def test_one_scenario_equals_a_plain_run_of_its_config(tmp_path):
+    cfg = _cfg(tmp_path, _raw({"vehicle.mc": [400, 600], "road.iso_class": ["B", "C"]}))
+    res = run_sweep(cfg)
+    metrics = ["zc_iso_rms", "fdyn_rms", "zcw_rms", "zc_acc_max", "zc_rms", "status"]
+    for s in scenarios_of(cfg):
+        plain = run_sweep(s.config)
+        mine = res[res["scenario_id"] == s.index].reset_index(drop=True)
+        pd.testing.assert_frame_equal(mine[metrics + ["fc", "Dc_high"]], plain[metrics + ["fc", "Dc_high"]], check_exact=True)
+        assert (mine["vehicle.mc"] == s.assignments["vehicle.mc"]).all()
+
+
+def test_results_do_not_depend_on_jobs_or_chunking(tmp_path):
+    raw = _raw({"vehicle.mc": [400, 600], "road.speed_kmh": [50, 120]})
+    one = run_sweep(_cfg(tmp_path, raw))
+    two = run_sweep(_cfg(tmp_path, {**raw, "execution": {"jobs": 2, "chunk_size": 5}}))
+    pd.testing.assert_frame_equal(one, two, check_exact=True)
+
+
+def test_fronts_per_scenario_equal_brute_force(tmp_path):
+    cfg = _cfg(tmp_path, _raw({"vehicle.mc": [400, 600], "road.iso_class": ["B", "C"]}, method="exact",
+                              road={"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": 7}))
+    res = run_sweep(cfg)
+    fronts = pareto_fronts(res, by=["model", "scenario_id"])
+    for s in scenarios_of(cfg):
+        want = pareto_fronts(run_sweep(s.config))
+        got = fronts[fronts["scenario_id"] == s.index]
+        for kind in ("standard", "type2"):
+            a = got[got["model"] == kind][["zc_iso_rms", "fdyn_rms"]].to_numpy()
+            b = want[want["model"] == kind][["zc_iso_rms", "fdyn_rms"]].to_numpy()
+            np.testing.assert_array_equal(a, b)
+
+
+def test_robust_equals_brute_force_min_max(tmp_path):
+    """Regret by its definition, with plain loops: y over the best y of a front point with no larger
+    x, in every scenario; the robust setting minimises the largest."""
+    cfg = _cfg(tmp_path, _raw({"vehicle.mc": [400, 500, 600]}, method="exact",
+                              road={"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": 7}))
+    res = run_sweep(cfg)
+    table = regret_table(res, "standard")
+    rows = res[res["model"] == "standard"]
+    brute = {}
+    for (fc, dc), _ in rows.groupby(["fc", "Dc"]):
+        worst = 0.0
+        for _, g in rows.groupby("scenario_id"):
+            pts = list(zip(g["fdyn_rms"], g["zc_iso_rms"]))
+            front = [p for p in pts if not any(q[0] <= p[0] and q[1] <= p[1] and q != p for q in pts)]
+            me = g[(g["fc"] == fc) & (g["Dc"] == dc)].iloc[0]
+            best = min(y for x, y in front if x <= me["fdyn_rms"])
+            worst = max(worst, me["zc_iso_rms"] / best - 1)
+        brute[(fc, dc)] = worst
+    got = {(r.fc, r.Dc): r.worst_regret for r in table.itertuples()}
+    assert got.keys() == brute.keys()
+    for k in got:
+        assert got[k] == pytest.approx(brute[k], abs=1e-12)
+    assert min(brute, key=brute.get) == (table.iloc[0]["fc"], table.iloc[0]["Dc"]) or \
+        brute[(table.iloc[0]["fc"], table.iloc[0]["Dc"])] == min(brute.values())
+
+
+@pytest.mark.parametrize("key, value, want", [
+    ("models.0.kind", ["type1"], "scenarios.models.0.kind: a scenario cannot set 'models'"),
+    ("vehicle.mass", [400], "scenario 0 (vehicle.mass=400.0): vehicle.mass: unknown key"),
+    ("vehicle.mc", [500, -1], "scenario 1 (vehicle.mc=-1.0): vehicle.mc"),
+    ("road.iso_class", ["B", "Z"], "scenario 1 (road.iso_class=Z): road.iso_class: must be one of"),
+])
+def test_bad_scenario_keys_exit_2_with_one_line(tmp_path, key, value, want):
+    p = tmp_path / "bad.yaml"
+    p.write_text(yaml.safe_dump(_raw({key: value}), sort_keys=False))
+    res = CliRunner().invoke(app, ["validate", str(p)])
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and want in lines[0], res.output
+
+
+def test_validate_run_and_post_processing_of_a_scenario_sweep(tmp_path):
+    runner = CliRunner()
+    p = tmp_path / "sc.yaml"
+    p.write_text(yaml.safe_dump(_raw({"vehicle.mc": [400, 600]}, method="exact",
+                                     road={"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": 7}),
+                                sort_keys=False))
+    res = runner.invoke(app, ["validate", str(p)])
+    assert res.exit_code == 0 and "2 scenarios x 17 points = 34 points" in res.output, res.output
+    out = tmp_path / "r.parquet"
+    assert runner.invoke(app, ["run", str(p), "--out", str(out)]).exit_code == 0
+    df = pd.read_parquet(out)
+    assert list(df.columns[:3]) == ["point_id", "scenario_id", "vehicle.mc"] and len(df) == 34
+    res = runner.invoke(app, ["pareto", str(out), "--out", str(tmp_path / "f.parquet")])
+    assert res.exit_code == 0 and "model=type2, scenario_id=1: comfort-optimal" in res.output, res.output
+    res = runner.invoke(app, ["plot", "fronts", str(out), "--by", "vehicle.mc", "--out", str(tmp_path / "f.png")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["plot", "carpet", str(out), "--model", "type2", "--out", str(tmp_path / "c.png")])
+    assert res.exit_code == 2 and "pick one with --scenario" in res.output
+    res = runner.invoke(app, ["plot", "carpet", str(out), "--model", "type2", "--scenario", "1", "--out", str(tmp_path / "c.png")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["adapt", str(tmp_path / "f.parquet"), "--model", "type2", "--results", str(out),
+                              "--scenario", "0", "--out", str(tmp_path / "m.json")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["robust", str(out), "--model", "standard", "--out", str(tmp_path / "rb.parquet"),
+                              "--plot", str(tmp_path / "rb.png")])
+    assert res.exit_code == 0 and "most robust" in res.output and (tmp_path / "rb.png").stat().st_size > 10_000
