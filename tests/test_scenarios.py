@@ -151,3 +151,25 @@ def test_validate_run_and_post_processing_of_a_scenario_sweep(tmp_path):
     res = runner.invoke(app, ["robust", str(out), "--model", "standard", "--out", str(tmp_path / "rb.parquet"),
                               "--plot", str(tmp_path / "rb.png")])
     assert res.exit_code == 0 and "most robust" in res.output and (tmp_path / "rb.png").stat().st_size > 10_000
+
+
+def test_an_interrupted_scenario_sweep_resumes_to_the_same_file(tmp_path):
+    raw = {**_raw({"vehicle.mc": [400, 600], "road.iso_class": ["B", "C"]}), "execution": {"jobs": 1, "chunk_size": 6}}
+    cfg = _cfg(tmp_path, raw)
+    clean = run_sweep(cfg)
+    out = tmp_path / "r.parquet"
+    calls = {"n": 0}
+
+    def stop_after_two_chunks(done, total):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(cfg, out=out, progress=stop_after_two_chunks)
+    assert not out.exists()
+    from suspsweep.sweep import run_sweep_detailed
+
+    res = run_sweep_detailed(cfg, out=out, resume=True)
+    assert res.reused == 12 and res.computed == len(clean) - 12
+    pd.testing.assert_frame_equal(pd.read_parquet(out), clean, check_exact=True)
