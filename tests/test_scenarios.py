@@ -173,3 +173,24 @@ def test_an_interrupted_scenario_sweep_resumes_to_the_same_file(tmp_path):
     res = run_sweep_detailed(cfg, out=out, resume=True)
     assert res.reused == 12 and res.computed == len(clean) - 12
     pd.testing.assert_frame_equal(pd.read_parquet(out), clean, check_exact=True)
+
+
+def test_a_grid_range_can_be_a_scenario_axis(tmp_path):
+    """`models[i].grid.NAME.start` (a bound of the grid, not a parameter value) may vary by scenario;
+    each scenario's rows equal a plain run of that grid."""
+    raw = _raw({"models[0].grid.Dc.start": [0.1, 0.25]}, method="exact",
+               road={"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": 7})
+    raw["models"] = [{"kind": "standard", "grid": {"fc": [1.0, 1.3], "Dc": {"start": 0.18, "stop": 0.6, "num": 4}}}]
+    cfg = _cfg(tmp_path, raw)
+    res = run_sweep(cfg)
+    for s in scenarios_of(cfg):
+        plain = run_sweep(s.config)
+        mine = res[res["scenario_id"] == s.index].reset_index(drop=True)
+        np.testing.assert_array_equal(mine["Dc"], plain["Dc"])
+        np.testing.assert_array_equal(mine["zc_iso_rms"], plain["zc_iso_rms"])
+    assert res.loc[res["scenario_id"] == 0, "Dc"].min() == 0.1
+    bad = _raw({"models[0].grid.fc": [[0.9], [1.1]]})
+    p = tmp_path / "bad.yaml"
+    p.write_text(yaml.safe_dump(bad, sort_keys=False))
+    res = CliRunner().invoke(app, ["validate", str(p)])
+    assert res.exit_code == 2 and "a scenario cannot set 'models' but for a grid range or bound" in res.output

@@ -99,6 +99,9 @@ def load_source(path: str | Path) -> tuple[pd.DataFrame, dict, SweepConfig]:
         raise RefineError(f"{path}: has no suspsweep provenance; refine needs the config it was computed with")
     if "point_id" not in df.columns:
         raise RefineError(f"{path}: not sweep results (no column 'point_id')")
+    if "scenario_id" in df.columns:
+        raise RefineError(f"{path}: is a scenario sweep; refine one scenario's config instead "
+                          "(its scenarios have grids of their own)")
     return df, meta, _source_config(meta, path)
 
 

@@ -305,13 +305,26 @@ def _sensitivity(cfg: SweepConfig) -> list[str]:
     cases += [(f"tire damping dw = {dw:g} N s/m (here {v.dw:g})", {"dw": dw}) for dw in (100.0, 300.0)]
     cases += [("d_high refers to c_phys instead of c_low", {"d_high_ref": "c_phys"})]
     axes = {f"vehicle.{k}": [c.get(k, getattr(v, k)) for _, c in cases] for k in ("cw", "dw", "d_high_ref")}
+    # the grid's lower damping bound: a scenario axis over each range's start (lists: reruns)
+    starts = {f"models[{i}].grid.{key}.start": m.grid[key].start for i, m in enumerate(cfg.models)
+              for key in ("Dc", "Dc_low") if key in m.grid and hasattr(m.grid[key], "start")}
+    ranged = all(not isinstance(m.grid.get(k), list) for m in cfg.models for k in ("Dc", "Dc_low"))
+    lowers = (0.10, 0.25)
+    if ranged and starts:
+        n0 = len(cases)
+        cases += [(f"lower bound of Dc, Dc_low = {lower:g} (here 0.18)", {}) for lower in lowers]
+        for k in axes:
+            axes[k] += [axes[k][0]] * len(lowers)
+        for k, start in starts.items():
+            axes[k] = [start] * n0 + list(lowers)
     _, exact = _variant(cfg, "", None)
     study = exact.edited(lambda raw: raw.update(scenarios={"zip": True, **axes}))
     by_scenario = run_sweep(study)
     scenario_rows = [(label, by_scenario[by_scenario["scenario_id"] == i]) for i, (label, _) in enumerate(cases)]
     variants = []
-    for lower in (0.10, 0.25):
-        variants.append(_variant(cfg, f"lower bound of Dc, Dc_low = {lower:g} (here 0.18)", lower=lower))
+    if not (ranged and starts):
+        for lower in lowers:
+            variants.append(_variant(cfg, f"lower bound of Dc, Dc_low = {lower:g} (here 0.18)", lower=lower))
     # RK4 rows: what the exact path cannot do (a nonlinear damper, a road other than white velocity)
     for r in (2.0, 3.0):
         variants.append(_variant(cfg, f"asymmetric damper, d_tension/d_compression = {r:g} (RK4)",
@@ -326,9 +339,9 @@ def _sensitivity(cfg: SweepConfig) -> list[str]:
             "it says RK4: the asymmetric damper (the first paper's damper, linearised separately in "
             "compression and tension with the mean coefficient that Dc names) and roads of another "
             "waviness (`Gd(n) = Gd(n0) (n/n0)^-w`, same class and speed) need the time-domain kernel. "
-            "The first six rows are the scenarios of one scenario sweep (`scenarios:` with `zip: true` over "
-            "`vehicle.cw`, `vehicle.dw`, `vehicle.d_high_ref`); the grid bounds and the RK4 rows are reruns "
-            "(a scenario cannot change a grid). Negative = better than standard.", "",
+            "The exact rows are the scenarios of one scenario sweep (`scenarios:` with `zip: true` over "
+            "`vehicle.cw`, `vehicle.dw`, `vehicle.d_high_ref` and the start of every `Dc` / `Dc_low` range); "
+            "the RK4 rows are reruns. Negative = better than standard.", "",
             "| variant | Type 1 comfort | Type 2 comfort | Type 1 safety | Type 2 safety |",
             "|---|---:|---:|---:|---:|"]
     runs = scenario_rows + [(label, run_sweep(c)) for label, c in variants]

@@ -13,14 +13,18 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 import zlib
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-#: config keys a scenario axis may not set: the grids are the sweep, the rest are not physics
-FORBIDDEN = ("models", "scenarios", "execution", "output", "name")
+#: config keys a scenario axis may not set (not physics, or the scenarios themselves); under
+#: ``models`` only a grid's range or a bound may change (``models[1].grid.Dc_low.start``), never a
+#: model's kind or a parameter's value set as a whole
+FORBIDDEN = ("scenarios", "execution", "output", "name")
+_MODEL_KEY = re.compile(r"^models(\[\d+\]|\.\d+)\.(grid\.[A-Za-z_]+\.(start|stop|step|num)|bounds\.[A-Za-z_]+)$")
 
 
 @dataclass(frozen=True)
@@ -66,7 +70,11 @@ def scenario_axes(block: dict, where: str) -> tuple[list[str], list[list], bool]
             continue
         root = str(key).split(".")[0].split("[")[0]
         if root in FORBIDDEN:
-            raise ConfigError(f"{where}.{key}: a scenario cannot set {root!r} (model parameters belong to the grids)")
+            raise ConfigError(f"{where}.{key}: a scenario cannot set {root!r}")
+        if root == "models" and not _MODEL_KEY.match(str(key)):
+            raise ConfigError(f"{where}.{key}: a scenario cannot set 'models' but for a grid range or bound "
+                              "(models[i].grid.NAME.start|stop|step|num, models[i].bounds.NAME); model parameters "
+                              "belong to the grids")
         keys.append(str(key))
         values.append(_axis(str(key), spec, where))
     if not keys:
