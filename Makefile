@@ -19,7 +19,9 @@ OUT    := results/$(NAME)
 SRC    := $(wildcard src/suspsweep/*.py)
 # the model kinds of the config (`- kind: NAME` lines); carpets and maps exist for reference models
 KINDS  := $(shell sed -n 's/^[[:space:]]*-[[:space:]]*kind:[[:space:]]*\([a-z0-9_]*\).*/\1/p' $(CONFIG) 2>/dev/null)
-REF_KINDS := $(filter standard type1 type2,$(KINDS))
+# a scenario study (a `scenarios:` block) has one front per scenario: no single carpet or map to draw
+SCENARIOS := $(shell grep -c '^scenarios:' $(CONFIG) 2>/dev/null)
+REF_KINDS := $(if $(filter 0,$(SCENARIOS)),$(filter standard type1 type2,$(KINDS)))
 CLOSED_LOOP_OUT := results/table1
 RUN_FILES := $(OUT).parquet $(OUT)_fronts.parquet $(OUT)_fronts.png \
 	$(foreach k,$(REF_KINDS),$(OUT)_carpet_$(k).png $(OUT)_maps_$(k).json $(OUT)_maps_$(k).csv $(OUT)_maps_$(k).png) \

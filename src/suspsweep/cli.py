@@ -292,12 +292,20 @@ def validate(config: Path = typer.Argument(..., help="YAML sweep config; - reads
                f"road {cfg.road.kind}" + (f"; {unstable} unstable points (not simulated)" if unstable else ""))
 
 
-def _group_label(by: list[str]):
-    """``key -> "type2, vehicle.mc=400"`` for groups of a groupby over ``by`` (the model bare)."""
+def _group_label(by: list[str], scenarios: dict | None = None):
+    """``key -> "type2, vehicle.mc=400"`` for groups of a groupby over ``by`` (the model bare; a
+    scenario by its assignments when ``scenarios`` maps ids to them)."""
+    def one(b, v) -> str:
+        if b == "model":
+            return str(v)
+        if b == "scenario_id" and scenarios and int(v) in scenarios:
+            return ", ".join(f"{k.split('.')[-1]}={w:g}" if isinstance(w, float) else f"{k.split('.')[-1]}={w}"
+                             for k, w in scenarios[int(v)].items())
+        return f"{b}={v:g}" if isinstance(v, float) else f"{b}={v}"
+
     def label(key) -> str:
         key = key if isinstance(key, tuple) else (key,)
-        return ", ".join(str(v) if b == "model" else f"{b}={v:g}" if isinstance(v, float) else f"{b}={v}"
-                         for b, v in zip(by, key))
+        return ", ".join(one(b, v) for b, v in zip(by, key))
     return label
 
 
@@ -359,7 +367,7 @@ def pareto(
     if plot is not None:
         from .plots import plot_fronts, road_caption
 
-        label = _group_label(by)
+        label = _group_label(by, {int(e["scenario_id"]): e.get("assignments", {}) for e in meta.get("scenarios", [])})
         key = by if len(by) > 1 else by[0]
         groups = {label(k): g for k, g in fronts.groupby(key, sort=False)}
         pts = {label(k): g for k, g in df.groupby(key, sort=False)} if by == ["model"] else None

@@ -148,6 +148,11 @@ def road_caption(meta: dict) -> str:
     road, veh, sim = cfg.get("road", {}), cfg.get("vehicle", {}), cfg.get("simulation", {})
     if not road:
         return ""
+    scenarios = (meta or {}).get("scenarios") or []
+    if scenarios:  # what varies, instead of one scenario's road and car
+        keys = list(scenarios[0].get("assignments", {}))
+        how = "exact (Lyapunov)" if sim.get("method") == "exact" else f"RK4 {sim.get('duration', 0) - sim.get('t_settle', 0):g} s"
+        return f"{len(scenarios)} scenarios over {', '.join(keys)}; {road.get('kind', '').replace('_', ' ')} road; {how}"
     parts = [road.get("kind", "").replace("_", " ") + " road"]
     if road.get("iso_class"):
         parts[0] += f", ISO 8608 class {road['iso_class']}"
@@ -254,12 +259,16 @@ def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict
 
     fig, ax = plt.subplots(figsize=(9, 6.3))
     models = [fr["model"].iloc[0] if "model" in fr and len(fr) else label for label, fr in fronts.items()]
-    repeated = len(set(models)) < len(models)  # several fronts of one model (scenarios, files): a colour each
+    # several fronts of one model (scenarios, files): a colour per case, shared by its models, whose
+    # line styles tell them apart
+    repeated = len(set(models)) < len(models)
+    palette = plt.get_cmap("tab20" if len(models) > 20 else "tab10")
     for i, (label, fr) in enumerate(fronts.items()):
         model = models[i]
         color, ls = style(model, i)
         if repeated:
-            color = f"C{i % 10}"
+            case = models[:i].count(model)
+            color = palette(case % palette.N)
         if results is not None and label in results:
             pts = results[label]
             pts = pts[pts["status"] == "ok"]
@@ -274,10 +283,19 @@ def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict
     ax.set_xlabel(_axis_label(x))
     ax.set_ylabel(_axis_label(y))
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper right")
-    ax.set_title((title or "Pareto-optimal fronts (thin lines: constant natural frequency)")
+    rect = None
+    if len(fronts) > 8:  # many fronts (scenarios): a small legend under the axes
+        rows = -(-len(fronts) // 3)
+        fig.set_size_inches(10, 6.3 + 0.16 * rows)
+        rect = (0, 0.16 * rows / (6.3 + 0.16 * rows) + 0.02, 1, 1)
+        handles, labels = ax.get_legend_handles_labels()
+        fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=6.5, frameon=False)
+    else:
+        ax.legend(loc="upper right")
+    default = "Pareto-optimal fronts" + (" (thin lines: constant natural frequency)" if results else "")
+    ax.set_title((title or default)
                  + (f"\n{caption}" if caption else ""), fontsize=10)
-    return _save(fig, path)
+    return _save(fig, path, rect=rect)
 
 
 def _coincide(a, b, tol: float = 0.03) -> bool:
