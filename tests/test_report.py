@@ -44,3 +44,12 @@ def test_make_run_names_every_output_after_the_config():
     for name in ("results/quick_fronts.parquet", "results/quick_carpet_type2.png", "results/quick_freqresp.png",
                  "results/quick_maps_type2.json"):
         assert any(name in c for c in cmds), name
+
+
+def test_make_run_on_a_scenario_config_draws_fronts_but_no_single_carpet():
+    res = subprocess.run(["make", "-n", "-B", "run", "CONFIG=configs/load_cases.yaml"], cwd=ROOT, capture_output=True,
+                         text=True, env={**os.environ, "MAKEFLAGS": ""})
+    assert res.returncode == 0, res.stderr
+    cmds = [line for line in res.stdout.splitlines() if "bin/suspsweep" in line]
+    assert any("pareto results/load_cases.parquet" in c for c in cmds)
+    assert not any("plot carpet" in c or " adapt " in c or "freqresp" in c for c in cmds), cmds
