@@ -782,6 +782,12 @@ def info(
             typer.echo(f"  {key}: {prov[key]}")
     if prov.get("versions"):
         typer.echo("  versions: " + ", ".join(f"{k} {v}" for k, v in prov["versions"].items()))
+    if prov.get("scenarios"):
+        keys = list(prov["scenarios"][0].get("assignments", {}))
+        typer.echo(f"  scenarios: {len(prov['scenarios'])} over {', '.join(keys)} (road below: scenario 0's)")
+    if prov.get("refine"):
+        ref = prov["refine"]
+        typer.echo(f"  refined from: {ref['source']['path']} ({', '.join(f'{k} {len(v) - 1} levels' for k, v in ref['models'].items())})")
     if prov.get("road"):
         road = {k: v for k, v in prov["road"].items() if k != "units"}
         units = prov["road"].get("units", {})
