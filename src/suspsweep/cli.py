@@ -397,9 +397,10 @@ def refine(
     objectives = [x, y] + [c for c in objective if c not in (x, y)]
     try:
         check_output(out, force or resume)
-        res = refine_results(results, objectives=objectives, levels=levels, budget=budget, tol=tol, extend=extend,
-                             jobs=jobs, out=out, resume=resume, force=force,
-                             log=lambda message: _say(f"refine: {message}", quiet))
+        with Progress("refine", quiet, header=f"refine: {results} -> {out}, {levels} levels") as progress:
+            res = refine_results(results, objectives=objectives, levels=levels, budget=budget, tol=tol, extend=extend,
+                                 jobs=jobs, out=out, resume=resume, force=force, progress=progress,
+                                 log=lambda message: _say(f"refine: {message}", quiet))
     except BAD_INPUT as exc:
         _fail(str(exc))
     except EnvironmentFailure as exc:

@@ -125,7 +125,8 @@ class _Runner:
     sweep's executor and worker), numbering them after the source's points; keeps finished
     batches in a part directory so that ``resume`` reuses them."""
 
-    def __init__(self, cfg: SweepConfig, source: pd.DataFrame, jobs: int | None, pdir: Path | None):
+    def __init__(self, cfg: SweepConfig, source: pd.DataFrame, jobs: int | None, pdir: Path | None,
+                 progress: Callable[[int, int], None] | None = None):
         from .simulate import build_road
         from .sweep import white_velocity_q
         from .worker import make_context
@@ -140,6 +141,7 @@ class _Runner:
                                 white_velocity_q(cfg) if exact else None, self.road)
         self.batch = 0
         self.simulated = 0
+        self.progress = progress
 
     def stability(self, kind: str, given: dict[str, np.ndarray]) -> np.ndarray:
         """Whether each point is a stable model (and, for RK4, within the step limit)."""
@@ -180,9 +182,16 @@ class _Runner:
         else:
             points[STABLE] = True
         frames = []
+        start = self.simulated
+
+        def on_chunk(columns):
+            frames.append(pd.DataFrame(columns))
+            if self.progress:  # points simulated so far, of those planned up to this batch
+                self.progress(start + sum(len(f) for f in frames), start + n)
+
         executor = _Executor(self.cfg, self.jobs, n)
         with executor:
-            executor.run(self.ctx, _chunks(points, executor.chunk_size), lambda c: frames.append(pd.DataFrame(c)))
+            executor.run(self.ctx, _chunks(points, executor.chunk_size), on_chunk)
         out = pd.concat(frames, ignore_index=True).sort_values("point_id", kind="stable").reset_index(drop=True)
         out["status"] = out["status"].astype(str)
         for col in ("safety_ok", "travel_ok"):
@@ -298,7 +307,8 @@ def _fingerprint(source_path: Path, options: dict) -> str:
 
 def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, budget: int | None = None,
            tol: float = 1e-4, extend: bool = False, jobs: int | None = None, out: str | Path | None = None,
-           resume: bool = False, force: bool = False, log: Callable[[str], None] | None = None) -> RefineResult:
+           resume: bool = False, force: bool = False, log: Callable[[str], None] | None = None,
+           progress: Callable[[int, int], None] | None = None) -> RefineResult:
     """Refine the fronts of a sweep results file.
 
     Parameters
@@ -314,8 +324,9 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
         Most new points in all (closest to the front first within a level).
     extend : bool
         Move grid bounds that a front end lies on outward first (one grid step at a time).
-    jobs, out, resume, force
-        As for :func:`suspsweep.sweep.run_sweep`; ``out`` is written atomically with provenance.
+    jobs, out, resume, force, progress
+        As for :func:`suspsweep.sweep.run_sweep`; ``out`` is written atomically with provenance;
+        ``progress(done, total)`` counts new points (the total grows level by level).
 
     Returns
     -------
@@ -336,7 +347,8 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
         raise RefineError(f"{source_path}: no column {missing[0]!r} to use as an objective")
     path = Path(out) if out is not None else None
     if path is None:
-        return _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, None, log, t0)
+        return _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, None, log, t0,
+                       progress)
     check_output(path, force=True)
     with OutputLock(path):
         if path.exists() and not force:
@@ -361,7 +373,8 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
                 shutil.rmtree(pdir)
         pdir.mkdir(parents=True, exist_ok=True)
         write_text_atomic(pdir / "manifest.json", json.dumps({"fingerprint": fp, "version": __version__}))
-        res = _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, pdir, log, t0)
+        res = _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, pdir, log, t0,
+                      progress)
         # the source's provenance (its config file, road, inputs) with this file's kind and versions
         prov = {**meta, **provenance_stamp("refined_results", cfg, with_config=False),
                 "source": meta.get("source"), "seed": meta.get("seed"),
@@ -377,11 +390,12 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
         return res
 
 
-def _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, pdir, log, t0) -> RefineResult:
+def _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, pdir, log, t0,
+            progress=None) -> RefineResult:
     import time
 
     say = log or (lambda message: None)
-    runner = _Runner(cfg, df, jobs, pdir)
+    runner = _Runner(cfg, df, jobs, pdir, progress)
     frame = df.copy()
     frame["level"] = np.int64(0)
     states: dict[str, ModelState] = {}
