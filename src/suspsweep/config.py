@@ -612,9 +612,7 @@ def config_from_dict(raw: dict, *, base_dir: str | Path = ".", source: str = "<c
         raise ConfigError(one_line(_format_validation_error(err, source), 300)) from None
     _check_semantics(cfg)
     if cfg.scenarios is not None:
-        from .scenarios import expand_scenarios
-
-        scenarios = expand_scenarios(cfg.to_dict(), cfg.base_dir, source)  # every one validated now
+        scenarios = _expand_scenarios(cfg.to_dict(), cfg.base_dir, source)  # every one validated now
         total = sum(_grid_points(s.config) for s in scenarios)
         if total > cfg.execution.max_points:
             raise ConfigError(f"{source}: scenarios: {len(scenarios)} scenarios make {total:,} points, more than "
@@ -626,14 +624,60 @@ def _grid_points(cfg: SweepConfig) -> int:
     return sum(int(np.prod([axis_size(a) for a in m.grid.values()])) if m.grid else 1 for m in cfg.models)
 
 
-def scenarios_of(cfg: SweepConfig):
-    """The scenarios of a config (:func:`suspsweep.scenarios.expand_scenarios`); ``[]`` without a
-    ``scenarios:`` block."""
+def _scenario_axis(key: str, spec, where: str) -> list:
+    """One scenario axis's values: a list as written (ints as floats), or a range's values."""
+    if isinstance(spec, list):
+        if not spec:
+            raise ConfigError(f"{where}.{key}: empty list")
+        return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in spec]
+    if isinstance(spec, dict):
+        try:
+            axis = RangeNum(**spec) if "num" in spec else RangeStep(**spec)
+        except (ValidationError, TypeError):
+            raise ConfigError(f"{where}.{key}: expected a list or start/stop/step or start/stop/num, got {spec!r}") from None
+        return [float(v) for v in axis_values(axis)]
+    return [float(spec) if isinstance(spec, (int, float)) and not isinstance(spec, bool) else spec]
+
+
+def _expand_scenarios(raw: dict, base_dir: str, source: str) -> list:
+    import copy
+    import json
+
+    from .scenarios import Scenario, ScenarioError, combinations, scenario_keys, scenario_seed
+
+    where = f"{source}: scenarios"
+    try:
+        keys, specs, zipped = scenario_keys(raw["scenarios"], where)
+        values = [_scenario_axis(k, spec, where) for k, spec in zip(keys, specs)]
+        assignments = combinations(keys, values, zipped, where)
+    except ScenarioError as exc:
+        raise ConfigError(str(exc)) from None
+    base = {k: v for k, v in raw.items() if k != "scenarios"}
+    out = []
+    for i, assign in enumerate(assignments):
+        cfg_raw = copy.deepcopy(base)
+        for k, v in assign.items():
+            apply_override(cfg_raw, f"{k}={json.dumps(v)}", f"{where}.{k}")
+        road = cfg_raw.get("road") or {}
+        if isinstance(road, dict) and "seed" in road and "road.seed" not in assign:
+            road["seed"] = scenario_seed(road["seed"], assign)
+        label = ", ".join(f"{k}={v}" for k, v in assign.items())
+        out.append(Scenario(i, assign, config_from_dict(cfg_raw, base_dir=base_dir, source=f"{source} scenario {i} ({label})")))
+    return out
+
+
+def scenarios_of(cfg: SweepConfig) -> list:
+    """The scenarios of a config (:class:`suspsweep.scenarios.Scenario`: index, assignments and the
+    validated config of each); ``[]`` without a ``scenarios:`` block.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the scenario (index and assignments) and the key.
+    """
     if cfg.scenarios is None:
         return []
-    from .scenarios import expand_scenarios
-
-    return expand_scenarios(cfg.to_dict(), cfg.base_dir, cfg.source)
+    return _expand_scenarios(cfg.to_dict(), cfg.base_dir, cfg.source)
 
 
 def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> SweepConfig:

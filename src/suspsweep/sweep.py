@@ -487,17 +487,6 @@ def _units(cfg: SweepConfig) -> list[_Unit]:
     return [_Unit(s.config, s) for s in scen] if scen else [_Unit(cfg)]
 
 
-def scenario_columns(cfg: SweepConfig) -> list[str]:
-    """The columns a scenario sweep adds after ``point_id``: ``scenario_id`` and one per scenario
-    key (``[]`` without scenarios)."""
-    from .scenarios import scenario_axes
-
-    if cfg.scenarios is None:
-        return []
-    keys, _, _ = scenario_axes(cfg.scenarios, f"{cfg.source}: scenarios")
-    return ["scenario_id"] + keys
-
-
 def _scenario_points(units: list[_Unit]) -> tuple[pd.DataFrame, dict[int, Road | None]]:
     """The points of every unit (numbered across all), with the stability flags; the road of each
     scenario (key -1 without scenarios)."""
