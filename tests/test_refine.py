@@ -74,6 +74,9 @@ def test_no_point_is_simulated_twice(tmp_path, exact_cfg):
     assert res.simulated == len(frame) - len(pd.read_parquet(src))
     assert frame["point_id"].is_unique
     assert sorted(set(frame["level"])) == [0, 1, 2, 3]
+    for kind, hist in res.models.items():  # more points can only push a front out
+        hv = [h["hypervolume"] for h in hist]
+        assert all(b >= a for a, b in zip(hv, hv[1:])), (kind, hv)
 
 
 def test_a_front_end_on_a_bound_is_reported_and_extend_moves_it(tmp_path, exact_cfg):
