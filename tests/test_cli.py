@@ -118,7 +118,12 @@ def small_results(tmp_path_factory):
     assert runner.invoke(app, ["pareto", str(res), "--out", str(fronts)]).exit_code == 0
     ts = d / "ts.parquet"
     assert runner.invoke(app, ["simulate", str(cfg), "--model", "type2", "--out", str(ts)]).exit_code == 0
-    return {"cfg": cfg, "results": res, "fronts": fronts, "ts": ts}
+    scen_cfg = d / "s.yaml"
+    raw = yaml.safe_load(cfg.read_text())
+    scen_cfg.write_text(yaml.safe_dump({**raw, "simulation": {"method": "exact"}, "scenarios": {"vehicle.mc": [400, 600]}}))
+    scen = d / "s.parquet"
+    assert runner.invoke(app, ["run", str(scen_cfg), "--out", str(scen), "--quiet"]).exit_code == 0
+    return {"cfg": cfg, "results": res, "fronts": fronts, "ts": ts, "scen": scen}
 
 
 WRITERS = {  # command -> (arguments before the output option, output option)
@@ -134,6 +139,9 @@ WRITERS = {  # command -> (arguments before the output option, output option)
     "plot freqresp": (["plot", "freqresp", "{cfg}", "--results", "{results}"], "--out", ".png"),
     "plot timeseries": (["plot", "timeseries", "{ts}"], "--out", ".png"),
     "run": (["run", "{cfg}", "--quiet"], "--out", ".parquet"),
+    "refine": (["refine", "{results}", "--levels", "1", "--quiet"], "--out", ".parquet"),
+    "robust --out": (["robust", "{scen}", "--model", "standard"], "--out", ".parquet"),
+    "robust --plot": (["robust", "{scen}", "--model", "standard"], "--plot", ".png"),
     "report": (["report", "{cfg}", "--no-sensitivity", "--quiet"], "--out", ".md"),
 }
 
