@@ -26,8 +26,8 @@ sys.path.insert(0, str(ROOT / "bench"))
 from _common import write_markdown  # noqa: E402
 from suspsweep import load_config  # noqa: E402
 from suspsweep.config import axis_values  # noqa: E402
-from suspsweep.pareto import front_mask, hypervolume, reference_point  # noqa: E402
-from suspsweep.refine import bisect_values, epsilon_indicator, refine  # noqa: E402
+from suspsweep.pareto import epsilon_indicator, front_mask, hypervolume, reference_point  # noqa: E402
+from suspsweep.refine import bisect_values, refine  # noqa: E402
 from suspsweep.sweep import run_sweep  # noqa: E402
 
 OBJ = ["fdyn_rms", "zc_iso_rms"]

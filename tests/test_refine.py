@@ -9,8 +9,8 @@ from typer.testing import CliRunner
 
 from suspsweep.cli import app
 from suspsweep.config import axis_values
-from suspsweep.pareto import front_mask, hypervolume, reference_point
-from suspsweep.refine import RefineError, bisect_values, epsilon_indicator, refine
+from suspsweep.pareto import epsilon_indicator, front_mask, hypervolume, reference_point
+from suspsweep.refine import RefineError, bisect_values, refine
 from suspsweep.sweep import run_sweep
 
 OBJ = ["fdyn_rms", "zc_iso_rms"]

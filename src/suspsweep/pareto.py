@@ -166,3 +166,11 @@ def front_hypervolumes(fronts: pd.DataFrame, objectives, by: str | None = "model
     by = by_columns(by)
     groups = fronts.groupby(by if len(by) > 1 else by[0], sort=False) if by else [(None, fronts)]
     return ref, {name: hypervolume(g[objectives].to_numpy(dtype=float), ref) for name, g in groups}
+
+
+def epsilon_indicator(approx: np.ndarray, reference: np.ndarray) -> float:
+    """Multiplicative epsilon indicator: the smallest ``e`` such that every point of ``reference``
+    is weakly dominated by some point of ``approx`` scaled by ``1/e`` (positive objectives).
+    ``e - 1`` is the worst relative gap of ``approx`` to ``reference`` in both objectives."""
+    ratios = approx[None, :, :] / reference[:, None, :]        # (n_ref, n_approx, d)
+    return float(np.max(np.min(np.max(ratios, axis=2), axis=1)))

@@ -54,14 +54,6 @@ def bisect_values(values: np.ndarray, times: int) -> np.ndarray:
     return v
 
 
-def epsilon_indicator(approx: np.ndarray, reference: np.ndarray) -> float:
-    """Multiplicative epsilon indicator: the smallest ``e`` such that every point of ``reference``
-    is weakly dominated by some point of ``approx`` scaled by ``1/e`` (positive objectives).
-    ``e - 1`` is the worst relative gap of ``approx`` to ``reference`` in both objectives."""
-    ratios = approx[None, :, :] / reference[:, None, :]        # (n_ref, n_approx, d)
-    return float(np.max(np.min(np.max(ratios, axis=2), axis=1)))
-
-
 # --- state of one model's refinement ---------------------------------------------------------------
 
 @dataclass
