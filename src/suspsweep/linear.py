@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SuspsweepError
-from .models import (GAIN_FIELDS, LINEAR_KINDS, REGISTRY, LinearGains, ModelError, damper_extremes, linear_gain_columns,
-                     linear_gains)
+from .models import (GAIN_FIELDS, LINEAR_KINDS, REGISTRY, LinearGains, ModelError, damper_extreme_columns,
+                     damper_extremes, linear_gain_columns, linear_gains)
 from .vehicle import Vehicle
 
 OUTPUTS = ("zc_acc", "fdyn", "zcw")
@@ -520,7 +520,6 @@ def bounding_eigenvalues(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], 
     linear_model : bool[n]
         Points that are linear models (their stability decides whether they are simulated).
     """
-    zero = np.zeros(n)
     if kind == "skyhook_active":
         linear_model = np.isinf(p["F_max"])
     else:
@@ -528,19 +527,9 @@ def bounding_eigenvalues(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], 
     if linear_model.all():
         g = linear_gain_columns(vehicle, kind, p, n)
         return np.linalg.eigvals(state_space_arrays(vehicle, g, REGISTRY[kind].frequency_selective)[0]), linear_model
-    c = np.full(n, vehicle.c_phys)
-    bp = p["Bp"]
-
-    def damper(kv, kc=zero):
-        return {"kz": c, "kv": kv, "kl": zero, "kc": kc, "ks_z": zero, "ks_l": zero, "kd_l": zero}
-
-    # the resistance law with a finite B_max moves between Bp, B_min and B_max (damper_extremes);
-    # every other switching law between the passive part and the skyhook law (and the linear skyhook
-    # points of a mixed batch have the skyhook law as their one system)
-    finite = np.isfinite(p["B_max"]) if kind == "sa_resistance" else np.zeros(n, dtype=bool)
-    second = damper(np.where(finite, p["B_min"], bp) if kind == "sa_resistance" else bp, np.where(finite, 0.0, p["Ba"]))
-    third = damper(np.where(finite, p["B_max"], bp) if kind == "sa_resistance" else bp, np.where(finite, 0.0, p["Ba"]))
-    first = damper(bp, np.where(linear_model, p["Ba"], 0.0))
+    first, second, third = damper_extreme_columns(vehicle, kind, p, n)
+    # the linear skyhook points of a mixed batch have the skyhook law as their one system
+    first = {**first, "kc": np.where(linear_model, p["Ba"], 0.0)}
     ev = [np.linalg.eigvals(state_space_arrays(vehicle, g, False)[0]) for g in (first, second, third)]
     return np.concatenate(ev, axis=1), linear_model
 

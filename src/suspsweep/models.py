@@ -365,16 +365,33 @@ def kernel_coefficient_rows(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray
 
 
 def damper_extremes(vehicle: Vehicle, kind: str, params: dict[str, float]) -> list[LinearGains]:
-    """Linear systems that bound a switching law's dynamics, for the RK4 step-size check.
+    """Linear systems that bound a switching law's dynamics, for the RK4 step-size check; one
+    point of :func:`damper_extreme_columns` (without its repeated system)."""
+    p = resolve_columns(vehicle, kind, {k: np.array([v], dtype=float) for k, v in params.items()}, 1)
+    systems = [LinearGains(*(float(g[f][0]) for f in GAIN_FIELDS[:6]), uses_filter=False)
+               for g in damper_extreme_columns(vehicle, kind, p, 1)]
+    return systems if systems[1] != systems[2] else systems[:2]
+
+
+def damper_extreme_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int) -> list[dict[str, np.ndarray]]:
+    """The three linear systems (gain columns, :data:`GAIN_FIELDS`) that bound a switching law of
+    ``n`` points, for the RK4 step-size check.
 
     A semi-active law switches between its passive part and the full controlled law (skyhook
-    ``Bp vcw + Ba vc``); the stiffest of these sets the stable step. The resistance law with a
-    finite ``B_max`` never realises the skyhook law: its force is ``b vcw`` with ``b`` clipped to
-    ``[B_min, B_max]``, so it moves between the dampers ``Bp``, ``B_min`` and ``B_max`` only.
+    ``Bp vcw + Ba vc``); the stiffest of these sets the stable step, so the second and third
+    system are both the skyhook law. The resistance law with a finite ``B_max`` never realises
+    the skyhook law: its force is ``b vcw`` with ``b`` clipped to ``[B_min, B_max]``, so it moves
+    between the dampers ``Bp``, ``B_min`` and ``B_max`` only.
     """
-    p = resolve_params(vehicle, kind, params)
-    c = vehicle.c_phys
-    passive = LinearGains(c, p["Bp"], 0.0, 0.0, 0.0, 0.0, False)
-    if kind == "sa_resistance" and math.isfinite(p["B_max"]):
-        return [passive] + [LinearGains(c, b, 0.0, 0.0, 0.0, 0.0, False) for b in (p["B_min"], p["B_max"])]
-    return [passive, LinearGains(c, p["Bp"], 0.0, p["Ba"], 0.0, 0.0, False)]
+    zero = np.zeros(n)
+    c = np.full(n, vehicle.c_phys)
+    bp, ba = p["Bp"], p["Ba"]
+    finite = np.isfinite(p["B_max"]) if kind == "sa_resistance" else np.zeros(n, dtype=bool)
+
+    def damper(kv, kc=zero):
+        return {"kz": c, "kv": kv, "kl": zero, "kc": kc, "ks_z": zero, "ks_l": zero, "kd_l": zero}
+
+    sky = np.where(finite, 0.0, ba)
+    if kind != "sa_resistance":
+        return [damper(bp), damper(bp, sky), damper(bp, sky)]
+    return [damper(bp), damper(np.where(finite, p["B_min"], bp), sky), damper(np.where(finite, p["B_max"], bp), sky)]
