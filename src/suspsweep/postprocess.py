@@ -57,6 +57,23 @@ def load_results(path: str | Path) -> tuple[pd.DataFrame, dict]:
     return df, meta
 
 
+def config_of(meta: dict, path, source: str | None = None):
+    """The validated config a file was computed with, from its provenance: the stored config
+    (without its output), its relative paths against the folder of the config file it names.
+    ``path`` is the file (named when it has no config), ``source`` labels the config in its
+    validation errors (default: ``path``)."""
+    from .config import config_from_dict
+
+    raw = meta.get("config")
+    if not isinstance(raw, dict) or not raw:
+        raise StorageError(f"{path}: carries no config in its provenance (not written by `suspsweep run`?)")
+    raw = json_copy(raw)
+    raw.pop("output", None)
+    named = str(meta.get("source", "."))
+    base = Path(named).parent if not named.startswith("<") else Path(".")
+    return config_from_dict(raw, base_dir=str(base), source=str(path) if source is None else source)
+
+
 def select_scenario(df: pd.DataFrame, meta: dict, scenario: int | None, path) -> tuple[pd.DataFrame, dict]:
     """The rows and provenance of one scenario of a scenario sweep (its own config and road in the
     provenance); a plain sweep passes through. A scenario sweep needs ``scenario``."""
@@ -73,11 +90,9 @@ def select_scenario(df: pd.DataFrame, meta: dict, scenario: int | None, path) ->
     meta = dict(meta)
     entry = next((e for e in meta.get("scenarios", []) if e.get("scenario_id") == scenario), None)
     if isinstance(meta.get("config"), dict):
-        from .config import config_from_dict, scenarios_of
+        from .config import scenarios_of
 
-        base = Path(meta.get("source", ".")).parent
-        sc = scenarios_of(config_from_dict(json_copy(meta["config"]), base_dir=base, source=str(path)))
-        meta["config"] = sc[scenario].config.to_dict()
+        meta["config"] = scenarios_of(config_of(meta, str(path)))[scenario].config.to_dict()
     if entry is not None:
         meta["road"] = {**meta.get("road", {}), **entry.get("road", {})}
         meta["seed"] = entry.get("road_seed", meta.get("seed"))
@@ -242,14 +257,12 @@ def format_summary(table: pd.DataFrame, settings: dict[str, dict], x: str = DEFA
 def point_evaluator(meta: dict, kind: str):
     """``evaluate(list of params) -> list of metrics`` the way a results file was computed: RK4 on
     the same road realisation (a front point re-simulates to itself), or the exact path."""
-    from .config import config_from_dict
     from .simulate import build_road, exact_point, run_points
     from .sweep import white_velocity_q
 
-    raw = dict(meta.get("config") or {})
-    if not raw:
+    if not meta.get("config"):
         raise StorageError("the results carry no config in their metadata; cannot re-simulate")
-    cfg = config_from_dict(raw, base_dir=str(Path(meta.get("source", ".")).parent), source=meta.get("source", "<results>"))
+    cfg = config_of(meta, meta.get("source", "<results>"))
     vehicle = cfg.vehicle_obj
     if cfg.simulation.method == "exact":
         q = white_velocity_q(cfg)

@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from . import __version__
-from .config import SweepConfig, axis_values, config_from_dict
+from .config import SweepConfig, axis_values
 from .errors import SuspsweepError
 from .models import PARAMS, resolve_columns
 from .pareto import REF_MARGIN, front_mask, hypervolume, reference_point
@@ -67,14 +67,10 @@ class ModelState:
 
 
 def _source_config(meta: dict, path: Path) -> SweepConfig:
-    raw = meta.get("config")
-    if not isinstance(raw, dict):
-        raise RefineError(f"{path}: carries no config in its provenance (not written by `suspsweep run`?)")
-    raw = json.loads(json.dumps(raw))
-    raw.pop("output", None)
-    base = Path(meta.get("source", ".")).parent if not str(meta.get("source", "")).startswith("<") else Path(".")
+    from .postprocess import config_of
+
     try:
-        return config_from_dict(raw, base_dir=base, source=f"{path} (provenance)")
+        return config_of(meta, path, f"{path} (provenance)")
     except SuspsweepError as exc:
         raise RefineError(str(exc)) from None
 
