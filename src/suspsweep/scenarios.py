@@ -43,9 +43,6 @@ class Scenario:
     assignments: dict
     config: Any  # SweepConfig without a scenarios block
 
-    def label(self) -> str:
-        return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in self.assignments.items())
-
 
 def scenario_keys(block: dict, where: str) -> tuple[list[str], list[Any], bool]:
     """Keys, raw axis specs and the zip flag of a ``scenarios:`` block, keys checked."""

@@ -28,7 +28,7 @@ import pandas as pd
 from . import __version__
 from .config import SweepConfig
 from .roads import Road, iso8608_gd, white_velocity_intensity
-from .points import SweepError, expand_points, model_blocks, preflight, resolved_of, sweep_size  # noqa: F401
+from .points import SweepError, expand_points, preflight, sweep_size  # noqa: F401  (expand_points: re-exported)
 from .simulate import METRICS
 from .worker import STABLE, ChunkContext, make_context, run_chunk, share_road, warm_up
 from .nomenclature import units_of
@@ -316,7 +316,8 @@ class _Executor:
     def warm_up(self, ctx: ChunkContext) -> None:
         """Let every worker import and load its kernel while the parent still prepares."""
         if self.pool is not None:
-            self._warm = [self.pool.submit(warm_up, ctx) for _ in range(self.n_workers)]
+            for _ in range(self.n_workers):
+                self.pool.submit(warm_up, ctx)
 
     def _connect_dask(self) -> None:
         try:
