@@ -98,6 +98,17 @@ def at(fp, lo, t):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def locate_near(x, xp, guess):
+    """:func:`locate`, first trying the interval ``guess`` of the previous call: the signals the
+    loop looks up move little between samples and RK4 stages, so the data-dependent binary search
+    (and its mispredicted branches) is almost never run. ``xp`` increases strictly, so the interval
+    holding ``x`` is unique and the result is :func:`locate`'s, bit for bit."""
+    if 0 <= guess < xp.shape[0] - 1 and xp[guess] <= x < xp[guess + 1] and (guess > 0 or x > xp[0]):
+        return guess, (x - xp[guess]) / (xp[guess + 1] - xp[guess])
+    return locate(x, xp)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def interp1(x, xp, fp):
     """Linear interpolation of one scalar, clamped at the ends (``numpy.interp`` semantics)."""
     lo, t = locate(x, xp)
@@ -105,27 +116,44 @@ def interp1(x, xp, fp):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _band(v, band):
-    """Softest and hardest damper force [N] at damper velocity ``v`` (``band`` rows: velocity,
-    soft, hard); one table search for both."""
-    lo, t = locate(v, band[0])
-    return at(band[1], lo, t), at(band[2], lo, t)
+def _band(v, bv, bs, bh, guess):
+    """Softest and hardest damper force [N] at damper velocity ``v`` (tables: velocity ``bv``,
+    soft ``bs``, hard ``bh``) and the interval found; one table search for both, from ``guess``."""
+    lo, t = locate_near(v, bv, guess)
+    return at(bs, lo, t), at(bh, lo, t), lo
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _plant(x0, x1, x2, x3, x4, x5, u, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd):
-    """Plant derivative ``[zcw, vc, zwg, vw, z_act, damper state]`` and the damper force."""
+def _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, bv, bs, bh, guess):
+    """The plant's body rows: ``zcw'``, ``zc''``, ``zwg'``, ``zw''``, the damper force [N], the band
+    at the damper velocity (softest, hardest [N]) and the band interval found. They do not depend on
+    the commands, so the measurement of a sample also serves as the first RK4 stage."""
     vcw = x1 - x3
+    s = h = 0.0
     if pl[P_UNLIMITED] > 0.0:
         fd = x5
     else:
-        s, h = _band(vcw, band)
+        s, h, guess = _band(vcw, bv, bs, bh, guess)
         fd = s + x5 * (h - s)
     fcw = -veh[V_CPHYS] * (x0 - x4) + buffer_force(x0, veh[V_ZMIN], veh[V_ZMAX], pl[P_BUF_GAP], pl[P_BUF_K]) - fd
     tire = veh[V_CW] * x2 + veh[V_DW] * (x3 - u)
+    return vcw, fcw / veh[V_MC], x3 - u, (-fcw - tire) / veh[V_MW], fd, s, h, guess
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _commanded(x4, x5, z_cmd, target, pl, ideal_act, ideal_cvd):
+    """The plant's command rows: actuator extension rate and damper state rate."""
     d4 = 0.0 if ideal_act else actuator_rate(x4, z_cmd, pl[P_ACT_W])
     d5 = 0.0 if ideal_cvd else (target - x5) / pl[P_CVD_TAU]
-    return vcw, fcw / veh[V_MC], x3 - u, (-fcw - tire) / veh[V_MW], d4, d5, fd
+    return d4, d5
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _plant(x0, x1, x2, x3, x4, x5, u, z_cmd, target, veh, pl, bv, bs, bh, ideal_act, ideal_cvd, guess):
+    """Plant derivative ``[zcw, vc, zwg, vw, z_act, damper state]`` and the band interval."""
+    d0, d1, d2, d3, _, _, _, guess = _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, bv, bs, bh, guess)
+    d4, d5 = _commanded(x4, x5, z_cmd, target, pl, ideal_act, ideal_cvd)
+    return d0, d1, d2, d3, d4, d5, guess
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -176,16 +204,16 @@ def _criticality(ms_f, ms_z, veh, pl):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _schedule(qf, qs, sched):
+def _schedule(qf, qs, st, guess_f, guess_s):
     """The larger of the ``qfdyn`` map and the ``qsusp`` floors for each of the three parameters
-    (``sched`` columns: q, three qfdyn tables, three qsusp tables)."""
-    q = sched[:, 0]
-    lf, tf = locate(qf, q)  # one search per criticality serves its three tables
-    ls, ts = locate(qs, q)
-    p0 = max(at(sched[:, 1], lf, tf), at(sched[:, 4], ls, ts))
-    p1 = max(at(sched[:, 2], lf, tf), at(sched[:, 5], ls, ts))
-    p2 = max(at(sched[:, 3], lf, tf), at(sched[:, 6], ls, ts))
-    return p0, p1, p2
+    (``st`` rows: q, three qfdyn tables, three qsusp tables), and the two intervals found."""
+    q = st[0]
+    lf, tf = locate_near(qf, q, guess_f)  # one search per criticality serves its three tables
+    ls, ts = locate_near(qs, q, guess_s)
+    p0 = max(at(st[1], lf, tf), at(st[4], ls, ts))
+    p1 = max(at(st[2], lf, tf), at(st[5], ls, ts))
+    p2 = max(at(st[3], lf, tf), at(st[6], ls, ts))
+    return p0, p1, p2, lf, ls
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -205,30 +233,33 @@ def _allocate(law, p0, p1, p2, x0, zl, vcw_hat, v1, sa, veh, pl):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _valve_target(f_des, vcw_hat, band, unlimited):
-    """The CVD's command: the force itself (ideal damper) or the valve position in [0, 1]."""
+def _valve_target(f_des, vcw_hat, bv, bs, bh, unlimited, guess):
+    """The CVD's command: the force itself (ideal damper) or the valve position in [0, 1]; and the
+    band interval found at the estimated velocity."""
     if unlimited:
-        return f_des
-    s_e, h_e = _band(vcw_hat, band)
+        return f_des, guess
+    s_e, h_e, guess = _band(vcw_hat, bv, bs, bh, guess)
     span = h_e - s_e
-    return min(max((f_des - s_e) / span, 0.0), 1.0) if span != 0.0 else 0.0
+    return (min(max((f_des - s_e) / span, 0.0), 1.0) if span != 0.0 else 0.0), guess
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _plant_step(x0, x1, x2, x3, x4, x5, u0, um, u1, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd, dt):
-    """One classic RK4 step of the plant with the commands held."""
+def _plant_step(x0, x1, x2, x3, x4, x5, d0, d1, d2, d3, um, u1, z_cmd, target, veh, pl, bv, bs, bh, ideal_act,
+                ideal_cvd, dt, guess):
+    """One classic RK4 step of the plant with the commands held; ``d0..d3`` are the body rows at
+    the step's start (:func:`_bodies`)."""
     h2 = 0.5 * dt
     h6 = dt / 6.0
-    d0, d1, d2, d3, d4, d5, _ = _plant(x0, x1, x2, x3, x4, x5, u0, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd)
-    a0, a1, a2, a3, a4, a5, _ = _plant(x0 + h2 * d0, x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4,
-                                       x5 + h2 * d5, um, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd)
-    b0, b1, b2, b3, b4, b5, _ = _plant(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
-                                       x5 + h2 * a5, um, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd)
-    c0, c1, c2, c3, c4, c5, _ = _plant(x0 + dt * b0, x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4,
-                                       x5 + dt * b5, u1, z_cmd, target, veh, pl, band, ideal_act, ideal_cvd)
+    d4, d5 = _commanded(x4, x5, z_cmd, target, pl, ideal_act, ideal_cvd)
+    a0, a1, a2, a3, a4, a5, guess = _plant(x0 + h2 * d0, x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4,
+                                           x5 + h2 * d5, um, z_cmd, target, veh, pl, bv, bs, bh, ideal_act, ideal_cvd, guess)
+    b0, b1, b2, b3, b4, b5, guess = _plant(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
+                                           x5 + h2 * a5, um, z_cmd, target, veh, pl, bv, bs, bh, ideal_act, ideal_cvd, guess)
+    c0, c1, c2, c3, c4, c5, guess = _plant(x0 + dt * b0, x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4,
+                                           x5 + dt * b5, u1, z_cmd, target, veh, pl, bv, bs, bh, ideal_act, ideal_cvd, guess)
     return (x0 + h6 * (d0 + 2.0 * (a0 + b0) + c0), x1 + h6 * (d1 + 2.0 * (a1 + b1) + c1),
             x2 + h6 * (d2 + 2.0 * (a2 + b2) + c2), x3 + h6 * (d3 + 2.0 * (a3 + b3) + c3),
-            x4 + h6 * (d4 + 2.0 * (a4 + b4) + c4), x5 + h6 * (d5 + 2.0 * (a5 + b5) + c5))
+            x4 + h6 * (d4 + 2.0 * (a4 + b4) + c4), x5 + h6 * (d5 + 2.0 * (a5 + b5) + c5), guess)
 
 
 @njit(cache=True, error_model="numpy")
@@ -256,10 +287,21 @@ def simulate_closed_loop(law, sa, sched, veh, pl, band, road, dt, n_settle, sos,
     rec : float64[m, 10]
         Every ``rec_every``-th sample (``REC_CHANNELS``); a (0, 10) array for none.
     """
+    # tables as contiguous rows and the filter states, made here: the loop itself allocates nothing
+    st = np.ascontiguousarray(sched.T)
+    w1 = np.zeros(sos.shape[0])  # Wk biquad states
+    w2 = np.zeros(sos.shape[0])
+    _closed_loop(law, sa, st, veh, pl, band[0], band[1], band[2], road, dt, n_settle, sos, out, rec, rec_every, w1, w2)
+
+
+# Without the runtime's reference counting: every table handed to an inlined helper costs an
+# incref/decref pair that numba cannot prune across the helpers' branches (numba issue #2350),
+# which was half of this loop's time. The loop allocates nothing, so it needs no runtime.
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _closed_loop(law, sa, st, veh, pl, bv, bs, bh, road, dt, n_settle, sos, out, rec, rec_every, w1, w2):
+    """The loop of :func:`simulate_closed_loop` on prepared tables (``st``: the schedule's
+    columns as rows; ``bv, bs, bh``: the band's rows) and Wk states ``w1, w2``."""
     n = road.shape[0]
-    ns = sos.shape[0]
-    w1 = np.zeros(ns)  # Wk biquad states
-    w2 = np.zeros(ns)
     ideal_act = not np.isfinite(pl[P_ACT_W])
     ideal_cvd = pl[P_CVD_TAU] <= 0.0
     unlimited = pl[P_UNLIMITED] > 0.0
@@ -278,11 +320,12 @@ def simulate_closed_loop(law, sa, sched, veh, pl, band, road, dt, n_settle, sos,
     fdyn_min = zcw_min = np.inf
     zcw_max = -np.inf
     status = 0.0
+    # band and schedule intervals of the previous look-up: true velocity, estimated velocity, q's
+    g_true = g_est = g_qf = g_qs = -1
     for k in range(n):
         u0, um, u1 = road[k, 0], road[k, 1], road[k, 2]
         # --- measure (held commands of the previous sample) ---
-        d0, d1, d2, d3, d4, d5, fd = _plant(x0, x1, x2, x3, x4, x5, u0, z_cmd, target, veh, pl, band,
-                                            ideal_act, ideal_cvd)
+        d0, d1, d2, d3, fd, s_t, h_t, g_true = _bodies(x0, x1, x2, x3, x4, x5, u0, veh, pl, bv, bs, bh, g_true)
         acc_c, acc_w = d1, d3
         # --- estimate, schedule, allocate ---
         zl, vcw_hat, v1, ms_f, ms_z = _estimate(x0, acc_c, acc_w, zl, z_last, vcw_hat, v1, ms_f, ms_z,
@@ -291,10 +334,10 @@ def simulate_closed_loop(law, sa, sched, veh, pl, band, road, dt, n_settle, sos,
         qf, qs = _criticality(ms_f, ms_z, veh, pl)
         p0 = p1 = p2 = 0.0
         if LAW_PASSIVE < law < LAW_FIRST_DAMPER:
-            p0, p1, p2 = _schedule(qf, qs, sched)
+            p0, p1, p2, g_qf, g_qs = _schedule(qf, qs, st, g_qf, g_qs)
         z_prev = z_cmd
         z_cmd, f_des = _allocate(law, p0, p1, p2, x0, zl, vcw_hat, v1, sa, veh, pl)
-        target = _valve_target(f_des, vcw_hat, band, unlimited)
+        target, g_est = _valve_target(f_des, vcw_hat, bv, bs, bh, unlimited, g_est)
         if ideal_act:
             x4 = z_cmd
         if ideal_cvd:
@@ -317,7 +360,8 @@ def simulate_closed_loop(law, sa, sched, veh, pl, band, road, dt, n_settle, sos,
             zcw_max = max(zcw_max, x0)
             if p_act > 0.0:
                 p_sum += p_act
-            s_t, h_t = _band(v_true, band)
+            if unlimited:  # else the measurement's band, at the same velocity
+                s_t, h_t, g_true = _band(v_true, bv, bs, bh, g_true)
             if min(s_t, h_t) <= f_des <= max(s_t, h_t):
                 inside += 1
             qf_sum += qf
@@ -335,8 +379,10 @@ def simulate_closed_loop(law, sa, sched, veh, pl, band, road, dt, n_settle, sos,
             rec[r, 8] = p2
             rec[r, 9] = x4
         # --- plant step with the new commands held ---
-        x0, x1, x2, x3, x4, x5 = _plant_step(x0, x1, x2, x3, x4, x5, u0, um, u1, z_cmd, target, veh, pl, band,
-                                             ideal_act, ideal_cvd, dt)
+        if ideal_act or ideal_cvd:  # the state moved to the new commands: body rows again
+            d0, d1, d2, d3, _, _, _, g_true = _bodies(x0, x1, x2, x3, x4, x5, u0, veh, pl, bv, bs, bh, g_true)
+        x0, x1, x2, x3, x4, x5, g_true = _plant_step(x0, x1, x2, x3, x4, x5, d0, d1, d2, d3, um, u1, z_cmd, target,
+                                                     veh, pl, bv, bs, bh, ideal_act, ideal_cvd, dt, g_true)
         if not unlimited:
             x5 = min(max(x5, 0.0), 1.0)
         if not (abs(x0) + abs(x2) < DIVERGED_BOUND and abs(x1) + abs(x3) < DIVERGED_BOUND):
