@@ -111,17 +111,20 @@ def main() -> None:
         ivp_s = f"{ivp:,.0f}" if np.isfinite(ivp) else "-"
         ls_s = f"{ls:,.0f}" if np.isfinite(ls) else "-"
         lines.append(f"| {kind} | {one:.1f} | {many:.1f} | {ivp_s} | {ls_s} | {sp_ivp} | {sp_ls} |")
-    # closed loop (issue 6): hybrid plant + estimators + online adaptation, one point at a time
+    # closed loop: compare's own controllers (Table 1 config), the reference models on their online
+    # adaptation maps, one run at a time through run_controller (Python overhead included)
     from suspsweep import load_config
-    from suspsweep.compare import run_controller
+    from suspsweep.compare import _controllers, maps_from_sweep, run_controller
     from suspsweep.simulate import build_road
 
     root = Path(__file__).resolve().parents[1]
     cl_cfg = load_config(root / "configs" / "table1_country_road.yaml", ["simulation.duration=20", "simulation.t_settle=1"])
     cl_road = build_road(cl_cfg)
+    ctrls = _controllers(cl_cfg)
+    maps = maps_from_sweep(cl_cfg, [k for k, _ in ctrls])
     cl_rows = []
-    for kind, params in (("passive", {}), ("type2", POINTS["type2"]), ("sa_force", {"Ba_ratio": 1.0})):
-        run = lambda kind=kind, params=params: run_controller(cl_cfg, kind, cl_road, params=params)
+    for kind, params in ctrls:
+        run = lambda kind=kind, params=params: run_controller(cl_cfg, kind, cl_road, maps=maps.get(kind), params=params)
         run()
         cl_rows.append((kind, median_time(run, args.repeat) / cl_road.n_steps * 1e9))
         print(f"closed loop {kind:10s} {cl_rows[-1][1]:7.1f} ns/step")
@@ -130,10 +133,11 @@ def main() -> None:
               f"({'met' if t2[2] <= 30 else 'not met'}); >= 1000x faster than solve_ivp at equal step: "
               f"**{t2[3] / t2[2]:,.0f}x** ({'met' if t2[3] / t2[2] >= 1000 else 'not met'}).",
               "Every law runs in the vectorised lane kernel (AVX2 over points, switching laws as selects); the 1-point column is the scalar kernel.", "",
-              "Closed-loop hybrid suspension (`suspsweep compare`; actuator, CVD band, estimators, online adaptation; "
-              "fixed parameters here), one point, incl. Python call overhead:", "",
-              "| controller | ns/step |", "|---|---:|"]
-    lines += [f"| {k} | {ns:.1f} |" for k, ns in cl_rows] + [""]
+              "Closed-loop hybrid suspension: `suspsweep compare`'s controllers on the Table 1 config (actuator, CVD band, "
+              "estimators; the reference models on their online adaptation maps), one run at a time, Python call "
+              "overhead included. Target <= 80 ns per step (the issue measured 370-420):", "",
+              "| controller | ns/step | <= 80 |", "|---|---:|---|"]
+    lines += [f"| {k} | {ns:.1f} | {'met' if ns <= 80 else 'not met'} |" for k, ns in cl_rows] + [""]
     write_markdown(args.out, lines)
 
 
