@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -63,27 +64,32 @@ def ceiling(repeat: int, n: int = 600_000_000) -> tuple[float, float, float]:
     return a, p, 2 * a / p
 
 
-def run_process(args: list[str]) -> tuple[float, float]:
-    """Wall time [s] and peak RSS [MiB] of one ``suspsweep`` process."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen([SUSPSWEEP, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    err = proc.stderr.read().decode()
-    proc.stderr.close()
-    if status != 0:
-        raise RuntimeError(f"suspsweep {' '.join(args)} failed: {err[-500:]}")
-    return wall, usage.ru_maxrss / 1024.0
+def run_process(args: list[str]) -> tuple[float, float, float]:
+    """Wall time [s], peak RSS [MiB] and the simulate phase [s] of one ``suspsweep run`` process
+    (the phase from the run's own summary line: chunks out and back, no start-up)."""
+    with tempfile.TemporaryFile() as out:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen([SUSPSWEEP, *args], stdout=out, stderr=subprocess.PIPE)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        err = proc.stderr.read().decode()
+        proc.stderr.close()
+        if status != 0:
+            raise RuntimeError(f"suspsweep {' '.join(args)} failed: {err[-500:]}")
+        out.seek(0)
+        phase = re.search(r"simulate ([0-9.]+)", out.read().decode())
+    return wall, usage.ru_maxrss / 1024.0, float(phase.group(1)) if phase else float("nan")
 
 
-def sweep(config: str, sets: list[str], jobs: int, repeat: int, tmp: str) -> tuple[float, float]:
-    """Median wall [s] and median peak RSS [MiB] of ``suspsweep run`` over ``repeat`` processes."""
+def sweep(config: str, sets: list[str], jobs: int, repeat: int, tmp: str) -> tuple[float, float, float]:
+    """Medians of wall [s], peak RSS [MiB] and simulate phase [s] of ``suspsweep run`` over
+    ``repeat`` processes."""
     out = str(Path(tmp) / "bench.parquet")
     args = ["run", config, "--out", out, "--force", "--jobs", str(jobs), "--quiet"]
     for s in sets:
         args += ["--set", s]
     runs = [run_process(args) for _ in range(repeat)]
-    return statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
+    return tuple(statistics.median(r[i] for r in runs) for i in range(3))
 
 
 def type2_grid(n_points: int) -> str:
@@ -171,6 +177,12 @@ def main() -> None:
         f"| `suspsweep run --jobs 1` | {f1[0]:.2f} | {f1[0] / kern:.2f} | 1.00x | |",
         f"| `suspsweep run --jobs 2` | {f2[0]:.2f} | {f2[0] / kern:.2f} | {f1[0] / f2[0]:.2f}x | "
         f"{f1[0] / f2[0] / ceil:.2f} |",
+        f"| its simulate phase alone (the run's summary line), 1 job | {f1[2]:.2f} | {f1[2] / kern:.2f} | 1.00x | |",
+        f"| its simulate phase alone, 2 jobs | {f2[2]:.2f} | {f2[2] / kern:.2f} | {f1[2] / f2[2]:.2f}x | "
+        f"{f1[2] / f2[2] / ceil:.2f} |",
+        "",
+        f"The rest of each run is serial: start-up (imports, config) and `prepare` (points, road, Wk filter "
+        f"design, the workers starting): {f1[0] - f1[2]:.2f} s with 1 job, {f2[0] - f2[2]:.2f} s with 2 jobs.",
         "",
         "Targets: end to end with 2 jobs <= 1.3 x kernel-only: "
         f"**{f2[0] / kern:.2f}** ({'met' if f2[0] / kern <= 1.3 else 'not met'}); 1 -> 2 jobs >= 0.9 x ceiling: "
@@ -178,12 +190,13 @@ def main() -> None:
         "",
         "### Type 2 grids over the Fig. 4 ranges (RK4: 10 s road of 1 ms steps)",
         "",
-        "| method | points | 1 job (s) | points/s | peak RSS (MiB) | 2 jobs (s) | points/s | peak RSS (MiB) | speed-up | vs ceiling |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| method | points | 1 job (s) | points/s | peak RSS (MiB) | 2 jobs (s) | points/s | peak RSS (MiB) | speed-up | vs ceiling | simulate phase speed-up | vs ceiling |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for method, n, one, two in rows:
         lines.append(f"| {method} | {n:,} | {one[0]:.2f} | {n / one[0]:,.0f} | {one[1]:.0f} | {two[0]:.2f} | "
-                     f"{n / two[0]:,.0f} | {two[1]:.0f} | {one[0] / two[0]:.2f}x | {one[0] / two[0] / ceil:.2f} |")
+                     f"{n / two[0]:,.0f} | {two[1]:.0f} | {one[0] / two[0]:.2f}x | {one[0] / two[0] / ceil:.2f} | "
+                     + (f"{one[2] / two[2]:.2f}x | {one[2] / two[2] / ceil:.2f} |" if two[2] > 0 else "- | - |"))
     big_exact = [x for x in rows if x[0] == "exact" and x[1] == 10**6]
     big_rk4 = [x for x in rows if x[0] == "rk4" and x[1] == 10**5]
     lines += [""]

@@ -263,7 +263,8 @@ def run(
         _fail(str(exc), code=1)
     counts = res.frame["status"].value_counts().to_dict()
     typer.echo(f"{size['total']} points ({', '.join(f'{k}: {v}' for k, v in size.items() if k != 'total')}) "
-               f"in {res.seconds:.1f} s; computed {res.computed}, reused {res.reused}; "
+               f"in {res.seconds:.1f} s (" + ", ".join(f"{k} {v:.2f}" for k, v in res.phases.items())
+               + f" s); computed {res.computed}, reused {res.reused}; "
                + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     typer.echo(f"results: {res.path}")
 

@@ -18,7 +18,7 @@ import shutil
 import tempfile
 import time
 import uuid
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from collections.abc import Callable
 
@@ -241,6 +241,9 @@ class SweepResult:
     computed: int
     reused: int
     seconds: float
+    #: where ``seconds`` went [s]: ``prepare`` (points, road, checks, workers starting), ``simulate``
+    #: (chunks out and back), ``write`` (assembly, sort, the results file)
+    phases: dict = field(default_factory=dict)
 
 
 #: rough cost of one point [s] (RK4: per step), for sizing chunks and deciding whether workers pay;
@@ -545,6 +548,7 @@ def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, pro
         if progress:
             progress(state["done"], total)
 
+    simulating = 0.0
     for u in units:  # one context (vehicle, road) per scenario; chunks never mix scenarios
         c = u.config
         key = u.scenario.index if u.scenario is not None else -1
@@ -553,7 +557,10 @@ def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, pro
             continue
         ctx = make_context(c.simulation.method, c.vehicle_obj, c.simulation.t_settle,
                            white_velocity_q(c) if c.simulation.method == "exact" else None, roads[key])
+        t_run = time.perf_counter()
         executor.run(ctx, _chunks(sub, executor.chunk_size), on_chunk)
+        simulating += time.perf_counter() - t_run
+    t_write = time.perf_counter()
     frame = (pd.concat(results, ignore_index=True) if results else points.iloc[0:0].drop(columns=[STABLE]))
     frame = frame.drop_duplicates("point_id").sort_values("point_id", kind="stable").reset_index(drop=True)
     if len(frame) != total:  # pragma: no cover - would be a bug
@@ -570,4 +577,6 @@ def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, pro
                                   else {"q": white_velocity_q(u.config)}} for u in units]
         write_parquet_atomic(frame, path, meta, units_of(frame.columns))
         shutil.rmtree(pdir, ignore_errors=True)
-    return SweepResult(frame, path, len(todo), reused, time.perf_counter() - t0)
+    t_end = time.perf_counter()
+    phases = {"prepare": t_write - t0 - simulating, "simulate": simulating, "write": t_end - t_write}
+    return SweepResult(frame, path, len(todo), reused, t_end - t0, phases)
