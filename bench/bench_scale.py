@@ -127,6 +127,15 @@ KERNEL_ONLY = textwrap.dedent("""
 """)
 
 
+def workers_pay(config: str, sets: list[str], n_points: int) -> bool:
+    """Whether ``--jobs 2`` starts workers for this sweep; below ``MIN_PARALLEL_WORK`` seconds of
+    estimated work both job counts run in one process, the same path."""
+    from suspsweep import load_config
+    from suspsweep.sweep import MIN_PARALLEL_WORK, sweep_work
+
+    return sweep_work(load_config(config, sets), n_points) >= MIN_PARALLEL_WORK
+
+
 def kernel_only(config: str, repeat: int) -> float:
     """Median time [s] of the lane kernel alone over every point of ``config`` (one process)."""
     code = KERNEL_ONLY.format(src=str(ROOT / "src"), cfg=config)
@@ -160,7 +169,7 @@ def main() -> None:
                 sets = extra + [type2_grid(n)]
                 one = sweep(fig4, sets, 1, r, tmp)
                 two = sweep(fig4, sets, 2, r, tmp)
-                rows.append((method, n, one, two))
+                rows.append((method, n, one, two, workers_pay(fig4, sets, n)))
                 print(f"{method} {n}: 1 job {one[0]:.2f} s {one[1]:.0f} MiB, 2 jobs {two[0]:.2f} s {two[1]:.0f} MiB")
     lines = [
         "## Scale (whole `suspsweep run` processes, warm numba cache)",
@@ -190,13 +199,17 @@ def main() -> None:
         "",
         "### Type 2 grids over the Fig. 4 ranges (RK4: 10 s road of 1 ms steps)",
         "",
-        "| method | points | 1 job (s) | points/s | peak RSS (MiB) | 2 jobs (s) | points/s | peak RSS (MiB) | speed-up | vs ceiling | simulate phase speed-up | vs ceiling |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "`2 jobs as`: a sweep of less than 3 s of estimated work runs in one process whatever `--jobs` (starting "
+        "workers costs more than they save), so there both columns time the same path and differ by noise.",
+        "",
+        "| method | points | 1 job (s) | points/s | peak RSS (MiB) | 2 jobs as | 2 jobs (s) | points/s | peak RSS (MiB) | speed-up | vs ceiling | simulate phase speed-up | vs ceiling |",
+        "|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for method, n, one, two in rows:
-        lines.append(f"| {method} | {n:,} | {one[0]:.2f} | {n / one[0]:,.0f} | {one[1]:.0f} | {two[0]:.2f} | "
-                     f"{n / two[0]:,.0f} | {two[1]:.0f} | {one[0] / two[0]:.2f}x | {one[0] / two[0] / ceil:.2f} | "
-                     + (f"{one[2] / two[2]:.2f}x | {one[2] / two[2] / ceil:.2f} |" if two[2] > 0 else "- | - |"))
+    for method, n, one, two, pays in rows:
+        phase = (f"{one[2] / two[2]:.2f}x | {one[2] / two[2] / ceil:.2f} |" if pays and two[2] > 0 else "- | - |")
+        lines.append(f"| {method} | {n:,} | {one[0]:.2f} | {n / one[0]:,.0f} | {one[1]:.0f} | "
+                     f"{'2 workers' if pays else '1 process'} | {two[0]:.2f} | {n / two[0]:,.0f} | {two[1]:.0f} | "
+                     f"{one[0] / two[0]:.2f}x | {one[0] / two[0] / ceil:.2f} | " + phase)
     big_exact = [x for x in rows if x[0] == "exact" and x[1] == 10**6]
     big_rk4 = [x for x in rows if x[0] == "rk4" and x[1] == 10**5]
     lines += [""]
