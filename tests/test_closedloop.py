@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings, strategies as st
 from typer.testing import CliRunner
 
 from suspsweep import closedloop as cl
@@ -162,3 +163,13 @@ def test_interp1_equals_numpy_interp():
     fp = rng.normal(size=9)
     for x in np.r_[rng.uniform(-1.5, 1.5, 200), xp]:
         assert cl.interp1(x, xp, fp) == pytest.approx(np.interp(x, xp, fp), abs=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(x=st.floats(-1.5, 1.5), guess=st.integers(-3, 12), pick=st.integers(0, 8))
+def test_locate_near_equals_locate_from_any_guess(x, guess, pick):
+    """The warm-started table search finds the interval and weight of a full search, bit for bit,
+    from any previous interval (valid, stale or out of range), at the knots and between them."""
+    xp = np.array([-1.0, -0.5, -0.2, -0.05, 0.0, 0.05, 0.2, 0.5, 1.0])  # the default band's velocities
+    for v in (x, xp[pick]):
+        assert cl.locate_near(v, xp, guess) == cl.locate(v, xp)

@@ -1,6 +1,7 @@
 """Sweep engine: grid expansion, determinism across jobs and chunking, exact vs RK4, parts,
 kill-and-resume of a real process, overwrite protection, the dask backend."""
 import json
+import re
 import signal
 import subprocess
 import sys
@@ -143,6 +144,22 @@ def test_cli_run_refuses_to_overwrite_then_force_replaces(tmp_path, base_raw):
     res = runner.invoke(app, ["run", str(p), "--out", str(out), "--force", "--set", "simulation.duration=4"])
     assert res.exit_code == 0, res.output
     assert out.read_bytes() != before
+
+
+def test_run_reports_where_its_time_went(tmp_path, small_cfg, base_raw):
+    """The phases of a run add up to its time, and the CLI's summary line prints them."""
+    from suspsweep.sweep import run_sweep_detailed
+
+    res = run_sweep_detailed(small_cfg(), out=tmp_path / "r.parquet")
+    assert list(res.phases) == ["prepare", "simulate", "write"]
+    assert all(v >= 0.0 for v in res.phases.values())
+    assert sum(res.phases.values()) == pytest.approx(res.seconds, abs=1e-9)
+    assert res.phases["simulate"] > 0.0  # 15 points over 6 s of road were simulated
+    base_raw["simulation"] = {"dt": 0.001, "duration": 3, "t_settle": 1}
+    cli = runner.invoke(app, ["run", str(write_cfg(tmp_path, base_raw)), "--out", str(tmp_path / "c.parquet")])
+    assert cli.exit_code == 0, cli.output
+    line = next(x for x in cli.output.splitlines() if " points (" in x and " in " in x)
+    assert re.search(r"in [0-9.]+ s \(prepare [0-9.]+, simulate [0-9.]+, write [0-9.]+ s\)", line), line
 
 
 def test_cli_run_uses_config_output_relative_to_the_config(tmp_path, base_raw):
