@@ -128,12 +128,12 @@ KERNEL_ONLY = textwrap.dedent("""
 
 
 def workers_pay(config: str, sets: list[str], n_points: int) -> bool:
-    """Whether ``--jobs 2`` starts workers for this sweep; below ``MIN_PARALLEL_WORK`` seconds of
-    estimated work both job counts run in one process, the same path."""
+    """Whether ``--jobs 2`` starts workers for this sweep (the sweep's own rule); where it does not,
+    both job counts run in one process, the same path."""
     from suspsweep import load_config
-    from suspsweep.sweep import MIN_PARALLEL_WORK, sweep_work
+    from suspsweep.sweep import runs_in_process
 
-    return sweep_work(load_config(config, sets), n_points) >= MIN_PARALLEL_WORK
+    return not runs_in_process(load_config(config, sets), 2, n_points)
 
 
 def kernel_only(config: str, repeat: int) -> float:

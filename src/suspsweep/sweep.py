@@ -18,7 +18,7 @@ import shutil
 import tempfile
 import time
 import uuid
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from collections.abc import Callable
 
@@ -243,7 +243,7 @@ class SweepResult:
     seconds: float
     #: where ``seconds`` went [s]: ``prepare`` (points, road, checks, workers starting), ``simulate``
     #: (chunks out and back), ``write`` (assembly, sort, the results file)
-    phases: dict = field(default_factory=dict)
+    phases: dict
 
 
 #: rough cost of one point [s] (RK4: per step), for sizing chunks and deciding whether workers pay;
@@ -275,6 +275,15 @@ def chunk_size_for(cfg: SweepConfig, n_points: int, n_workers: int) -> int:
     return max(64, min(by_time, by_balance))
 
 
+def runs_in_process(cfg: SweepConfig, n_workers: int, n_points: int) -> bool:
+    """Whether a loky sweep of ``n_points`` runs in this process although ``n_workers`` are asked
+    for: one worker, one chunk, or less than :data:`MIN_PARALLEL_WORK` seconds of estimated work
+    (unless the config fixes the chunk size)."""
+    n_chunks = -(-n_points // chunk_size_for(cfg, n_points, n_workers))
+    small = sweep_work(cfg, n_points) < MIN_PARALLEL_WORK and cfg.execution.chunk_size is None
+    return cfg.execution.backend == "loky" and (n_workers == 1 or n_chunks <= 1 or small)
+
+
 def _chunks(points: pd.DataFrame, size: int) -> list[dict[str, np.ndarray]]:
     cols = {c: points[c].to_numpy() for c in points.columns}
     return [{c: v[i:i + size] for c, v in cols.items()} for i in range(0, len(points), size)]
@@ -298,8 +307,7 @@ class _Executor:
         self.backend = cfg.execution.backend
         self.chunk_size = chunk_size_for(cfg, n_points, self.n_workers)
         n_chunks = -(-n_points // self.chunk_size)
-        small = sweep_work(cfg, n_points) < MIN_PARALLEL_WORK and cfg.execution.chunk_size is None
-        self.in_process = self.backend == "loky" and (self.n_workers == 1 or n_chunks <= 1 or small)
+        self.in_process = runs_in_process(cfg, self.n_workers, n_points)
         self.n_workers = min(self.n_workers, max(n_chunks, 1))
         self.client = self.cluster = self.pool = None
         self.tmp = None
