@@ -1,5 +1,6 @@
 """Scale benchmark: whole `suspsweep run` processes from 10^3 to 10^6 points, 1 and 2 jobs, beside
-the machine's own two-process ceiling, all measured in the same run.
+the machine's own two-process ceiling, all measured in the same run. Two jobs run on the configs'
+backend (threads) and, beside them, on loky worker processes (``execution.backend=loky``).
 
 Writes a Markdown section (``--out``). Every figure is the median of ``--repeat`` fresh processes
 (warm numba cache): wall time, points/s and the peak resident memory of the process (the parent,
@@ -28,6 +29,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 from _common import write_markdown  # noqa: E402
 
 SUSPSWEEP = str(Path(sys.executable).with_name("suspsweep"))
+LOKY = "execution.backend=loky"  # two jobs on worker processes, beside the default threads
 
 SPIN = textwrap.dedent("""
     import sys, time
@@ -127,9 +129,9 @@ KERNEL_ONLY = textwrap.dedent("""
 """)
 
 
-def workers_pay(config: str, sets: list[str], n_points: int) -> bool:
-    """Whether ``--jobs 2`` starts workers for this sweep (the sweep's own rule); where it does not,
-    both job counts run in one process, the same path."""
+def fans_out(config: str, sets: list[str], n_points: int) -> bool:
+    """Whether ``--jobs 2`` splits this sweep over two workers (the sweep's own rule); where it does
+    not, both job counts run on one thread, the same path."""
     from suspsweep import load_config
     from suspsweep.sweep import runs_in_process
 
@@ -159,7 +161,8 @@ def main() -> None:
         kern = kernel_only(fig4, r)
         f1 = sweep(fig4, [], 1, r, tmp)
         f2 = sweep(fig4, [], 2, r, tmp)
-        print(f"fig4: kernel {kern:.2f} s, 1 job {f1[0]:.2f} s, 2 jobs {f2[0]:.2f} s")
+        f2p = sweep(fig4, [LOKY], 2, r, tmp)
+        print(f"fig4: kernel {kern:.2f} s, 1 job {f1[0]:.2f} s, 2 jobs {f2[0]:.2f} s (loky {f2p[0]:.2f} s)")
         rows = []
         for method, sizes, extra in (
                 ("exact", [n for n in (10**3, 10**4, 10**5, 10**6) if n <= args.max_exact], ["simulation.method=exact"]),
@@ -169,8 +172,10 @@ def main() -> None:
                 sets = extra + [type2_grid(n)]
                 one = sweep(fig4, sets, 1, r, tmp)
                 two = sweep(fig4, sets, 2, r, tmp)
-                rows.append((method, n, one, two, workers_pay(fig4, sets, n)))
-                print(f"{method} {n}: 1 job {one[0]:.2f} s {one[1]:.0f} MiB, 2 jobs {two[0]:.2f} s {two[1]:.0f} MiB")
+                procs = sweep(fig4, sets + [LOKY], 2, r, tmp)
+                rows.append((method, n, one, two, fans_out(fig4, sets, n), procs))
+                print(f"{method} {n}: 1 job {one[0]:.2f} s {one[1]:.0f} MiB, 2 jobs {two[0]:.2f} s {two[1]:.0f} MiB, "
+                      f"loky {procs[0]:.2f} s")
     lines = [
         "## Scale (whole `suspsweep run` processes, warm numba cache)",
         "",
@@ -184,14 +189,22 @@ def main() -> None:
         "|---|---:|---:|---:|---:|",
         f"| lane kernel alone, same points (in one process, no imports) | {kern:.2f} | 1.00 | | |",
         f"| `suspsweep run --jobs 1` | {f1[0]:.2f} | {f1[0] / kern:.2f} | 1.00x | |",
-        f"| `suspsweep run --jobs 2` | {f2[0]:.2f} | {f2[0] / kern:.2f} | {f1[0] / f2[0]:.2f}x | "
+        f"| `suspsweep run --jobs 2` (threads) | {f2[0]:.2f} | {f2[0] / kern:.2f} | {f1[0] / f2[0]:.2f}x | "
         f"{f1[0] / f2[0] / ceil:.2f} |",
+        f"| same on loky processes (`--set {LOKY}`) | {f2p[0]:.2f} | {f2p[0] / kern:.2f} | {f1[0] / f2p[0]:.2f}x | "
+        f"{f1[0] / f2p[0] / ceil:.2f} |",
         f"| its simulate phase alone (the run's summary line), 1 job | {f1[2]:.2f} | {f1[2] / kern:.2f} | 1.00x | |",
-        f"| its simulate phase alone, 2 jobs | {f2[2]:.2f} | {f2[2] / kern:.2f} | {f1[2] / f2[2]:.2f}x | "
+        f"| its simulate phase alone, 2 jobs (threads) | {f2[2]:.2f} | {f2[2] / kern:.2f} | {f1[2] / f2[2]:.2f}x | "
         f"{f1[2] / f2[2] / ceil:.2f} |",
+        f"| its simulate phase alone, 2 loky processes | {f2p[2]:.2f} | {f2p[2] / kern:.2f} | "
+        f"{f1[2] / f2p[2]:.2f}x | {f1[2] / f2p[2] / ceil:.2f} |",
         "",
-        f"The rest of each run is serial: start-up (imports, config) and `prepare` (points, road, Wk filter "
-        f"design, the workers starting): {f1[0] - f1[2]:.2f} s with 1 job, {f2[0] - f2[2]:.2f} s with 2 jobs.",
+        f"The rest of each run is serial: start-up (interpreter, imports, config) and `prepare` (points, road, Wk "
+        f"filter design; on loky the workers starting): {f1[0] - f1[2]:.2f} s with 1 job, {f2[0] - f2[2]:.2f} s "
+        f"with 2 threads, {f2p[0] - f2p[2]:.2f} s with 2 loky processes. With serial time S and simulate time P "
+        f"(1 job), two jobs can at best give (S + P) / (S + P / ceiling) = "
+        f"**{f1[0] / ((f1[0] - f1[2]) + f1[2] / ceil):.2f}x** here, "
+        f"{f1[0] / ((f1[0] - f1[2]) + f1[2] / ceil) / ceil:.2f} of the ceiling.",
         "",
         "Targets: end to end with 2 jobs <= 1.3 x kernel-only: "
         f"**{f2[0] / kern:.2f}** ({'met' if f2[0] / kern <= 1.3 else 'not met'}); 1 -> 2 jobs >= 0.9 x ceiling: "
@@ -199,17 +212,20 @@ def main() -> None:
         "",
         "### Type 2 grids over the Fig. 4 ranges (RK4: 10 s road of 1 ms steps)",
         "",
-        "`2 jobs as`: a sweep of less than 3 s of estimated work runs in one process whatever `--jobs` (starting "
-        "workers costs more than they save), so there both columns time the same path and differ by noise.",
+        "`2 jobs as`: `2 threads` splits the sweep over two threads; a sweep of one chunk runs on one thread "
+        "whatever `--jobs` (`1 thread`: both columns time the same path and differ by noise). On loky, a sweep of "
+        "less than 3 s of estimated work stays in the parent (starting a worker process costs about a second). "
+        "Peak RSS is the parent's (a loky worker's own memory, one chunk and the mapped road, is not in it).",
         "",
-        "| method | points | 1 job (s) | points/s | peak RSS (MiB) | 2 jobs as | 2 jobs (s) | points/s | peak RSS (MiB) | speed-up | vs ceiling | simulate phase speed-up | vs ceiling |",
-        "|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| method | points | 1 job (s) | points/s | peak RSS (MiB) | 2 jobs as | 2 jobs (s) | points/s | peak RSS (MiB) | speed-up | vs ceiling | simulate phase speed-up | vs ceiling | 2 loky processes (s) | speed-up |",
+        "|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for method, n, one, two, pays in rows:
-        phase = (f"{one[2] / two[2]:.2f}x | {one[2] / two[2] / ceil:.2f} |" if pays and two[2] > 0 else "- | - |")
+    for method, n, one, two, split, procs in rows:
+        phase = (f"{one[2] / two[2]:.2f}x | {one[2] / two[2] / ceil:.2f} |" if split and two[2] > 0 else "- | - |")
         lines.append(f"| {method} | {n:,} | {one[0]:.2f} | {n / one[0]:,.0f} | {one[1]:.0f} | "
-                     f"{'2 workers' if pays else '1 process'} | {two[0]:.2f} | {n / two[0]:,.0f} | {two[1]:.0f} | "
-                     f"{one[0] / two[0]:.2f}x | {one[0] / two[0] / ceil:.2f} | " + phase)
+                     f"{'2 threads' if split else '1 thread'} | {two[0]:.2f} | {n / two[0]:,.0f} | {two[1]:.0f} | "
+                     f"{one[0] / two[0]:.2f}x | {one[0] / two[0] / ceil:.2f} | " + phase +
+                     f" {procs[0]:.2f} | {one[0] / procs[0]:.2f}x |")
     big_exact = [x for x in rows if x[0] == "exact" and x[1] == 10**6]
     big_rk4 = [x for x in rows if x[0] == "rk4" and x[1] == 10**5]
     lines += [""]
@@ -222,8 +238,8 @@ def main() -> None:
                      f"({'met' if t <= 30 else 'not met'}).")
     lines += [
         "",
-        "Memory: workers hold one chunk and the road (mapped from one file); finished chunks stream to "
-        "`<out>.parts/` as they arrive. The parent's peak is the assembled results table (about 0.3 kB "
+        "Memory: a thread holds one chunk's arrays (the road is shared); a loky worker holds one chunk and the "
+        "road (mapped from one file). Finished chunks stream to `<out>.parts/` as they arrive. The parent's peak is the assembled results table (about 0.3 kB "
         "per point: 27 numeric columns and two string columns) plus one copy while it is sorted and written, "
         "so it grows with the number of points and nothing else.",
         "",

@@ -17,5 +17,5 @@ scenarios:
   vehicle.mc: [400, 500, 600]
   road.speed_kmh: [50, 100, 180]
   road.iso_class: [B, C]
-execution: {jobs: 2, backend: loky}
+execution: {jobs: 2, backend: threads}
 output: ../results/load_cases.parquet

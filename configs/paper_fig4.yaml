@@ -16,5 +16,5 @@ models:
   - kind: type2
     grid: {fc_low: {start: 0.8, stop: 1.6, step: 0.1}, Dc_low: {start: 0.18, stop: 0.70, num: 14},
            Dc_high: {start: 0.0, stop: 0.7, step: 0.05}}
-execution: {jobs: 2, backend: loky}
+execution: {jobs: 2, backend: threads}
 output: ../results/paper_fig4.parquet

@@ -10,5 +10,5 @@ models:
     grid: {fc_low: [0.8, 1.2], Dc_low: [0.2, 0.7], Dc_high: [0.0]}
   - kind: type2
     grid: {fc_low: [0.8, 1.2], Dc_low: [0.2, 0.45, 0.7], Dc_high: [0.0, 0.4]}
-execution: {jobs: 2, backend: loky}
+execution: {jobs: 2, backend: threads}
 output: ../results/quick.parquet

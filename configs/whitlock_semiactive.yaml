@@ -12,5 +12,5 @@ models:
     grid: {Ba_ratio: {start: 0.0, stop: 4.0, step: 0.25}}
   - kind: skyhook_active
     grid: {Ba_ratio: {start: 0.0, stop: 4.0, step: 0.25}}
-execution: {jobs: 2, backend: loky}
+execution: {jobs: 2, backend: threads}
 output: ../results/whitlock_semiactive.parquet

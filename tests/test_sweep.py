@@ -264,9 +264,67 @@ def test_kill_and_resume_a_real_run(tmp_path, base_raw):
 def test_dask_backend_equals_loky(small_cfg):
     """execution.backend: dask on a small local cluster (2 worker processes) gives the loky numbers."""
     pytest.importorskip("dask.distributed")
-    loky = run_sweep(small_cfg(execution={"jobs": 2, "chunk_size": 4}))
+    loky = run_sweep(small_cfg(execution={"jobs": 2, "chunk_size": 4, "backend": "loky"}))
     dask = run_sweep(small_cfg(execution={"jobs": 2, "chunk_size": 4, "backend": "dask"}))
     pd.testing.assert_frame_equal(loky, dask, check_exact=True)
+
+
+@pytest.mark.parametrize("method", ["rk4", "exact"])
+def test_thread_and_process_backends_give_the_same_bits(small_cfg, method):
+    """Two jobs on threads (the default) and on loky processes give one job's frame, value for value."""
+    over = {} if method == "rk4" else {"models": SMALL_MODELS[:2],
+                                       "simulation": {"method": "exact", "dt": 0.001, "duration": 6}}
+    one = run_sweep(small_cfg(**over))
+    for backend in ("threads", "loky"):
+        other = run_sweep(small_cfg(**over, execution={"jobs": 2, "chunk_size": 2, "backend": backend}))
+        pd.testing.assert_frame_equal(one, other, check_exact=True)
+
+
+def test_the_kernel_releases_the_gil_so_threads_run_chunks_together(small_cfg):
+    """While a lane kernel runs on another thread, this thread keeps running Python: the kernel does
+    not hold the GIL (``nogil``), which lets the threads backend compute two chunks at once. Held,
+    this thread would stall for the whole kernel call (its longest pause = the call's length)."""
+    import threading
+
+    from suspsweep.points import model_blocks, preflight, resolved_of
+    from suspsweep.simulate import simulate_columns
+
+    cfg = small_cfg(simulation={"dt": 0.001, "duration": 1500, "t_settle": 1})
+    pre = preflight(cfg)
+    kind, idx = next(iter(model_blocks(pre.columns["model"])))
+    p = resolved_of(pre.columns, kind, idx)
+
+    def kernel():
+        simulate_columns(cfg.vehicle_obj, pre.road, 1.0, kind, p, len(idx), pre.stable[idx])
+
+    kernel()  # loaded (or compiled) before the measured run
+    t = threading.Thread(target=kernel)
+    t0 = last = time.perf_counter()
+    longest = 0.0
+    t.start()
+    while t.is_alive():
+        now = time.perf_counter()
+        longest, last = max(longest, now - last), now
+    call = time.perf_counter() - t0
+    assert call > 0.05 and longest < 0.5 * call, f"this thread stalled {longest:.3f} s of a {call:.3f} s kernel call"
+
+
+def test_a_failing_chunk_on_a_thread_stops_the_sweep_with_its_error(tmp_path, small_cfg, monkeypatch):
+    """An error raised in a chunk on a worker thread reaches the caller; no results file appears."""
+    from suspsweep import sweep
+
+    real = sweep.run_chunk
+
+    def third_fails(ctx, chunk):
+        if chunk["point_id"][0] == 4:
+            raise RuntimeError("chunk 4 failed")
+        return real(ctx, chunk)
+
+    monkeypatch.setattr(sweep, "run_chunk", third_fails)
+    out = tmp_path / "r.parquet"
+    with pytest.raises(RuntimeError, match="chunk 4 failed"):
+        run_sweep(small_cfg(execution={"jobs": 2, "chunk_size": 2}), out=out)
+    assert not out.exists()
 
 
 def test_chunk_size_follows_the_sweep_size_and_road_length(small_cfg):
@@ -293,6 +351,11 @@ def test_a_small_sweep_runs_in_this_process_and_a_large_one_on_workers(small_cfg
     big = small_cfg(simulation={"dt": 0.001, "duration": 105, "t_settle": 5}, execution={"jobs": 2})
     assert not _Executor(big, None, 3906).in_process
     assert _Executor(big, 1, 3906).in_process
+    # 0.2 s of work in 4 chunks: two threads pay, two loky processes (a second to start) do not
+    assert not _Executor(big, None, 200).in_process
+    loky = small_cfg(simulation={"dt": 0.001, "duration": 105, "t_settle": 5}, execution={"jobs": 2, "backend": "loky"})
+    assert _Executor(loky, None, 200).in_process and not _Executor(loky, None, 3906).in_process
+    assert _Executor(big, None, 50).in_process                                     # 0.05 s of work
 
 
 def test_workers_get_the_road_once_as_a_file_with_the_same_numbers(tmp_path, small_cfg):

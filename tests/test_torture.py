@@ -140,7 +140,9 @@ def _alive(pid: int) -> bool:
 def test_workers_exit_soon_after_their_parent_dies(tmp_path, sig):
     """2 loky workers (and loky's resource tracker) must be gone within 10 s of the parent's death,
     so that `suspsweep run ... | tee log` ends."""
-    cfg = write(tmp_path, sweep_raw(n=60, duration=600, jobs=2))
+    raw = sweep_raw(n=60, duration=600, jobs=2)
+    raw["execution"]["backend"] = "loky"
+    cfg = write(tmp_path, raw)
     out = tmp_path / "r.parquet"
     proc = start(cfg, out)
     wait_for_chunks(proc, out, 2)

@@ -219,7 +219,7 @@ def _resume_command(config: Path, out: Optional[Path], sets: list[str]) -> str:
 def run(
     config: Path = typer.Argument(..., help="YAML sweep config; - reads standard input."),
     out: Optional[Path] = typer.Option(None, "--out", help="Results Parquet (default: the config's output)."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Worker processes (default: execution.jobs or all cores)."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Parallel workers (default: execution.jobs or all cores)."),
     resume: bool = _flag("--resume", "Continue an interrupted run: compute only the missing points."),
     force: bool = _force(),
     set_: list[str] = typer.Option([], "--set", help="Override any config key: simulation.dt=0.0005."),
@@ -387,7 +387,7 @@ def refine(
     objective: list[str] = typer.Option([], "--objective", help="Further objectives, e.g. zcw_rms."),
     tol: float = typer.Option(1e-4, "--tol", help="Stop a model once its front's hypervolume changes by less (relative)."),
     extend: bool = _flag("--extend", "Move grid bounds that a front end lies on outward, one grid step at a time."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Worker processes (default: execution.jobs or all cores)."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Parallel workers (default: execution.jobs or all cores)."),
     resume: bool = _flag("--resume", "Continue an interrupted refinement: reuse its finished levels."),
     force: bool = _force(),
     quiet: bool = _quiet(),
@@ -649,7 +649,7 @@ def report(
     config: Path = typer.Argument(..., help="YAML sweep config (e.g. configs/paper_fig4.yaml)."),
     out: Path = typer.Option(Path("docs/reproduction.md"), "--out", help="Markdown report to write."),
     figures: Optional[Path] = typer.Option(None, "--figures", help="Folder for the figures (default: <out dir>/figures)."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Worker processes for the sweep."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Parallel workers for the sweep (threads, or processes per execution.backend)."),
     results: Optional[Path] = typer.Option(None, "--results", help="Use these results (e.g. refined ones) instead of "
                                            "running the config's sweep."),
     no_sensitivity: bool = _flag("--no-sensitivity", "Skip the sensitivity study."),

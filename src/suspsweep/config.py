@@ -141,8 +141,9 @@ class ModelConfig(_Frozen):
 
 
 class ExecutionConfig(_Frozen):
-    jobs: int | None = Field(None, ge=1, description="worker processes (default: all cores)")
-    backend: Literal["loky", "dask"] = Field("loky", description="loky processes or a dask cluster")
+    jobs: int | None = Field(None, ge=1, description="parallel workers: threads, processes (default: all cores)")
+    backend: Literal["threads", "loky", "dask"] = Field(
+        "threads", description="threads of this process, loky processes or a dask cluster")
     chunk_size: int | None = Field(None, ge=1, description="points per task (default: about 0.25 s of work each, at least eight per worker)")
     scheduler: str | None = Field(None, description="address of a dask scheduler (tcp://host:port)")
     max_points: int = Field(10_000_000, ge=1, description="largest sweep accepted (refused before allocating)")

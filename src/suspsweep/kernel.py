@@ -121,7 +121,7 @@ def wk_filter_step(sos, w1, w2, x):
     return x
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
     """Integrate one point over ``road`` and write its metrics into ``metrics`` (length 13).
 
@@ -442,7 +442,7 @@ def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
         out[j, M_VCW_MS] = vcw_ms[j] / m
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def simulate_lanes(law, coefs, veh, road, dt, n_settle, sos, out):
     """:func:`_lanes` with the law as a constant at each call, so that LLVM compiles one loop per
     law without the other laws' code in it (a runtime law in the loop costs about 2x)."""
@@ -458,7 +458,7 @@ def simulate_lanes(law, coefs, veh, road, dt, n_settle, sos, out):
         _lanes(LAW_SA_RESISTANCE, coefs, veh, road, dt, n_settle, sos, out)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
     """:func:`simulate_lanes` for linear laws (they share one form)."""
     _lanes(LAW_STANDARD, coefs, veh, road, dt, n_settle, sos, out)

@@ -253,6 +253,9 @@ COST_EXACT_POINT = 40e-6
 #: below this much estimated work [s] a sweep runs in this process: starting workers (imports,
 #: numba cache) costs about a second, so two jobs cannot beat one on less
 MIN_PARALLEL_WORK = 3.0
+#: below this much estimated work [s] a threads sweep stays on one thread: each chunk's glue holds
+#: the GIL for about a millisecond, as much as 64 exact points take to compute
+MIN_THREAD_WORK = 0.1
 CHUNK_SECONDS = 0.25  # target work per chunk [s]: often enough to show progress, balance the workers and lose little on a kill
 
 
@@ -276,12 +279,18 @@ def chunk_size_for(cfg: SweepConfig, n_points: int, n_workers: int) -> int:
 
 
 def runs_in_process(cfg: SweepConfig, n_workers: int, n_points: int) -> bool:
-    """Whether a loky sweep of ``n_points`` runs in this process although ``n_workers`` are asked
-    for: one worker, one chunk, or less than :data:`MIN_PARALLEL_WORK` seconds of estimated work
-    (unless the config fixes the chunk size)."""
+    """Whether a local sweep of ``n_points`` runs on this process's own thread although
+    ``n_workers`` are asked for: one worker, one chunk, or, unless the config fixes the chunk size,
+    less estimated work than pays for the fan-out (:data:`MIN_THREAD_WORK` on threads,
+    :data:`MIN_PARALLEL_WORK` on loky, whose worker processes cost about a second to start)."""
+    backend = cfg.execution.backend
+    if backend == "dask":
+        return False
     n_chunks = -(-n_points // chunk_size_for(cfg, n_points, n_workers))
-    small = sweep_work(cfg, n_points) < MIN_PARALLEL_WORK and cfg.execution.chunk_size is None
-    return cfg.execution.backend == "loky" and (n_workers == 1 or n_chunks <= 1 or small)
+    if n_workers == 1 or n_chunks <= 1:
+        return True
+    least = MIN_THREAD_WORK if backend == "threads" else MIN_PARALLEL_WORK
+    return sweep_work(cfg, n_points) < least and cfg.execution.chunk_size is None
 
 
 def _chunks(points: pd.DataFrame, size: int) -> list[dict[str, np.ndarray]]:
@@ -290,9 +299,14 @@ def _chunks(points: pd.DataFrame, size: int) -> list[dict[str, np.ndarray]]:
 
 
 class _Executor:
-    """Where chunks run: in this process, on loky workers, or on a dask cluster.
+    """Where chunks run: on threads of this process, on loky worker processes, or on a dask cluster.
 
-    The loky workers are started and warmed up (imports, numba cache) when the executor is opened,
+    Threads (the default): the kernels release the GIL (``nogil``) and the exact path's batched
+    linear algebra runs in numpy's GIL-free loops, so two threads compute two chunks at once with
+    no worker to start, no imports or numba cache to load twice, and the road and context shared,
+    not copied. Only the per-chunk glue holds the GIL, a few milliseconds per chunk.
+
+    loky: the workers are started and warmed up (imports, numba cache) when the executor is opened,
     so that this start-up overlaps with the parent building the points and the road; the road's
     samples go to them once, as a file (:func:`suspsweep.worker.share_road`). (Computing chunks in
     the parent too, beside ``n - 1`` workers, was measured slower on two cores: the parent then
@@ -315,7 +329,7 @@ class _Executor:
     def __enter__(self):
         if self.backend == "dask":
             self._connect_dask()
-        elif not self.in_process:
+        elif self.backend == "loky" and not self.in_process:
             from joblib.externals.loky import get_reusable_executor
 
             from .worker import watch_parent
@@ -367,6 +381,9 @@ class _Executor:
             for c in chunks:
                 on_chunk(run_chunk(ctx, c))
             return
+        if self.backend == "threads":
+            self._run_threads(ctx, chunks, on_chunk)
+            return
         if self.backend == "dask":
             import joblib
 
@@ -389,6 +406,51 @@ class _Executor:
             for fut in done:
                 on_chunk(fut.result())
 
+    def _run_threads(self, ctx: ChunkContext, chunks: list[dict], on_chunk: Callable[[dict], None]) -> None:
+        """The chunks on ``n_workers`` daemon threads; ``on_chunk`` (the part files) runs here.
+
+        At most two chunks per thread are computed ahead of ``on_chunk``. The threads are daemons
+        and are not joined: an interrupted sweep returns at once, and a chunk still in a kernel is
+        simply never collected.
+        """
+        import queue
+        import threading
+
+        todo = iter(chunks)
+        take = threading.Lock()
+        slots = threading.Semaphore(2 * self.n_workers)
+        finished: queue.SimpleQueue = queue.SimpleQueue()
+        stop = threading.Event()
+
+        def work() -> None:
+            while True:
+                slots.acquire()
+                with take:
+                    chunk = None if stop.is_set() else next(todo, None)
+                if chunk is None:
+                    return
+                try:
+                    finished.put((run_chunk(ctx, chunk), None))
+                except BaseException as exc:  # handed to the caller's thread, which raises it
+                    finished.put((None, exc))
+                    return
+
+        threads = [threading.Thread(target=work, name=f"suspsweep-chunks-{i}", daemon=True)
+                   for i in range(self.n_workers)]
+        for t in threads:
+            t.start()
+        try:
+            for _ in chunks:
+                columns, exc = finished.get()
+                if exc is not None:
+                    raise exc
+                on_chunk(columns)
+                slots.release()
+        finally:
+            stop.set()
+            for _ in threads:  # wake any thread waiting for a slot, so that it sees ``stop``
+                slots.release()
+
 
 def run_sweep(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | None = None,
               resume: bool = False, force: bool = False, progress: Progress | None = None) -> pd.DataFrame:
@@ -402,7 +464,8 @@ def run_sweep(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | No
         Results Parquet to write (through ``<out>.parts/``, atomically). Without it the sweep runs
         in memory only.
     jobs : int, optional
-        Worker processes; default ``execution.jobs`` or all cores.
+        Parallel workers (threads, or processes on loky and dask); default ``execution.jobs`` or
+        all cores.
     resume : bool
         Reuse the finished chunks of an interrupted run into ``out``.
     force : bool
