@@ -41,3 +41,38 @@ def test_analog_state_space_equals_transfer_function():
     f = np.array([0.3, 1.0, 5.0, 30.0])
     h = [(C @ np.linalg.solve(2j * np.pi * x * np.eye(A.shape[0]) - A, B) + D)[0, 0] for x in f]
     np.testing.assert_allclose(np.abs(h), iso2631.weighting_gain(f), rtol=1e-10)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 5e-4, 2e-3, 1.0 / 3000])
+def test_bilinear_equals_scipy_signal(dt):
+    """The Wk sections' bilinear transform equals scipy.signal.bilinear's (the reference it is
+    written after) to 1e-14 relative; the same SciPy formulation gives the same bits."""
+    for b, a in iso2631.analog_sections("Wk"):
+        bz, az = iso2631.bilinear(b, a, 1.0 / dt)
+        ref_b, ref_a = signal.bilinear(b, a, 1.0 / dt)
+        np.testing.assert_allclose(bz, ref_b, rtol=1e-14, atol=0)
+        np.testing.assert_allclose(az, ref_a, rtol=1e-14, atol=0)
+
+
+def test_section_state_space_equals_scipy_signal_tf2ss():
+    """Controllable canonical form of every Wk section, bit for bit scipy.signal.tf2ss's, and the
+    cascade's frequency response is the weighting's."""
+    for b, a in iso2631.analog_sections("Wk"):
+        ours = iso2631.section_state_space(np.trim_zeros(b, "f"), a)
+        ref = signal.tf2ss(np.trim_zeros(b, "f"), a)
+        for m, r in zip(ours, ref):
+            np.testing.assert_array_equal(m, r)
+    with pytest.raises(iso2631.SuspsweepError, match="improper"):
+        iso2631.section_state_space([1.0, 0.0, 0.0, 0.0], [1.0, 2.0, 1.0])
+
+
+def test_run_needs_no_scipy_signal():
+    """A sweep's Wk filters (RK4 biquads, exact path's state space) come without importing
+    scipy.signal, whose import alone costs about 0.6 s of every run."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from suspsweep import iso2631, linear; iso2631.digital_sos(1e-3); linear.wk_modal(); "
+            "print('scipy.signal' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"

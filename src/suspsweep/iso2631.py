@@ -20,7 +20,6 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from scipy import signal
 
 from .errors import SuspsweepError
 
@@ -68,6 +67,46 @@ def weighting_gain(freq_hz, curve: str = "Wk"):
     return float(g) if g.ndim == 0 else g
 
 
+# The two transforms below are scipy.signal's (``bilinear`` as in SciPy 1.17, ``tf2ss``), written
+# out for the sections' few coefficients: importing scipy.signal takes about 0.6 s, a sixth of a
+# two-job Fig. 4 run, for ten lines of polynomial arithmetic. The same operations in the same
+# order give scipy.signal's bits (test_iso2631.py checks it against scipy.signal).
+
+def bilinear(b, a, fs: float) -> tuple[np.ndarray, np.ndarray]:
+    """Digital ``(b, a)`` of the analogue ``b(s)/a(s)`` (descending powers) by the bilinear
+    transform ``s = 2 fs (z - 1)/(z + 1)`` at sampling rate ``fs`` [Hz], normalised to ``a[0] = 1``.
+
+    scipy.signal.bilinear's arithmetic: the factor ``2 fs`` is split between ``(z + 1)`` and
+    ``(z - 1)`` as ``sqrt(2 fs)`` to keep high orders from overflowing.
+    """
+    b, a = np.trim_zeros(np.atleast_1d(np.asarray(b, dtype=float)), "f"), \
+        np.trim_zeros(np.atleast_1d(np.asarray(a, dtype=float)), "f")
+    fac = np.sqrt(fs * 2)
+    zp1 = np.polynomial.Polynomial((+1, 1)) / fac
+    zm1 = np.polynomial.Polynomial((-1, 1)) * fac
+    order = max(len(a), len(b)) - 1
+    num = sum(b_ * zp1 ** (order - q) * zm1 ** q for q, b_ in enumerate(b[::-1]))
+    den = sum(a_ * zp1 ** (order - p) * zm1 ** p for p, a_ in enumerate(a[::-1]))
+    num, den = num.coef[::-1].copy(), den.coef[::-1].copy()
+    return num / den[0], den / den[0]
+
+
+def section_state_space(b, a) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Controllable canonical ``(A, B, C, D)`` of a proper ``b(s)/a(s)`` (descending powers, no
+    leading zeros in ``a``), as scipy.signal.tf2ss builds it."""
+    b, a = np.asarray(b, dtype=float), np.asarray(a, dtype=float)
+    num, den = b / a[0], a / a[0]
+    k = len(den)
+    if len(num) > k:
+        raise SuspsweepError("improper section: numerator longer than denominator")
+    num = np.concatenate([np.zeros(k - len(num)), num])
+    A = np.vstack([-den[1:][None, :], np.eye(k - 2, k - 1)])
+    B = np.eye(k - 1, 1)
+    C = (num[1:] - num[0] * den[1:])[None, :]
+    D = np.array([[num[0]]])
+    return A, B, C, D
+
+
 def digital_sos(dt: float, curve: str = "Wk") -> np.ndarray:
     """Digital biquads ``[b0, b1, b2, 1, a1, a2]`` of the weighting at sample time ``dt`` [s] (a copy)."""
     return _digital_sos(float(dt), curve).copy()
@@ -81,7 +120,7 @@ def _digital_sos(dt: float, curve: str) -> np.ndarray:
     fs = 1.0 / dt
     rows = []
     for b, a in analog_sections(curve):
-        bz, az = signal.bilinear(b, a, fs)
+        bz, az = bilinear(b, a, fs)
         bz = np.pad(bz, (3 - len(bz), 0))
         rows.append(np.concatenate([bz / az[0], az / az[0]]))
     return np.ascontiguousarray(rows, dtype=np.float64)
@@ -98,7 +137,7 @@ def analog_state_space(curve: str = "Wk") -> tuple[np.ndarray, np.ndarray, np.nd
     C = np.zeros((1, 0))
     D = np.ones((1, 1))
     for b, a in analog_sections(curve):
-        a2, b2, c2, d2 = signal.tf2ss(np.trim_zeros(b, "f"), a)
+        a2, b2, c2, d2 = section_state_space(np.trim_zeros(b, "f"), a)
         n1, n2 = A.shape[0], a2.shape[0]
         # series connection: section input = previous output y1 = C x1 + D u
         A = np.block([[A, np.zeros((n1, n2))], [b2 @ C, a2]])

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import iso2631
 from .errors import SuspsweepError
 from .models import (GAIN_FIELDS, LINEAR_KINDS, REGISTRY, LinearGains, ModelError, damper_extreme_columns,
                      damper_extremes, linear_gain_columns, linear_gains)
@@ -185,8 +186,6 @@ def modal_frequency_damping(ev: complex) -> tuple[float, float]:
 def _augmented_with_weighting(ss: StateSpace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Quarter car + ISO 2631 Wk on ``zc''``: returns ``A, B`` and ``C`` with rows
     ``zc_acc, zc_iso, fdyn, zcw``."""
-    from . import iso2631  # scipy.signal: on first use only
-
     Aw, Bw, Cw, Dw = iso2631.analog_state_space("Wk")
     n, m = ss.A.shape[0], Aw.shape[0]
     c_acc = ss.C[0:1]
@@ -257,8 +256,6 @@ def wk_modal() -> tuple:
     Cw, Dw)`` with ``Aw = Vw diag(lw) Vw^-1`` (what :func:`stationary_rms_batch` needs of it)."""
     global _WK_MODAL
     if _WK_MODAL is None:
-        from . import iso2631
-
         Aw, Bw, Cw, Dw = iso2631.analog_state_space("Wk")
         lw, Vw = np.linalg.eig(Aw)
         _WK_MODAL = (lw, Vw, np.linalg.inv(Vw), Bw[:, 0], Cw[0], float(Dw[0, 0]))

@@ -20,7 +20,7 @@ from .models import (LAW_FIRST_DAMPER, LAW_STANDARD, LINEAR_KINDS, REGISTRY, Mod
                      kernel_coefficients, linear_gain_columns, linear_gains, resolve_params, vehicle_vector)
 from .vehicle import Vehicle
 
-if TYPE_CHECKING:  # pandas, numba and scipy.signal load on first use (CLI start-up)
+if TYPE_CHECKING:  # pandas and numba load on first use (CLI start-up)
     import pandas as pd
 
 METRICS = ("zc_acc_rms", "zc_iso_rms", "zc_acc_max", "fdyn_rms", "fdyn_min", "zcw_rms", "zcw_min",

@@ -30,8 +30,8 @@ STABLE = "_stable"
 class ChunkContext:
     """What every chunk of a sweep shares: method, vehicle, settling time [s], white-road intensity
     ``q`` [m^2/s] (exact), the road (RK4; its ``stages`` left empty when ``road_file`` holds them),
-    the Wk biquads for ``road.dt`` and the analogue Wk filter's eigenbasis (so that a worker does
-    not need scipy.signal)."""
+    the Wk biquads for ``road.dt`` and the analogue Wk filter's eigenbasis (designed once, in the
+    parent)."""
 
     method: str
     vehicle: Vehicle
