@@ -74,12 +74,52 @@ def baselines_ns(vehicle, kind, params, road, long_road, repeat):
     return (median_time(ivp, repeat) / n * 1e9, median_time(ls, repeat) / n_long * 1e9)
 
 
+def lanes_only(seconds: float, repeat: int) -> None:
+    """Print ``{law: ns per point-step}`` of the 64-point lane kernel as JSON (one subprocess of
+    :func:`vector_widths`), with whatever vector width this process's numba was given."""
+    import json
+
+    dt = 1e-3
+    road = roads.white_velocity(int(seconds / dt), dt, 50.0, roads.iso8608_gd("B"), seed=1)
+    v = Vehicle()
+    print(json.dumps({"wide": kernel.WIDE_VECTORS,
+                      **{kind: kernel_ns(v, kind, params, road, 64, repeat) for kind, params in POINTS.items()}}))
+
+
+def vector_widths(seconds: float, repeat: int, pairs: int = 3) -> dict[str, tuple[float, float]]:
+    """``law -> (ns with 256-bit vectors, ns with 512-bit)``: medians over ``pairs`` alternating
+    subprocesses, one with numba's default CPU features (LLVM's 256-bit preference) and one as
+    suspsweep sets them (:func:`suspsweep.kernel._prefer_512_bit_vectors`). Empty without AVX-512."""
+    import json
+    import os
+    import statistics
+    import subprocess
+
+    from numba.core.codegen import get_host_cpu_features
+
+    if not kernel.WIDE_VECTORS:
+        return {}
+    narrow_env = {**os.environ, "NUMBA_CPU_FEATURES": get_host_cpu_features()}
+    cmd = [sys.executable, __file__, "--lanes-only", "--seconds", str(seconds), "--repeat", str(repeat)]
+    runs = {False: [], True: []}
+    for _ in range(pairs):
+        for env in (narrow_env, dict(os.environ)):
+            res = json.loads(subprocess.run(cmd, env=env, capture_output=True, text=True, check=True).stdout)
+            runs[res.pop("wide")].append(res)
+    return {k: (statistics.median(r[k] for r in runs[False]), statistics.median(r[k] for r in runs[True]))
+            for k in POINTS}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="results/bench.md")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated road length for the kernel [s]")
+    ap.add_argument("--lanes-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.lanes_only:
+        lanes_only(args.seconds, args.repeat)
+        return
     v = Vehicle()
     dt = 1e-3
     road = roads.white_velocity(int(args.seconds / dt), dt, 50.0, roads.iso8608_gd("B"), seed=1)
@@ -132,12 +172,23 @@ def main() -> None:
     lines += ["", f"Target (issue 2): type2 with Wk <= 30 ns per step per point: **{t2[2]:.1f} ns** "
               f"({'met' if t2[2] <= 30 else 'not met'}); >= 1000x faster than solve_ivp at equal step: "
               f"**{t2[3] / t2[2]:,.0f}x** ({'met' if t2[3] / t2[2] >= 1000 else 'not met'}).",
-              "Every law runs in the vectorised lane kernel (AVX2 over points, switching laws as selects); the 1-point column is the scalar kernel.", "",
+              "Every law runs in the vectorised lane kernel (SIMD over points, switching laws as selects); the 1-point column is the scalar kernel.", "",
               "Closed-loop hybrid suspension: `suspsweep compare`'s controllers on the Table 1 config (actuator, CVD band, "
               "estimators; the reference models on their online adaptation maps), one run at a time, Python call "
               "overhead included. Target <= 80 ns per step (the issue measured 370-420):", "",
               "| controller | ns/step | <= 80 |", "|---|---:|---|"]
     lines += [f"| {k} | {ns:.1f} | {'met' if ns <= 80 else 'not met'} |" for k, ns in cl_rows] + [""]
+    widths = vector_widths(args.seconds, args.repeat)
+    if widths:
+        lines += ["Vector width of the lane kernel (64-point batch, ns per point-step): numba's default CPU "
+                  "features (LLVM keeps AVX-512 CPUs at 256-bit vectors, 4 points per instruction) against "
+                  "suspsweep's (512-bit, 8 points), medians of 3 alternating processes each, same bits "
+                  "(`test_lane_kernel_equals_scalar_kernel_bit_for_bit` runs with the latter). Targets: <= 10 ns "
+                  "for the switching laws, <= 5 ns for the linear ones.", "",
+                  "| law | 256-bit (ns) | 512-bit (ns) | speed-up |", "|---|---:|---:|---:|"]
+        lines += [f"| {k} | {a:.1f} | {b:.1f} | {a / b:.2f}x |" for k, (a, b) in widths.items()] + [""]
+        for k, (a, b) in widths.items():
+            print(f"lanes {k:15s} 256-bit {a:5.1f} ns   512-bit {b:5.1f} ns")
     write_markdown(args.out, lines)
 
 

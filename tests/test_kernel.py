@@ -127,7 +127,7 @@ def test_lane_kernel_equals_scalar_kernel_bit_for_bit(asymmetry):
     road = roads.white_velocity(5000, 1e-3, 50.0, 64e-6, seed=2)
     rng = np.random.default_rng(0)
     pts = [("type2", {"fc_low": rng.uniform(0.8, 1.6), "Dc_low": rng.uniform(0.18, 0.7),
-                      "Dc_high": rng.uniform(0, 0.7)}) for _ in range(13)]
+                      "Dc_high": rng.uniform(0, 0.7)}) for _ in range(43)]  # several vectors of 4 or 8 and a rest
     pts += [("standard", {"fc": 1.3, "Dc": 0.4}), ("passive", {})]
     coefs = np.array([models.kernel_coefficients(v, k, p)[1] for k, p in pts])
     veh = models.vehicle_vector(v)
@@ -204,7 +204,8 @@ def test_damper_laws_in_lanes_equal_the_scalar_kernel_bit_for_bit(kind, params):
     v = whitlock_vehicle()
     road = roads.redfield_karnopp(6000, 1e-3, 17.78, roads.iso8608_gd("C"), 3, None, 30.0)
     law, coef = models.kernel_coefficients(v, kind, params)
-    others = [models.kernel_coefficients(v, kind, {**params, "Ba_ratio": r})[1] for r in (0.0, 0.5, 2.5)]
+    # 38 points: whole vectors (4 or 8 points each) and a rest, as in a sweep's chunk
+    others = [models.kernel_coefficients(v, kind, {**params, "Ba_ratio": r})[1] for r in np.linspace(0.0, 3.0, 37)]
     coefs = np.array([coef] + others)
     veh = models.vehicle_vector(v)
     sos = iso2631.digital_sos(road.dt)
@@ -214,3 +215,47 @@ def test_damper_laws_in_lanes_equal_the_scalar_kernel_bit_for_bit(kind, params):
     kernel.simulate_point(law, coef, veh, road.stages, road.dt, 500, sos, scalar, np.zeros((0, len(kernel.REC_CHANNELS))))
     assert lanes[0, kernel.M_STATUS] == kernel.STATUS_OK
     np.testing.assert_array_equal(lanes[0], scalar)
+
+
+LANES_SCRIPT = """
+import sys
+import numpy as np
+from suspsweep import iso2631, kernel, models, roads
+from suspsweep.vehicle import Vehicle
+v = Vehicle(damper_asymmetry=2.0)
+road = roads.white_velocity(4000, 1e-3, 50.0, 64e-6, seed=4)
+rng = np.random.default_rng(1)
+rows = []
+for kind, params in [("type2", {"fc_low": 1.0, "Dc_low": 0.4, "Dc_high": 0.2}), ("sa_resistance", {"Ba_ratio": 1.0}),
+                     ("sa_force", {"Ba_ratio": 1.0}), ("sa_nominal", {"Ba_ratio": 1.0})]:
+    law, _ = models.kernel_coefficients(v, kind, params)
+    key = "Dc_low" if kind == "type2" else "Ba_ratio"
+    coefs = np.array([models.kernel_coefficients(v, kind, {**params, key: x})[1] for x in rng.uniform(0.2, 2.0, 45)])
+    out = np.zeros((45, kernel.N_METRICS))
+    kernel.simulate_lanes(law, coefs, models.vehicle_vector(v), road.stages, road.dt, 300, iso2631.digital_sos(road.dt), out)
+    rows.append(out)
+np.save(sys.argv[1], np.stack(rows))
+print(kernel.WIDE_VECTORS)
+"""
+
+
+@pytest.mark.skipif(not kernel.WIDE_VECTORS, reason="512-bit vectors only where the CPU has AVX-512")
+def test_lanes_give_the_same_bits_with_256_and_512_bit_vectors(tmp_path):
+    """The lane kernel compiled with numba's default CPU features (LLVM keeps AVX-512 CPUs at
+    256-bit vectors) and with suspsweep's (512-bit) computes the same metrics bit for bit, for a
+    linear law and the switching laws, in batches of whole vectors and a rest."""
+    import os
+    import subprocess
+    import sys
+
+    from numba.core.codegen import get_host_cpu_features
+
+    got = {}
+    for name, env in (("narrow", {**os.environ, "NUMBA_CPU_FEATURES": get_host_cpu_features()}), ("wide", dict(os.environ))):
+        out = tmp_path / f"{name}.npy"
+        res = subprocess.run([sys.executable, "-c", LANES_SCRIPT, str(out)], env=env, capture_output=True, text=True,
+                             check=True)
+        assert res.stdout.strip() == str(name == "wide")
+        got[name] = np.load(out)
+    assert (got["wide"][:, :, kernel.M_STATUS] == kernel.STATUS_OK).all()
+    np.testing.assert_array_equal(got["narrow"], got["wide"])

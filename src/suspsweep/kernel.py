@@ -25,6 +25,34 @@ for _opt in ("-runtime-memory-check-threshold=4096", "-memory-check-merge-thresh
              "-vectorize-memory-check-threshold=4096"):
     _llvm.set_option("suspsweep", _opt)
 
+
+
+def _prefer_512_bit_vectors() -> bool:
+    """Let LLVM give the lane kernel's loop 512-bit vectors (8 points per instruction, not 4) on a
+    CPU with AVX-512. The loop is bound by floating-point throughput, and LLVM's tuning for most
+    AVX-512 CPUs stops at 256 bits (older ones clock down on 512-bit code); ``make bench`` measures
+    the difference. The bits do not change: every lane does the same IEEE operations, nothing is
+    reordered or fused. numba's CPU features are process-wide and fixed when it first compiles or
+    loads code, so this applies only before that, and not when the user chose them
+    (``NUMBA_CPU_NAME``, ``NUMBA_CPU_FEATURES``). Returns whether it applied.
+    """
+    from numba.core import config as numba_config
+    from numba.core.codegen import get_host_cpu_features
+    from numba.core.registry import cpu_target
+
+    if numba_config.CPU_NAME is not None or numba_config.CPU_FEATURES is not None:
+        return False
+    if "_toplevel_target_context" in vars(cpu_target):  # numba's code generator exists already
+        return False
+    features = get_host_cpu_features()  # numba's own default (honours NUMBA_ENABLE_AVX)
+    if "+avx512f" not in features.split(","):
+        return False
+    numba_config.CPU_FEATURES = features + ",-prefer-256-bit"
+    return True
+
+
+WIDE_VECTORS = _prefer_512_bit_vectors()
+
 # the layout of the arrays the kernels write (importable without numba)
 from .kernel_layout import (DIVERGED_BOUND, M_ACC_MAX, M_ACC_MS, M_FA_MAX, M_FA_MS, M_FDYN_MIN,  # noqa: E402,F401
                             M_FDYN_MS, M_ISO_MS, M_PPLUS_SUM, M_SAMPLES, M_STATUS, M_VC_MS, M_VCW_MS, M_VW_MS,
@@ -267,7 +295,8 @@ def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
     """Points of one law advance together, one step at a time (structure of arrays).
 
     The inner loop over points is branch-free (the law is the same for the batch; the damper laws'
-    switching is written as selects), so LLVM vectorises it (4 points per AVX2 instruction); every
+    switching is written as selects), so LLVM vectorises it (4 points per AVX2 instruction, 8 with
+    AVX-512: :func:`_prefer_512_bit_vectors`); every
     point still sees exactly the arithmetic of :func:`simulate_point`, lane by lane, so results do
     not depend on which points share a batch. Expects 4 Wk sections. ``law``: a linear law code
     (any below ``LAW_FIRST_DAMPER``: they share one form) or a damper law's.
