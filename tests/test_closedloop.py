@@ -112,14 +112,18 @@ def test_unlimited_band_and_ideal_actuator_track_the_reference_model(kind, param
 
 @pytest.mark.parametrize("kind", ["standard", "type1", "type2"])
 def test_kernel_reference_gains_equal_the_models(kind):
-    v = load_config(CFG).vehicle_obj
+    cfg = load_config(CFG)
+    v = cfg.vehicle_obj
     vec = vehicle_vector(v)
+    from suspsweep.compare import plant_vector
+
+    kc = cl.loop_constants(vec, plant_vector(cfg), 1e-3)
     rng = np.random.default_rng(3)
     names = {"standard": ("fc", "Dc"), "type1": ("fc_low", "Dc_low", "Dc_high"), "type2": ("fc_low", "Dc_low", "Dc_high")}[kind]
     for _ in range(20):
         p = dict(zip(names, (rng.uniform(0.8, 1.6), rng.uniform(0.0, 0.7), rng.uniform(0.0, 0.7))))
         g = models.linear_gains(v, kind, p)
-        got = cl.reference_gains(cl.CONTROLLER_CODES[kind], *(list(p.values()) + [0.0])[:3], vec)
+        got = cl.reference_gains(cl.CONTROLLER_CODES[kind], *(list(p.values()) + [0.0])[:3], vec, kc)
         np.testing.assert_allclose(got, (g.kz, g.kv, g.kl, g.ks_z, g.ks_l), rtol=1e-12, atol=1e-9)
 
 
@@ -171,5 +175,6 @@ def test_locate_near_equals_locate_from_any_guess(x, guess, pick):
     """The warm-started table search finds the interval and weight of a full search, bit for bit,
     from any previous interval (valid, stale or out of range), at the knots and between them."""
     xp = np.array([-1.0, -0.5, -0.2, -0.05, 0.0, 0.05, 0.2, 0.5, 1.0])  # the default band's velocities
+    ixp = cl.inverse_widths(xp)
     for v in (x, xp[pick]):
-        assert cl.locate_near(v, xp, guess) == cl.locate(v, xp)
+        assert cl.locate_near(v, xp, ixp, guess) == cl.locate(v, xp, ixp)

@@ -1,8 +1,8 @@
 """A refactor keeps numbers: today's sweeps and closed loop against outputs saved before it.
 
 The reference files in ``tests/data`` were written by ``tests/data/make_reference.py`` at commit
-086a01b (before the model registry and the shared damper law); every metric column must be
-bit-identical.
+086a01b (before the model registry and the shared damper law); every sweep metric column must be
+bit-identical, the closed loop's numbers equal to 1e-12 relative.
 """
 import json
 from pathlib import Path
@@ -33,18 +33,16 @@ def test_sweep_metrics_are_bit_identical_to_the_reference(name):
     pd.testing.assert_frame_equal(got[ref.columns], ref, check_exact=True)
 
 
-def test_closed_loop_table1_is_bit_identical_to_the_reference(monkeypatch):
-    """The closed-loop kernel's numbers, bit for bit. Its adaptation maps come from an exact sweep;
-    the batched exact solver (later than the reference) differs from the one-by-one solver in the
+def test_closed_loop_table1_equals_the_reference_to_1e_12(monkeypatch):
+    """The closed loop's Table 1 metrics against 086a01b's, and its records (every 500th sample of
+    every channel) against the last code that reproduced 086a01b's record digests bit for bit,
+    both to 1e-12 relative (the loop now multiplies by reciprocals where it divided, which moves
+    the last bits; the issue allows 1e-12). Its adaptation maps come from an exact sweep; the
+    batched exact solver (later than the reference) differs from the one-by-one solver in the
     last bits, so the maps are built the way the reference built them."""
     from suspsweep import sweep, worker
-    from suspsweep.simulate import exact_point
 
-    def one_by_one(v, kind, p, n, q, **_):
-        rows = [exact_point(v, kind, {k: float(c[i]) for k, c in p.items()}, q) for i in range(n)]
-        return {name: np.array([r[name] for r in rows], dtype=object if name == "status" else None) for name in rows[0]}
-
-    monkeypatch.setattr(worker, "exact_columns", one_by_one)
+    monkeypatch.setattr(worker, "exact_columns", make_reference.one_by_one_exact)
     in_process = sweep.run_sweep
     monkeypatch.setattr(sweep, "run_sweep", lambda cfg, **kw: in_process(cfg, **{**kw, "jobs": 1}))  # the patch holds
     ref = json.loads((DATA / "reference_closedloop_table1.json").read_text())
@@ -53,10 +51,18 @@ def test_closed_loop_table1_is_bit_identical_to_the_reference(monkeypatch):
     assert len(got) == len(ref["metrics"])
     for g, r in zip(got, ref["metrics"]):
         for k, v in r.items():
-            assert g[k] == v or (isinstance(v, float) and np.isnan(v) and np.isnan(g[k])), (k, g[k], v)
-    for run, r in zip(runs, ref["records"]):
-        assert (run.controller, run.speed_kmh) == (r["controller"], r["speed_kmh"])
-        assert make_reference.record_digest(run.record.to_numpy()) == r["sha256"], run.controller
+            if isinstance(v, float) and np.isfinite(v):
+                assert g[k] == pytest.approx(v, rel=1e-12, abs=1e-300), (k, g[k], v)
+            else:
+                assert g[k] == v or (np.isnan(v) and np.isnan(g[k])), (k, g[k], v)
+    records = np.load(DATA / make_reference.RECORDS_FILE)
+    assert sorted(records.files) == sorted(f"{r.controller}_{r.speed_kmh:g}" for r in runs)
+    for run in runs:
+        want = records[f"{run.controller}_{run.speed_kmh:g}"]
+        have = run.record.to_numpy()[::make_reference.RECORD_THIN]
+        scale = np.maximum(np.abs(want), np.abs(want).max(axis=0))  # a channel crossing zero: its own scale
+        worst = float(np.max(np.abs(have - want) / np.where(scale > 0, scale, 1.0)))
+        assert worst <= 1e-12, (run.controller, run.speed_kmh, worst)
 
 
 def test_closed_loop_table1_with_the_batched_exact_maps_stays_within_1e_9():

@@ -37,6 +37,12 @@ CONTROLLER_CODES = LAW_CODES
 # plant/controller vector
 P_ACT_W, P_STROKE, P_CVD_TAU, P_UNLIMITED, P_BUF_GAP, P_BUF_K, P_TAU_RMS, P_QF0, P_QS0, P_TAU_D, P_TAU_I = range(11)
 
+# loop constants, computed once per run (:func:`loop_constants`): reciprocals, so that the loop
+# multiplies where it divided (a division is ~4x a multiply's latency, and the loop is one chain)
+(C_INV_MC, C_INV_MW, C_INV_DT, C_INV_TAU_I, C_INV_TAU_CVD, C_INV_FLIM, C_ZCW_SCALE, C_QF_GAIN, C_QS_GAIN, C_INV_T,
+ C_ROOT_CPHYS_MC, C_INV_CPHYS) = range(12)
+N_CONSTANTS = 12
+
 # metrics written by the kernel
 (K_ACC_MS, K_ISO_MS, K_ACC_MAX, K_FDYN_MS, K_FDYN_MIN, K_ZCW_MS, K_ZCW_MIN, K_ZCW_MAX, K_PPLUS,
  K_INSIDE, K_QF_MEAN, K_QS_MEAN, K_STATUS) = range(13)
@@ -68,10 +74,11 @@ def buffer_force(zcw, zmin, zmax, gap, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def locate(x, xp):
+def locate(x, xp, ixp):
     """Where ``x`` falls in the increasing table ``xp``: ``(lo, t)`` for ``fp[lo] + t (fp[lo+1] -
     fp[lo])``, with ``lo = -1`` below the table and ``lo = n - 1`` above it (clamped ends).
-    Locating once serves every table on the same ``xp`` (``numpy.interp`` semantics)."""
+    Locating once serves every table on the same ``xp`` (``numpy.interp`` semantics); ``ixp``:
+    the reciprocal widths ``1 / (xp[i+1] - xp[i])`` (:func:`inverse_widths`)."""
     n = xp.shape[0]
     if x <= xp[0]:
         return -1, 0.0
@@ -84,7 +91,7 @@ def locate(x, xp):
             lo = mid
         else:
             hi = mid
-    return lo, (x - xp[lo]) / (xp[hi] - xp[lo])
+    return lo, (x - xp[lo]) * ixp[lo]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -98,33 +105,40 @@ def at(fp, lo, t):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def locate_near(x, xp, guess):
+def locate_near(x, xp, ixp, guess):
     """:func:`locate`, first trying the interval ``guess`` of the previous call: the signals the
     loop looks up move little between samples and RK4 stages, so the data-dependent binary search
     (and its mispredicted branches) is almost never run. ``xp`` increases strictly, so the interval
     holding ``x`` is unique and the result is :func:`locate`'s, bit for bit."""
     if 0 <= guess < xp.shape[0] - 1 and xp[guess] <= x < xp[guess + 1] and (guess > 0 or x > xp[0]):
-        return guess, (x - xp[guess]) / (xp[guess + 1] - xp[guess])
-    return locate(x, xp)
+        return guess, (x - xp[guess]) * ixp[guess]
+    return locate(x, xp, ixp)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def interp1(x, xp, fp):
     """Linear interpolation of one scalar, clamped at the ends (``numpy.interp`` semantics)."""
-    lo, t = locate(x, xp)
+    lo, t = locate(x, xp, inverse_widths(xp))
     return at(fp, lo, t)
 
 
+@njit(cache=True, error_model="numpy")
+def inverse_widths(xp):
+    """``1 / (xp[i+1] - xp[i])`` of an increasing table (what :func:`locate` multiplies by)."""
+    return 1.0 / (xp[1:] - xp[:-1])
+
+
 @njit(cache=True, inline="always", error_model="numpy")
-def _band(v, bv, bs, bh, guess):
-    """Softest and hardest damper force [N] at damper velocity ``v`` (tables: velocity ``bv``,
-    soft ``bs``, hard ``bh``) and the interval found; one table search for both, from ``guess``."""
-    lo, t = locate_near(v, bv, guess)
+def _band(v, bv, ibv, bs, bh, guess):
+    """Softest and hardest damper force [N] at damper velocity ``v`` (tables: velocity ``bv`` and
+    its reciprocal widths ``ibv``, soft ``bs``, hard ``bh``) and the interval found; one table
+    search for both, from ``guess``."""
+    lo, t = locate_near(v, bv, ibv, guess)
     return at(bs, lo, t), at(bh, lo, t), lo
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, bv, bs, bh, guess):
+def _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, kc, bv, ibv, bs, bh, guess):
     """The plant's body rows: ``zcw'``, ``zc''``, ``zwg'``, ``zw''``, the damper force [N], the band
     at the damper velocity (softest, hardest [N]) and the band interval found. They do not depend on
     the commands, so the measurement of a sample also serves as the first RK4 stage."""
@@ -133,40 +147,43 @@ def _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, bv, bs, bh, guess):
     if pl[P_UNLIMITED] > 0.0:
         fd = x5
     else:
-        s, h, guess = _band(vcw, bv, bs, bh, guess)
+        s, h, guess = _band(vcw, bv, ibv, bs, bh, guess)
         fd = s + x5 * (h - s)
     fcw = -veh[V_CPHYS] * (x0 - x4) + buffer_force(x0, veh[V_ZMIN], veh[V_ZMAX], pl[P_BUF_GAP], pl[P_BUF_K]) - fd
     tire = veh[V_CW] * x2 + veh[V_DW] * (x3 - u)
-    return vcw, fcw / veh[V_MC], x3 - u, (-fcw - tire) / veh[V_MW], fd, s, h, guess
+    return vcw, fcw * kc[C_INV_MC], x3 - u, (-fcw - tire) * kc[C_INV_MW], fd, s, h, guess
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _commanded(x4, x5, z_cmd, target, pl, ideal_act, ideal_cvd):
+def _commanded(x4, x5, z_cmd, target, pl, kc, ideal_act, ideal_cvd):
     """The plant's command rows: actuator extension rate and damper state rate."""
     d4 = 0.0 if ideal_act else actuator_rate(x4, z_cmd, pl[P_ACT_W])
-    d5 = 0.0 if ideal_cvd else (target - x5) / pl[P_CVD_TAU]
+    d5 = 0.0 if ideal_cvd else (target - x5) * kc[C_INV_TAU_CVD]
     return d4, d5
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _plant(x0, x1, x2, x3, x4, x5, u, z_cmd, target, veh, pl, bv, bs, bh, ideal_act, ideal_cvd, guess):
+def _plant(x0, x1, x2, x3, x4, x5, u, z_cmd, target, veh, pl, kc, bv, ibv, bs, bh, ideal_act, ideal_cvd, guess):
     """Plant derivative ``[zcw, vc, zwg, vw, z_act, damper state]`` and the band interval."""
-    d0, d1, d2, d3, _, _, _, guess = _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, bv, bs, bh, guess)
-    d4, d5 = _commanded(x4, x5, z_cmd, target, pl, ideal_act, ideal_cvd)
+    d0, d1, d2, d3, _, _, _, guess = _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, kc, bv, ibv, bs, bh, guess)
+    d4, d5 = _commanded(x4, x5, z_cmd, target, pl, kc, ideal_act, ideal_cvd)
     return d0, d1, d2, d3, d4, d5, guess
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def reference_gains(law, p0, p1, p2, veh):
-    """``(kz, kv, kl, ks_z, ks_l)`` of a reference model at parameters ``p`` (same algebra as
-    :func:`suspsweep.models.linear_gains`; tested equal)."""
+def reference_gains(law, p0, p1, p2, veh, kc):
+    """``(kz, kv, kl, ks_z, ks_l)`` of a reference model at parameters ``p`` (the algebra of
+    :func:`suspsweep.models.linear_gains`, tested equal to 1e-12; no square root or division: a
+    stiffness ``mc w^2`` has ``sqrt(c mc) = mc w``, and ``kc`` holds ``sqrt(c_phys mc)``, ``1/T``)."""
     mc, c_phys, T = veh[V_MC], veh[V_CPHYS], veh[V_T]
+    w0 = 2.0 * math.pi * p0
+    root = mc * abs(w0)  # sqrt(c mc) of c = mc w0^2
     if law == LAW_STANDARD:
-        c = mc * (2.0 * math.pi * p0) ** 2
-        return c, 2.0 * p1 * math.sqrt(c * mc), 0.0, c - c_phys, 0.0
-    c_low = mc * (2.0 * math.pi * p0) ** 2
-    d_low = 2.0 * p1 * math.sqrt(c_low * mc)
-    d_high = 2.0 * p2 * math.sqrt((c_phys if veh[V_DHREF] > 0.0 else c_low) * mc)
+        c = mc * w0 ** 2
+        return c, 2.0 * p1 * root, 0.0, c - c_phys, 0.0
+    c_low = mc * w0 ** 2
+    d_low = 2.0 * p1 * root
+    d_high = 2.0 * p2 * (kc[C_ROOT_CPHYS_MC] if veh[V_DHREF] > 0.0 else root)
     dc = c_low - c_phys
     dd = d_low - d_high
     if law == LAW_TYPE1:
@@ -174,19 +191,20 @@ def reference_gains(law, p0, p1, p2, veh):
     else:
         w = veh[V_WSCALE]
         k1, k2 = dc - T * w * w * dd, dd + T * dc
-    return c_phys + k2 / T, d_high, k1 - k2 / T, 0.0, k1
+    k2_t = k2 * kc[C_INV_T]
+    return c_phys + k2_t, d_high, k1 - k2_t, 0.0, k1
 
 
 # --- the controller's phases, one sample each ---------------------------------------------------
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _estimate(x0, acc_c, acc_w, zl, z_last, vcw_hat, v1, ms_f, ms_z, a_t, a_d, a_r, dt, veh, pl):
+def _estimate(x0, acc_c, acc_w, zl, z_last, vcw_hat, v1, ms_f, ms_z, a_t, a_d, a_r, dt, veh, kc):
     """Estimators from ``zcw``, ``zc''``, ``zw''``: the low-passed deflection ``zl``, the damper
     velocity (filtered backward difference), the body velocity (leaky integral) and the running
     mean squares of the estimated tire load and the deflection."""
     zl += a_t * (x0 - zl)
-    vcw_hat += a_d * ((x0 - z_last) / dt - vcw_hat)
-    v1 += dt * (acc_c - v1 / pl[P_TAU_I])
+    vcw_hat += a_d * ((x0 - z_last) * kc[C_INV_DT] - vcw_hat)
+    v1 += dt * (acc_c - v1 * kc[C_INV_TAU_I])
     fdyn_hat = veh[V_MC] * acc_c + veh[V_MW] * acc_w
     ms_f += a_r * (fdyn_hat * fdyn_hat - ms_f)
     ms_z += a_r * (x0 * x0 - ms_z)
@@ -194,22 +212,23 @@ def _estimate(x0, acc_c, acc_w, zl, z_last, vcw_hat, v1, ms_f, ms_z, a_t, a_d, a
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _criticality(ms_f, ms_z, veh, pl):
+def _criticality(ms_f, ms_z, pl, kc):
     """``qfdyn`` and ``qsusp`` in [0, 2] from the running mean squares."""
-    rf = math.sqrt(ms_f) / veh[V_FLIM]
-    rs = 3.0 * math.sqrt(ms_z) / min(-veh[V_ZMIN], veh[V_ZMAX])
-    qf = min(max(2.0 * (rf - pl[P_QF0]) / (1.0 - pl[P_QF0]), 0.0), 2.0)
-    qs = min(max(2.0 * (rs - pl[P_QS0]) / (1.0 - pl[P_QS0]), 0.0), 2.0)
+    rf = math.sqrt(ms_f) * kc[C_INV_FLIM]
+    rs = math.sqrt(ms_z) * kc[C_ZCW_SCALE]
+    qf = min(max((rf - pl[P_QF0]) * kc[C_QF_GAIN], 0.0), 2.0)
+    qs = min(max((rs - pl[P_QS0]) * kc[C_QS_GAIN], 0.0), 2.0)
     return qf, qs
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _schedule(qf, qs, st, guess_f, guess_s):
+def _schedule(qf, qs, st, iq, guess_f, guess_s):
     """The larger of the ``qfdyn`` map and the ``qsusp`` floors for each of the three parameters
-    (``st`` rows: q, three qfdyn tables, three qsusp tables), and the two intervals found."""
+    (``st`` rows: q, three qfdyn tables, three qsusp tables; ``iq``: q's reciprocal widths), and
+    the two intervals found."""
     q = st[0]
-    lf, tf = locate_near(qf, q, guess_f)  # one search per criticality serves its three tables
-    ls, ts = locate_near(qs, q, guess_s)
+    lf, tf = locate_near(qf, q, iq, guess_f)  # one search per criticality serves its three tables
+    ls, ts = locate_near(qs, q, iq, guess_s)
     p0 = max(at(st[1], lf, tf), at(st[4], ls, ts))
     p1 = max(at(st[2], lf, tf), at(st[5], ls, ts))
     p2 = max(at(st[3], lf, tf), at(st[6], ls, ts))
@@ -217,46 +236,49 @@ def _schedule(qf, qs, st, guess_f, guess_s):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _allocate(law, p0, p1, p2, x0, zl, vcw_hat, v1, sa, veh, pl):
+def _allocate(law, p0, p1, p2, x0, zl, vcw_hat, v1, sa, veh, pl, kc):
     """Actuator command ``z_cmd`` [m] and desired damper force ``f_des`` [N] (eqs. 15-16): the
     reference spring force beyond coil spring and buffers to the actuator, the damping to the CVD."""
     c_phys = veh[V_CPHYS]
     if law == LAW_PASSIVE:
         return 0.0, veh[V_DPHYS] * vcw_hat
     if law < LAW_FIRST_DAMPER:
-        kz, kv, kl, ksz, ksl = reference_gains(law, p0, p1, p2, veh)
+        kz, kv, kl, ksz, ksl = reference_gains(law, p0, p1, p2, veh, kc)
         fs_ref = -(c_phys + ksz) * x0 - ksl * zl
         f_buf = buffer_force(x0, veh[V_ZMIN], veh[V_ZMAX], pl[P_BUF_GAP], pl[P_BUF_K])
-        z_cmd = min(max(x0 + (fs_ref - f_buf) / c_phys, -pl[P_STROKE]), pl[P_STROKE])
+        z_cmd = min(max(x0 + (fs_ref - f_buf) * kc[C_INV_CPHYS], -pl[P_STROKE]), pl[P_STROKE])
         return z_cmd, kz * x0 + kv * vcw_hat + kl * zl + fs_ref
     return 0.0, damper_force(law, sa[0], sa[1], sa[2], sa[3], sa[4], vcw_hat, v1)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _valve_target(f_des, vcw_hat, bv, bs, bh, unlimited, guess):
+def _valve_target(f_des, vcw_hat, bv, ibv, bs, bh, unlimited, guess):
     """The CVD's command: the force itself (ideal damper) or the valve position in [0, 1]; and the
     band interval found at the estimated velocity."""
     if unlimited:
         return f_des, guess
-    s_e, h_e, guess = _band(vcw_hat, bv, bs, bh, guess)
+    s_e, h_e, guess = _band(vcw_hat, bv, ibv, bs, bh, guess)
     span = h_e - s_e
-    return (min(max((f_des - s_e) / span, 0.0), 1.0) if span != 0.0 else 0.0), guess
+    if span == 0.0:
+        return 0.0, guess
+    # the band at vcw_hat is known long before f_des: its reciprocal is off the loop's critical path
+    return min(max((f_des - s_e) * (1.0 / span), 0.0), 1.0), guess
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _plant_step(x0, x1, x2, x3, x4, x5, d0, d1, d2, d3, um, u1, z_cmd, target, veh, pl, bv, bs, bh, ideal_act,
-                ideal_cvd, dt, guess):
+def _plant_step(x0, x1, x2, x3, x4, x5, d0, d1, d2, d3, um, u1, z_cmd, target, veh, pl, kc, bv, ibv, bs, bh,
+                ideal_act, ideal_cvd, dt, guess):
     """One classic RK4 step of the plant with the commands held; ``d0..d3`` are the body rows at
     the step's start (:func:`_bodies`)."""
     h2 = 0.5 * dt
     h6 = dt / 6.0
-    d4, d5 = _commanded(x4, x5, z_cmd, target, pl, ideal_act, ideal_cvd)
+    d4, d5 = _commanded(x4, x5, z_cmd, target, pl, kc, ideal_act, ideal_cvd)
     a0, a1, a2, a3, a4, a5, guess = _plant(x0 + h2 * d0, x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4,
-                                           x5 + h2 * d5, um, z_cmd, target, veh, pl, bv, bs, bh, ideal_act, ideal_cvd, guess)
+                                           x5 + h2 * d5, um, z_cmd, target, veh, pl, kc, bv, ibv, bs, bh, ideal_act, ideal_cvd, guess)
     b0, b1, b2, b3, b4, b5, guess = _plant(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
-                                           x5 + h2 * a5, um, z_cmd, target, veh, pl, bv, bs, bh, ideal_act, ideal_cvd, guess)
+                                           x5 + h2 * a5, um, z_cmd, target, veh, pl, kc, bv, ibv, bs, bh, ideal_act, ideal_cvd, guess)
     c0, c1, c2, c3, c4, c5, guess = _plant(x0 + dt * b0, x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4,
-                                           x5 + dt * b5, u1, z_cmd, target, veh, pl, bv, bs, bh, ideal_act, ideal_cvd, guess)
+                                           x5 + dt * b5, u1, z_cmd, target, veh, pl, kc, bv, ibv, bs, bh, ideal_act, ideal_cvd, guess)
     return (x0 + h6 * (d0 + 2.0 * (a0 + b0) + c0), x1 + h6 * (d1 + 2.0 * (a1 + b1) + c1),
             x2 + h6 * (d2 + 2.0 * (a2 + b2) + c2), x3 + h6 * (d3 + 2.0 * (a3 + b3) + c3),
             x4 + h6 * (d4 + 2.0 * (a4 + b4) + c4), x5 + h6 * (d5 + 2.0 * (a5 + b5) + c5), guess)
@@ -287,20 +309,44 @@ def simulate_closed_loop(law, sa, sched, veh, pl, band, road, dt, n_settle, sos,
     rec : float64[m, 10]
         Every ``rec_every``-th sample (``REC_CHANNELS``); a (0, 10) array for none.
     """
-    # tables as contiguous rows and the filter states, made here: the loop itself allocates nothing
+    # tables as contiguous rows, their reciprocal widths, the loop's constants and the filter
+    # states, made here: the loop itself allocates nothing
     st = np.ascontiguousarray(sched.T)
+    bv = np.ascontiguousarray(band[0])
     w1 = np.zeros(sos.shape[0])  # Wk biquad states
     w2 = np.zeros(sos.shape[0])
-    _closed_loop(law, sa, st, veh, pl, band[0], band[1], band[2], road, dt, n_settle, sos, out, rec, rec_every, w1, w2)
+    _closed_loop(law, sa, st, inverse_widths(st[0]), veh, pl, loop_constants(veh, pl, dt), bv, inverse_widths(bv),
+                 band[1], band[2], road, dt, n_settle, sos, out, rec, rec_every, w1, w2)
+
+
+@njit(cache=True, error_model="numpy")
+def loop_constants(veh, pl, dt):
+    """The closed loop's ``C_*`` constants: reciprocals of masses, time constants and limits, and
+    the criticality scales, computed once instead of divided by at every sample."""
+    kc = np.zeros(N_CONSTANTS)
+    kc[C_INV_MC] = 1.0 / veh[V_MC]
+    kc[C_INV_MW] = 1.0 / veh[V_MW]
+    kc[C_INV_DT] = 1.0 / dt
+    kc[C_INV_TAU_I] = 1.0 / pl[P_TAU_I]
+    kc[C_INV_TAU_CVD] = 1.0 / pl[P_CVD_TAU] if pl[P_CVD_TAU] > 0.0 else 0.0  # 0: ideal valve, unused
+    kc[C_INV_FLIM] = 1.0 / veh[V_FLIM]
+    kc[C_ZCW_SCALE] = 3.0 / min(-veh[V_ZMIN], veh[V_ZMAX])
+    kc[C_QF_GAIN] = 2.0 / (1.0 - pl[P_QF0])
+    kc[C_QS_GAIN] = 2.0 / (1.0 - pl[P_QS0])
+    kc[C_INV_T] = 1.0 / veh[V_T]
+    kc[C_ROOT_CPHYS_MC] = math.sqrt(veh[V_CPHYS] * veh[V_MC])
+    kc[C_INV_CPHYS] = 1.0 / veh[V_CPHYS]
+    return kc
 
 
 # Without the runtime's reference counting: every table handed to an inlined helper costs an
 # incref/decref pair that numba cannot prune across the helpers' branches (numba issue #2350),
 # which was half of this loop's time. The loop allocates nothing, so it needs no runtime.
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _closed_loop(law, sa, st, veh, pl, bv, bs, bh, road, dt, n_settle, sos, out, rec, rec_every, w1, w2):
+def _closed_loop(law, sa, st, iq, veh, pl, kc, bv, ibv, bs, bh, road, dt, n_settle, sos, out, rec, rec_every, w1, w2):
     """The loop of :func:`simulate_closed_loop` on prepared tables (``st``: the schedule's
-    columns as rows; ``bv, bs, bh``: the band's rows) and Wk states ``w1, w2``."""
+    columns as rows, ``iq`` q's reciprocal widths; ``bv, bs, bh``: the band's rows, ``ibv`` the
+    velocities' reciprocal widths), constants ``kc`` (:func:`loop_constants`) and Wk states."""
     n = road.shape[0]
     ideal_act = not np.isfinite(pl[P_ACT_W])
     ideal_cvd = pl[P_CVD_TAU] <= 0.0
@@ -325,25 +371,25 @@ def _closed_loop(law, sa, st, veh, pl, bv, bs, bh, road, dt, n_settle, sos, out,
     for k in range(n):
         u0, um, u1 = road[k, 0], road[k, 1], road[k, 2]
         # --- measure (held commands of the previous sample) ---
-        d0, d1, d2, d3, fd, s_t, h_t, g_true = _bodies(x0, x1, x2, x3, x4, x5, u0, veh, pl, bv, bs, bh, g_true)
+        d0, d1, d2, d3, fd, s_t, h_t, g_true = _bodies(x0, x1, x2, x3, x4, x5, u0, veh, pl, kc, bv, ibv, bs, bh, g_true)
         acc_c, acc_w = d1, d3
         # --- estimate, schedule, allocate ---
         zl, vcw_hat, v1, ms_f, ms_z = _estimate(x0, acc_c, acc_w, zl, z_last, vcw_hat, v1, ms_f, ms_z,
-                                                a_t, a_d, a_r, dt, veh, pl)
+                                                a_t, a_d, a_r, dt, veh, kc)
         z_last = x0
-        qf, qs = _criticality(ms_f, ms_z, veh, pl)
+        qf, qs = _criticality(ms_f, ms_z, pl, kc)
         p0 = p1 = p2 = 0.0
         if LAW_PASSIVE < law < LAW_FIRST_DAMPER:
-            p0, p1, p2, g_qf, g_qs = _schedule(qf, qs, st, g_qf, g_qs)
+            p0, p1, p2, g_qf, g_qs = _schedule(qf, qs, st, iq, g_qf, g_qs)
         z_prev = z_cmd
-        z_cmd, f_des = _allocate(law, p0, p1, p2, x0, zl, vcw_hat, v1, sa, veh, pl)
-        target, g_est = _valve_target(f_des, vcw_hat, bv, bs, bh, unlimited, g_est)
+        z_cmd, f_des = _allocate(law, p0, p1, p2, x0, zl, vcw_hat, v1, sa, veh, pl, kc)
+        target, g_est = _valve_target(f_des, vcw_hat, bv, ibv, bs, bh, unlimited, g_est)
         if ideal_act:
             x4 = z_cmd
         if ideal_cvd:
             x5 = target
         # actuator power: spring force carried by the actuator times its extension rate
-        z_rate = (z_cmd - z_prev) / dt if ideal_act else actuator_rate(x4, z_cmd, pl[P_ACT_W])
+        z_rate = (z_cmd - z_prev) * kc[C_INV_DT] if ideal_act else actuator_rate(x4, z_cmd, pl[P_ACT_W])
         p_act = -c_phys * (x0 - x4) * z_rate
         # --- metrics (true signals) ---
         xw = wk_filter_step(sos, w1, w2, acc_c)
@@ -361,7 +407,7 @@ def _closed_loop(law, sa, st, veh, pl, bv, bs, bh, road, dt, n_settle, sos, out,
             if p_act > 0.0:
                 p_sum += p_act
             if unlimited:  # else the measurement's band, at the same velocity
-                s_t, h_t, g_true = _band(v_true, bv, bs, bh, g_true)
+                s_t, h_t, g_true = _band(v_true, bv, ibv, bs, bh, g_true)
             if min(s_t, h_t) <= f_des <= max(s_t, h_t):
                 inside += 1
             qf_sum += qf
@@ -380,9 +426,9 @@ def _closed_loop(law, sa, st, veh, pl, bv, bs, bh, road, dt, n_settle, sos, out,
             rec[r, 9] = x4
         # --- plant step with the new commands held ---
         if ideal_act or ideal_cvd:  # the state moved to the new commands: body rows again
-            d0, d1, d2, d3, _, _, _, g_true = _bodies(x0, x1, x2, x3, x4, x5, u0, veh, pl, bv, bs, bh, g_true)
+            d0, d1, d2, d3, _, _, _, g_true = _bodies(x0, x1, x2, x3, x4, x5, u0, veh, pl, kc, bv, ibv, bs, bh, g_true)
         x0, x1, x2, x3, x4, x5, g_true = _plant_step(x0, x1, x2, x3, x4, x5, d0, d1, d2, d3, um, u1, z_cmd, target,
-                                                     veh, pl, bv, bs, bh, ideal_act, ideal_cvd, dt, g_true)
+                                                     veh, pl, kc, bv, ibv, bs, bh, ideal_act, ideal_cvd, dt, g_true)
         if not unlimited:
             x5 = min(max(x5, 0.0), 1.0)
         if not (abs(x0) + abs(x2) < DIVERGED_BOUND and abs(x1) + abs(x3) < DIVERGED_BOUND):

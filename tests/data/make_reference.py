@@ -35,7 +35,38 @@ def record_digest(values) -> str:
     return hashlib.sha256(np.ascontiguousarray(values, dtype="<f8").tobytes()).hexdigest()
 
 
+#: every RECORD_THIN-th recorded row (record_every = 50: every 500th sample) of every closed-loop run
+RECORD_THIN = 10
+RECORDS_FILE = "reference_closedloop_records.npz"
+
+
+def one_by_one_exact(v, kind, p, n, q, **_):
+    """The exact path solved point by point, as at 086a01b (the batched solver came later and
+    differs in the last bits): the adaptation maps of the closed-loop reference are built with it."""
+    from suspsweep.simulate import exact_point
+
+    rows = [exact_point(v, kind, {k: float(c[i]) for k, c in p.items()}, q) for i in range(n)]
+    return {name: np.array([r[name] for r in rows], dtype=object if name == "status" else None) for name in rows[0]}
+
+
+def closed_loop_records() -> dict[str, np.ndarray]:
+    """``"<controller>_<speed>" -> record rows`` of Table 1's closed loop (thinned), with the maps
+    built one point at a time; written to RECORDS_FILE by ``main(records_only=True)``."""
+    from suspsweep import worker
+
+    worker.exact_columns, real = one_by_one_exact, worker.exact_columns
+    try:
+        _, runs = compare(load_config(ROOT / "configs/table1_country_road.yaml"), record_every=50)
+    finally:
+        worker.exact_columns = real
+    return {f"{r.controller}_{r.speed_kmh:g}": r.record.to_numpy()[::RECORD_THIN] for r in runs}
+
+
 def main() -> None:
+    if "--records-only" in sys.argv:  # the closed loop's records, from the code as it stands
+        np.savez_compressed(HERE / RECORDS_FILE, **closed_loop_records())
+        print(f"wrote {RECORDS_FILE}")
+        return
     for name, (cfg, over) in SWEEPS.items():
         df = run_sweep(load_config(ROOT / cfg, over), jobs=1)
         df.to_parquet(HERE / f"{name}.parquet", index=False)
