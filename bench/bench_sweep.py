@@ -81,16 +81,16 @@ def main() -> None:
         "## Sweep throughput (`configs/paper_fig4.yaml`)",
         "",
         f"{n} points, {steps} steps of {cfg.simulation.dt:g} s each ({n * steps:.3g} point-steps); warm cache; "
-        f"median of {r1} runs (1 job) and {r2} runs (2 jobs, loky).",
+        f"median of {r1} runs (1 job) and {r2} runs (2 jobs, {cfg.execution.backend}).",
         "",
         "| jobs | wall (s) | points/s | point-steps/s | speed-up |",
         "|---:|---:|---:|---:|---:|",
         f"| 1 | {t1:.2f} | {n / t1:,.0f} | {n * steps / t1:.3g} | 1.00x |",
         f"| 2 | {t2:.2f} | {n / t2:,.0f} | {n * steps / t2:.3g} | {t1 / t2:.2f}x |",
         "",
-        "In one process, run after run: the loky workers stay up between sweeps (imports and the numba "
-        "cache paid once per worker), so this is the fan-out a notebook sees; whole `suspsweep run` "
-        "processes, with the machine's two-process ceiling beside them, are in the scale section.",
+        "In one process, run after run, so this is the fan-out a notebook sees: threads start nothing (on loky "
+        "the workers stay up between sweeps, imports and the numba cache paid once per worker); whole "
+        "`suspsweep run` processes, with the machine's two-process ceiling beside them, are in the scale section.",
         "",
         "## JIT cost (fresh process, 2-point sweep of 0.2 s)",
         "",

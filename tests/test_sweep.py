@@ -337,7 +337,10 @@ def test_chunk_size_follows_the_sweep_size_and_road_length(small_cfg):
     assert chunk_size_for(fig4, 2400, 2) == 150                         # balance: 16 chunks
     short = small_cfg(simulation={"dt": 0.001, "duration": 10, "t_settle": 1}, execution={"jobs": 2})
     assert chunk_size_for(short, 10**5, 2) == 2500                      # 0.25 s of 10^4-step points
-    assert chunk_size_for(short, 100, 2) == 64                          # never fewer than 64
+    assert chunk_size_for(short, 100, 2) == 1000                        # at least 0.1 s of work: one chunk
+    assert chunk_size_for(short, 3000, 2) == 1000                       # 0.3 s: three chunks, not 16
+    long = small_cfg(simulation={"dt": 0.001, "duration": 1000, "t_settle": 1}, execution={"jobs": 2})
+    assert chunk_size_for(long, 100, 2) == 64                           # 10 ms a point: never under 64
     exact = small_cfg(models=SMALL_MODELS[:2], simulation={"method": "exact", "dt": 0.001, "duration": 10},
                       execution={"jobs": 2})
     assert chunk_size_for(exact, 10**6, 2) == 6250
@@ -356,6 +359,13 @@ def test_a_small_sweep_runs_in_this_process_and_a_large_one_on_workers(small_cfg
     loky = small_cfg(simulation={"dt": 0.001, "duration": 105, "t_settle": 5}, execution={"jobs": 2, "backend": "loky"})
     assert _Executor(loky, None, 200).in_process and not _Executor(loky, None, 3906).in_process
     assert _Executor(big, None, 50).in_process                                     # 0.05 s of work
+    # on one thread, a job's chunks: two jobs asked for must not mean twice the part files
+    from suspsweep.sweep import chunk_size_for
+
+    exact = small_cfg(models=SMALL_MODELS[:2], simulation={"method": "exact", "dt": 0.001, "duration": 6},
+                      execution={"jobs": 2})
+    one_thread = _Executor(exact, None, 1500)
+    assert one_thread.in_process and one_thread.chunk_size == chunk_size_for(exact, 1500, 1)
 
 
 def test_workers_get_the_road_once_as_a_file_with_the_same_numbers(tmp_path, small_cfg):

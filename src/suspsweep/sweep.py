@@ -257,6 +257,8 @@ MIN_PARALLEL_WORK = 3.0
 #: the GIL for about a millisecond, as much as 64 exact points take to compute
 MIN_THREAD_WORK = 0.1
 CHUNK_SECONDS = 0.25  # target work per chunk [s]: often enough to show progress, balance the workers and lose little on a kill
+#: least work per chunk [s]: each chunk also costs its part file and glue, 5-10 ms
+MIN_CHUNK_SECONDS = 0.1
 
 
 def sweep_work(cfg: SweepConfig, n_points: int) -> float:
@@ -268,13 +270,14 @@ def sweep_work(cfg: SweepConfig, n_points: int) -> float:
 
 def chunk_size_for(cfg: SweepConfig, n_points: int, n_workers: int) -> int:
     """Points per chunk: ``execution.chunk_size`` if the config gives it, else about
-    :data:`CHUNK_SECONDS` of work and at least eight chunks per worker (load balance), but never
-    fewer than 64 points (the lane kernel is four times slower per point on 16)."""
+    :data:`CHUNK_SECONDS` of work and at least eight chunks per worker (load balance), but no
+    less than :data:`MIN_CHUNK_SECONDS` of work (a chunk's own cost) and never fewer than 64
+    points (the lane kernel is four times slower per point on 16)."""
     if cfg.execution.chunk_size is not None:
         return cfg.execution.chunk_size
     per_point = sweep_work(cfg, 1)
     by_time = max(1, round(CHUNK_SECONDS / per_point))
-    by_balance = max(1, -(-n_points // (8 * max(n_workers, 1))))
+    by_balance = max(1, -(-n_points // (8 * max(n_workers, 1))), round(MIN_CHUNK_SECONDS / per_point))
     return max(64, min(by_time, by_balance))
 
 
@@ -319,9 +322,10 @@ class _Executor:
         n_jobs = jobs or cfg.execution.jobs or -1
         self.n_workers = (os.cpu_count() or 1) if n_jobs == -1 else n_jobs
         self.backend = cfg.execution.backend
-        self.chunk_size = chunk_size_for(cfg, n_points, self.n_workers)
-        n_chunks = -(-n_points // self.chunk_size)
         self.in_process = runs_in_process(cfg, self.n_workers, n_points)
+        # on one thread there is nothing to balance: the chunks of one job, not of n (fewer part files)
+        self.chunk_size = chunk_size_for(cfg, n_points, 1 if self.in_process else self.n_workers)
+        n_chunks = -(-n_points // self.chunk_size)
         self.n_workers = min(self.n_workers, max(n_chunks, 1))
         self.client = self.cluster = self.pool = None
         self.tmp = None
