@@ -26,7 +26,6 @@ for _opt in ("-runtime-memory-check-threshold=4096", "-memory-check-merge-thresh
     _llvm.set_option("suspsweep", _opt)
 
 
-
 def _prefer_512_bit_vectors() -> bool:
     """Let LLVM give the lane kernel's loop 512-bit vectors (8 points per instruction, not 4) on a
     CPU with AVX-512. The loop is bound by floating-point throughput, and LLVM's tuning for most
