@@ -304,10 +304,11 @@ def _chunks(points: pd.DataFrame, size: int) -> list[dict[str, np.ndarray]]:
 class _Executor:
     """Where chunks run: on threads of this process, on loky worker processes, or on a dask cluster.
 
-    Threads (the default): the kernels release the GIL (``nogil``) and the exact path's batched
-    linear algebra runs in numpy's GIL-free loops, so two threads compute two chunks at once with
-    no worker to start, no imports or numba cache to load twice, and the road and context shared,
-    not copied. Only the per-chunk glue holds the GIL, a few milliseconds per chunk.
+    Threads (the default; joblib's threading backend, through the same generator as dask): the
+    kernels release the GIL (``nogil``) and the exact path's batched linear algebra runs mostly in
+    numpy's GIL-free loops, so two threads compute two chunks at once with no worker to start, no
+    imports or numba cache to load twice, and the road and context shared, not copied. Only the
+    per-chunk glue holds the GIL, a few milliseconds per chunk.
 
     loky: the workers are started and warmed up (imports, numba cache) when the executor is opened,
     so that this start-up overlaps with the parent building the points and the road; the road's
@@ -385,14 +386,13 @@ class _Executor:
             for c in chunks:
                 on_chunk(run_chunk(ctx, c))
             return
-        if self.backend == "threads":
-            self._run_threads(ctx, chunks, on_chunk)
-            return
-        if self.backend == "dask":
+        if self.backend in ("threads", "dask"):  # joblib runs them and yields each as it finishes
             import joblib
 
-            with joblib.parallel_config(backend="dask", n_jobs=-1):
-                par = joblib.Parallel(return_as="generator_unordered")
+            backend, n_jobs = ("threading", self.n_workers) if self.backend == "threads" else ("dask", -1)
+            with joblib.parallel_config(backend=backend, n_jobs=n_jobs):
+                # one chunk per task (no auto-batching), at most two per worker ahead of on_chunk
+                par = joblib.Parallel(return_as="generator_unordered", batch_size=1, pre_dispatch="2*n_jobs")
                 for res in par(joblib.delayed(run_chunk)(ctx, c) for c in chunks):
                     on_chunk(res)
             return
@@ -409,51 +409,6 @@ class _Executor:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for fut in done:
                 on_chunk(fut.result())
-
-    def _run_threads(self, ctx: ChunkContext, chunks: list[dict], on_chunk: Callable[[dict], None]) -> None:
-        """The chunks on ``n_workers`` daemon threads; ``on_chunk`` (the part files) runs here.
-
-        At most two chunks per thread are computed ahead of ``on_chunk``. The threads are daemons
-        and are not joined: an interrupted sweep returns at once, and a chunk still in a kernel is
-        simply never collected.
-        """
-        import queue
-        import threading
-
-        todo = iter(chunks)
-        take = threading.Lock()
-        slots = threading.Semaphore(2 * self.n_workers)
-        finished: queue.SimpleQueue = queue.SimpleQueue()
-        stop = threading.Event()
-
-        def work() -> None:
-            while True:
-                slots.acquire()
-                with take:
-                    chunk = None if stop.is_set() else next(todo, None)
-                if chunk is None:
-                    return
-                try:
-                    finished.put((run_chunk(ctx, chunk), None))
-                except BaseException as exc:  # handed to the caller's thread, which raises it
-                    finished.put((None, exc))
-                    return
-
-        threads = [threading.Thread(target=work, name=f"suspsweep-chunks-{i}", daemon=True)
-                   for i in range(self.n_workers)]
-        for t in threads:
-            t.start()
-        try:
-            for _ in chunks:
-                columns, exc = finished.get()
-                if exc is not None:
-                    raise exc
-                on_chunk(columns)
-                slots.release()
-        finally:
-            stop.set()
-            for _ in threads:  # wake any thread waiting for a slot, so that it sees ``stop``
-                slots.release()
 
 
 def run_sweep(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | None = None,
