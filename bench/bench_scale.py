@@ -176,6 +176,7 @@ def main() -> None:
                 rows.append((method, n, one, two, fans_out(fig4, sets, n), procs))
                 print(f"{method} {n}: 1 job {one[0]:.2f} s {one[1]:.0f} MiB, 2 jobs {two[0]:.2f} s {two[1]:.0f} MiB, "
                       f"loky {procs[0]:.2f} s")
+    bound = f1[0] / ((f1[0] - f1[2]) + f1[2] / ceil)  # Amdahl: the 1-job run's serial part stays serial
     lines = [
         "## Scale (whole `suspsweep run` processes, warm numba cache)",
         "",
@@ -202,9 +203,8 @@ def main() -> None:
         f"The rest of each run is serial: start-up (interpreter, imports, config) and `prepare` (points, road, Wk "
         f"filter design; on loky the workers starting): {f1[0] - f1[2]:.2f} s with 1 job, {f2[0] - f2[2]:.2f} s "
         f"with 2 threads, {f2p[0] - f2p[2]:.2f} s with 2 loky processes. With serial time S and simulate time P "
-        f"(1 job), two jobs can at best give (S + P) / (S + P / ceiling) = "
-        f"**{f1[0] / ((f1[0] - f1[2]) + f1[2] / ceil):.2f}x** here, "
-        f"{f1[0] / ((f1[0] - f1[2]) + f1[2] / ceil) / ceil:.2f} of the ceiling.",
+        f"(1 job), two jobs can at best give (S + P) / (S + P / ceiling) = **{bound:.2f}x** here, "
+        f"{bound / ceil:.2f} of the ceiling.",
         "",
         "Targets: end to end with 2 jobs <= 1.3 x kernel-only: "
         f"**{f2[0] / kern:.2f}** ({'met' if f2[0] / kern <= 1.3 else 'not met'}); 1 -> 2 jobs >= 0.9 x ceiling: "
