@@ -2,7 +2,9 @@
 
 The reference files in ``tests/data`` were written by ``tests/data/make_reference.py`` at commit
 086a01b (before the model registry and the shared damper law); every sweep metric column must be
-bit-identical, the closed loop's numbers equal to 1e-12 relative.
+bit-identical, the closed loop's numbers equal to 1e-12 relative. The later per-point pipeline's
+sweeps (``sweep_*``) are bit-identical too, except where a library picks CPU-specific code
+(:data:`CPU_DEPENDENT`): there the metrics agree to 1e-12 relative.
 """
 import json
 from pathlib import Path
@@ -13,6 +15,7 @@ import pytest
 
 from suspsweep import load_config
 from suspsweep.compare import compare
+from suspsweep.simulate import METRICS
 from suspsweep.sweep import run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -79,11 +82,28 @@ make_sweep_reference = importlib.util.module_from_spec(_sweep_spec)
 _sweep_spec.loader.exec_module(make_sweep_reference)
 
 
+# Two inputs of these sweeps come from libraries that pick their code for the CPU they run on, so
+# files written on one CPU differ on another in the last bits (seen: up to 1e-13 relative on an
+# AMD EPYC with AVX2 against the Intel AVX-512 machine that wrote them): the exact path's LAPACK
+# calls (numpy's eig and inv through OpenBLAS), and the ISO 8608 road's spectrum and inverse FFT
+# (numpy's float64 power and exp and scipy's FFT have CPU-specific SIMD code). The RK4 kernel is numba
+# code without contraction, and the white-velocity and held-slope roads need only the random
+# generator and sums, so those sweeps stay bit for bit on every CPU.
+CPU_DEPENDENT = {"sweep_fig4_exact", "sweep_fig4_iso8608"}
+CPU_RTOL = 1e-12
+
+
 @pytest.mark.parametrize("name", list(make_sweep_reference.SWEEPS))
 def test_array_sweep_path_equals_the_per_point_pipeline(name):
     """Every column (parameters, metrics, flags, status) of the per-point pipeline at f071232, bit
-    for bit, on RK4 (white velocity, ISO 8608, semi-active, resistance) and on the exact path."""
+    for bit on RK4 (white velocity, semi-active, resistance); on the exact path and the ISO 8608
+    road, the metric columns to :data:`CPU_RTOL` and every other column bit for bit."""
     cfg, over = make_sweep_reference.SWEEPS[name]
     got = run_sweep(load_config(ROOT / cfg, over), jobs=1)
     ref = pd.read_parquet(DATA / f"{name}.parquet")
-    pd.testing.assert_frame_equal(got, ref, check_exact=True)
+    if name not in CPU_DEPENDENT:
+        pd.testing.assert_frame_equal(got, ref, check_exact=True)
+        return
+    metrics = [c for c in METRICS if c in ref.columns and ref[c].dtype.kind == "f"]
+    pd.testing.assert_frame_equal(got.drop(columns=metrics), ref.drop(columns=metrics), check_exact=True)
+    pd.testing.assert_frame_equal(got[metrics], ref[metrics], check_exact=False, rtol=CPU_RTOL, atol=0.0)
