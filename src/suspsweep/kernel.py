@@ -409,14 +409,18 @@ def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
             else:
                 p_act = -fd * d0
                 fa = fd - g1 * d0
-            # branch-free accumulation (sample = 0 or 1, off = +inf or 0) keeps the loop vectorisable
+            # branch-free accumulation (sample = 0 or 1, off = +inf or 0) keeps the loop vectorisable.
+            # Running extremes use np.maximum/np.minimum, not max(a[j], x): LLVM turns that select of
+            # the stored value into a masked store, which AMD CPUs execute slowly (about 20 % of the
+            # loop there). Same bits for a finite point: ties keep the stored value, as max() does;
+            # the two differ only where a NaN enters, and such a point ends 'diverged' (no metrics).
             acc_ms[j] += sample * (d1 * d1)
             iso_ms[j] += sample * (iso * iso)
             fdyn_ms[j] += sample * (fdyn * fdyn)
             zcw_ms[j] += sample * (x0 * x0)
             p_sum[j] += sample * max(p_act, 0.0)
             fa_ms[j] += sample * (fa * fa)
-            fa_max[j] = max(fa_max[j], sample * abs(fa))
+            fa_max[j] = np.maximum(fa_max[j], sample * abs(fa))
             zw_abs = x2 + zg
             zc_abs = x0 + zw_abs
             zc_ms[j] += sample * (zc_abs * zc_abs)
@@ -424,10 +428,10 @@ def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
             zw_ms[j] += sample * (zw_abs * zw_abs)
             vw_ms[j] += sample * (x3 * x3)
             vcw_ms[j] += sample * (d0 * d0)
-            acc_max[j] = max(acc_max[j], sample * abs(d1))
-            fdyn_min[j] = min(fdyn_min[j], fdyn + off)
-            zcw_min[j] = min(zcw_min[j], x0 + off)
-            zcw_max[j] = max(zcw_max[j], x0 - off)
+            acc_max[j] = np.maximum(acc_max[j], sample * abs(d1))
+            fdyn_min[j] = np.minimum(fdyn_min[j], fdyn + off)
+            zcw_min[j] = np.minimum(zcw_min[j], x0 + off)
+            zcw_max[j] = np.maximum(zcw_max[j], x0 - off)
             a0, a1, a2, a3, a4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
                                                x0 + h2 * d0,
                                                 x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4, um)
@@ -445,7 +449,7 @@ def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
             zcw[j], vc[j], zwg[j], vw[j], zl[j] = x0, x1, x2, x3, x4
             # running max of the state size; NaN, once in, stays (the states stay NaN too)
             size = abs(x0) + abs(x2) + abs(x1) + abs(x3)
-            bad[j] = bad[j] if bad[j] >= size else size
+            bad[j] = np.maximum(bad[j], size)
     m = max(n - n_settle, 1)
     for j in range(p):
         if out[j, M_STATUS] == STATUS_UNSTABLE:
