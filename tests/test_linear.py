@@ -191,6 +191,53 @@ def test_batched_exact_rms_equals_bartels_stewart():
             np.testing.assert_allclose(row, [ref[k] for k in linear.RMS_KEYS], rtol=1e-9)
 
 
+def test_batched_exact_rms_flags_ill_conditioned_eigenvectors():
+    """A car matrix with a repeated, defective eigenvalue (a Jordan block: its eigenvectors are
+    parallel) is not solved in the eigenbasis but flagged for the one-by-one solve; its
+    neighbours in the batch are unaffected."""
+    import numpy as np
+
+    from suspsweep.vehicle import Vehicle
+
+    v = Vehicle()
+    good = linear.state_space(v, "standard", {"fc": 1.2, "Dc": 0.3})
+    jordan = good.A.copy()
+    jordan[:2, :2] = [[-3.0, 1.0], [0.0, -3.0]]
+    jordan[:2, 2:] = 0.0
+    A = np.array([good.A, jordan, good.A])
+    rms, fallback = linear.stationary_rms_batch(A, np.repeat(good.B[None, :, 0], 3, 0), np.repeat(good.C[None], 3, 0), 1e-4)
+    assert fallback.tolist() == [False, True, False]
+    assert np.isnan(rms[1]).all() and np.isfinite(rms[[0, 2]]).all()
+    np.testing.assert_array_equal(rms[0], rms[2])
+
+
+def test_batched_exact_rms_survives_an_exactly_singular_eigenvector_matrix(monkeypatch):
+    """Where the batched inverse of the eigenvector matrices fails (one exactly singular), the
+    solve finds the singular ones by their SVD condition number and gives the same numbers."""
+    import numpy as np
+
+    from suspsweep import roads
+    from suspsweep.vehicle import Vehicle
+
+    v = Vehicle()
+    q = roads.white_velocity_intensity(roads.iso8608_gd("B"), 50.0)
+    ss = [linear.state_space(v, "type2", {"fc_low": f, "Dc_low": 0.4, "Dc_high": 0.2}) for f in (0.9, 1.2, 1.5)]
+    args = (np.array([s.A for s in ss]), np.array([s.B[:, 0] for s in ss]), np.array([s.C for s in ss]), q)
+    want, _ = linear.stationary_rms_batch(*args)
+    real_inv, calls = np.linalg.inv, []
+
+    def inv_failing_once(a):
+        calls.append(a.shape)
+        if len(calls) == 1:
+            raise np.linalg.LinAlgError("Singular matrix")
+        return real_inv(a)
+
+    monkeypatch.setattr(np.linalg, "inv", inv_failing_once)
+    got, fallback = linear.stationary_rms_batch(*args)
+    assert len(calls) == 2 and not fallback.any()
+    np.testing.assert_array_equal(got, want)
+
+
 def test_exact_sweep_equals_the_point_by_point_path(make_config):
     """A sweep's exact path (batched) gives the one-by-one Bartels-Stewart numbers to 1e-9, and
     the same status (the undamped Dc = 0 points are unstable in both)."""

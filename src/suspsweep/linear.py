@@ -300,33 +300,47 @@ def stationary_rms_batch(A: np.ndarray, B: np.ndarray, C: np.ndarray, q: float,
         return _stationary_rms_batch(A, B, C, q, *(wk if wk is not None else wk_modal()))
 
 
+#: eigenvector matrices of the car at least this ill-conditioned go to the one-by-one solve
+COND_MAX = 1e7
+
+
 def _stationary_rms_batch(A, B, C, q, lw, Vw, Vwi, bw, cw, dw):
     n_pts, m = A.shape[0], A.shape[1]
     lc, Vc = np.linalg.eig(A)                                  # (N, m), (N, m, m)
     stable = np.all(lc.real < -STABILITY_RTOL * np.abs(lc), axis=1)
-    cond = np.linalg.cond(Vc)
-    ok = stable & np.isfinite(cond) & (cond < 1e7)
-    Vci = np.linalg.inv(np.where(ok[:, None, None], Vc, np.eye(m)))
+    usable = stable
+    try:
+        Vci = np.linalg.inv(np.where(usable[:, None, None], Vc, np.eye(m)))
+    except np.linalg.LinAlgError:  # an exactly singular eigenvector matrix: find it by an SVD
+        cond2 = np.linalg.cond(Vc)
+        usable = stable & np.isfinite(cond2) & (cond2 < COND_MAX)
+        Vci = np.linalg.inv(np.where(usable[:, None, None], Vc, np.eye(m)))
+    # ||Vc||_F ||Vc^-1||_F bounds the 2-norm condition number from above (within a factor m), from
+    # the inverse the solve needs anyway: a fifth of the cost of an SVD per point
+    cond = np.linalg.norm(Vc, axis=(1, 2)) * np.linalg.norm(Vci, axis=(1, 2))
+    ok = usable & np.isfinite(cond) & (cond < COND_MAX)
     # car block: Ac P11 + P11 Ac^T + q b b^T = 0
     bt = np.einsum("nij,nj->ni", Vci, B)
     P11t = -q * bt[:, :, None] * bt.conj()[:, None, :] / (lc[:, :, None] + lc.conj()[:, None, :])
     P11 = (Vc @ P11t @ Vc.conj().transpose(0, 2, 1)).real
-    # coupling: Aw P21 + P21 Ac^T + G P11 = 0, G = bw c_acc
     c_acc = C[:, 0, :]                                          # (N, m)
-    GP11 = bw[None, :, None] * np.einsum("nj,njk->nk", c_acc, P11)[:, None, :]   # (N, 8, m)
-    R = Vwi @ GP11 @ Vci.transpose(0, 2, 1)                    # Vwi (G P11) Vc^-T
-    X = -R / (lw[None, :, None] + lc[:, None, :])
-    P21 = (Vw @ X @ Vc.transpose(0, 2, 1)).real                 # Vw X Vc^T
-    # filter block: Aw P22 + P22 Aw^T + (G P12 + P21 G^T) = 0
-    GP12 = bw[None, :, None] * np.einsum("nj,nkj->nk", c_acc, P21)[:, None, :]   # G P21^T
-    Q2 = GP12 + GP12.transpose(0, 2, 1)
-    Y = -(Vwi @ Q2 @ Vwi.T) / (lw[:, None] + lw[None, :])[None]
-    P22 = (Vw @ Y @ Vw.T).real
+    # The filter is driven by zc'' alone (G = bw c_acc has rank one), and of P21 and P22 only
+    # h = P21 c_acc^T and cw P22 cw^T are needed. In the eigenbases both collapse to sums:
+    # coupling Aw P21 + P21 Ac^T + G P11 = 0 gives, with u = Vw^-1 bw, v = Vc^-1 P11 c_acc^T and
+    # r = Vc^T c_acc^T, h = Re(Vw y), y_a = -u_a sum_j v_j r_j / (lw_a + lc_j);
+    # filter block Aw P22 + P22 Aw^T + (G P21^T + P21 G^T) = 0 gives cw P22 cw^T = -2 Re(k) . h
+    # with the constant k = Vw^-T mvec, mvec_b = sum_a s_a u_a s_b / (lw_a + lw_b), s = Vw^T cw.
+    u = Vwi @ bw
+    s_w = Vw.T @ cw
+    k_w = (Vwi.T @ ((s_w * u)[:, None] * s_w[None, :] / (lw[:, None] + lw[None, :])).sum(axis=0)).real
+    g = np.einsum("nj,njk->nk", c_acc, P11)                     # P11 c_acc^T (P11 symmetric)
+    z = np.einsum("njk,nk->nj", Vci, g) * np.einsum("nij,ni->nj", Vc, c_acc)   # v_j r_j
+    y = -u[None, :] * (z[:, None, :] / (lw[None, :, None] + lc[:, None, :])).sum(axis=2)
+    h = (y @ Vw.T).real                                         # (N, 8)
     quad = lambda c: np.einsum("ni,nij,nj->n", c, P11, c)
     var = np.empty((n_pts, 7))
     var[:, 0] = quad(c_acc)
-    cross = np.einsum("ni,nki,k->n", c_acc, P21, cw)            # c_acc P12 cw^T
-    var[:, 1] = dw * dw * var[:, 0] + 2.0 * dw * cross + np.einsum("i,nij,j->n", cw, P22, cw)
+    var[:, 1] = dw * dw * var[:, 0] + 2.0 * dw * (h @ cw) - 2.0 * (h @ k_w)
     var[:, 2] = quad(C[:, 1, :])
     var[:, 3] = quad(C[:, 2, :])
     vel = np.zeros((3, m))
