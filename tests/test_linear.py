@@ -191,6 +191,26 @@ def test_batched_exact_rms_equals_bartels_stewart():
             np.testing.assert_allclose(row, [ref[k] for k in linear.RMS_KEYS], rtol=1e-9)
 
 
+def test_batched_exact_rms_of_a_point_does_not_depend_on_its_batch(monkeypatch):
+    """A point's exact rms is the same bits alone, in small batches and in blocks
+    (:data:`linear.EXACT_BLOCK`): chunk size and jobs must not change a number."""
+    import numpy as np
+
+    from suspsweep.vehicle import Vehicle
+
+    v = Vehicle()
+    rng = np.random.default_rng(5)
+    ss = [linear.state_space(v, "type2", {"fc_low": rng.uniform(0.8, 1.6), "Dc_low": rng.uniform(0.18, 0.7),
+                                          "Dc_high": rng.uniform(0, 0.7)}) for _ in range(40)]
+    A, B, C = np.array([s.A for s in ss]), np.array([s.B[:, 0] for s in ss]), np.array([s.C for s in ss])
+    whole = linear.stationary_rms_batch(A, B, C, 1e-4)[0]
+    for size in (1, 7):
+        parts = [linear.stationary_rms_batch(A[i:i + size], B[i:i + size], C[i:i + size], 1e-4)[0] for i in range(0, 40, size)]
+        np.testing.assert_array_equal(np.concatenate(parts), whole)
+    monkeypatch.setattr(linear, "EXACT_BLOCK", 16)
+    np.testing.assert_array_equal(linear.stationary_rms_batch(A, B, C, 1e-4)[0], whole)
+
+
 def test_batched_exact_rms_flags_ill_conditioned_eigenvectors():
     """A car matrix with a repeated, defective eigenvalue (a Jordan block: its eigenvectors are
     parallel) is not solved in the eigenbasis but flagged for the one-by-one solve; its

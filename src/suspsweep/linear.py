@@ -296,8 +296,21 @@ def stationary_rms_batch(A: np.ndarray, B: np.ndarray, C: np.ndarray, q: float,
     fallback : bool[N]
         Stable points this method cannot solve reliably (solve them one by one).
     """
+    wk = wk if wk is not None else wk_modal()
+    rms = np.empty((A.shape[0], len(RMS_KEYS)))
+    fallback = np.empty(A.shape[0], dtype=bool)
     with np.errstate(divide="ignore", invalid="ignore"):  # unstable points divide by ~0: masked below
-        return _stationary_rms_batch(A, B, C, q, *(wk if wk is not None else wk_modal()))
+        for lo in range(0, A.shape[0], EXACT_BLOCK):
+            sl = slice(lo, lo + EXACT_BLOCK)
+            rms[sl], fallback[sl] = _stationary_rms_batch(A[sl], B[sl], C[sl], q, *wk)
+    return rms, fallback
+
+
+#: Points solved together by :func:`stationary_rms_batch`: a block's temporaries (a few hundred kB)
+#: stay in a core's cache. Chunks of 6250 points did not scale on two threads at all (0.95x, the
+#: two-thread ceiling 1.97x); blocks of 1000 reached 1.85x against 1.88x (AMD EPYC, in one
+#: process). Each point is solved on its own, so the block size does not change a bit.
+EXACT_BLOCK = 1024
 
 
 #: eigenvector matrices of the car at least this ill-conditioned go to the one-by-one solve
@@ -336,11 +349,13 @@ def _stationary_rms_batch(A, B, C, q, lw, Vw, Vwi, bw, cw, dw):
     g = np.einsum("nj,njk->nk", c_acc, P11)                     # P11 c_acc^T (P11 symmetric)
     z = np.einsum("njk,nk->nj", Vci, g) * np.einsum("nij,ni->nj", Vc, c_acc)   # v_j r_j
     y = -u[None, :] * (z[:, None, :] / (lw[None, :, None] + lc[:, None, :])).sum(axis=2)
-    h = (y @ Vw.T).real                                         # (N, 8)
+    # einsum, not "@": a BLAS matrix-vector product may sum in an order that depends on the number
+    # of rows, and a point's numbers must not depend on which points share its batch
+    h = np.einsum("na,ka->nk", y, Vw).real                      # (N, 8)
     quad = lambda c: np.einsum("ni,nij,nj->n", c, P11, c)
     var = np.empty((n_pts, 7))
     var[:, 0] = quad(c_acc)
-    var[:, 1] = dw * dw * var[:, 0] + 2.0 * dw * (h @ cw) - 2.0 * (h @ k_w)
+    var[:, 1] = dw * dw * var[:, 0] + 2.0 * dw * np.einsum("nk,k->n", h, cw) - 2.0 * np.einsum("nk,k->n", h, k_w)
     var[:, 2] = quad(C[:, 1, :])
     var[:, 3] = quad(C[:, 2, :])
     vel = np.zeros((3, m))
