@@ -343,7 +343,7 @@ def test_chunk_size_follows_the_sweep_size_and_road_length(small_cfg):
     assert chunk_size_for(long, 100, 2) == 64                           # 10 ms a point: never under 64
     exact = small_cfg(models=SMALL_MODELS[:2], simulation={"method": "exact", "dt": 0.001, "duration": 10},
                       execution={"jobs": 2})
-    assert chunk_size_for(exact, 10**6, 2) == 6250
+    assert chunk_size_for(exact, 10**6, 2) == 16667                      # 0.25 s of 15 us points
     assert chunk_size_for(small_cfg(execution={"jobs": 2, "chunk_size": 7}), 10**6, 2) == 7
 
 

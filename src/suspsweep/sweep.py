@@ -247,9 +247,10 @@ class SweepResult:
 
 
 #: rough cost of one point [s] (RK4: per step), for sizing chunks and deciding whether workers pay;
-#: measured by ``make bench`` (about 9 ns per point-step, 30-40 us per exact point)
+#: measured by ``make bench`` and ``make bench-scale`` (7-20 ns per point-step by CPU and law,
+#: 14-17 us per exact point everything included)
 COST_RK4_STEP = 10e-9
-COST_EXACT_POINT = 40e-6
+COST_EXACT_POINT = 15e-6
 #: below this much estimated work [s] a sweep runs in this process: starting workers (imports,
 #: numba cache) costs about a second, so two jobs cannot beat one on less
 MIN_PARALLEL_WORK = 3.0
