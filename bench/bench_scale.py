@@ -9,6 +9,9 @@ which assembles the results; a worker holds one chunk and the road).
 The ceiling: the same pure numba compute loop run once alone and twice side by side, each in its
 own process. On a shared virtual machine two processes need not get two cores' worth of work; the
 ratio ``2 x alone / side-by-side`` is the largest 1 -> 2 jobs speed-up this machine can give now.
+What the machine gives drifts within minutes (a neighbour's load), so the ceiling is sampled again
+beside every row: each repeat runs one ceiling sample, then the row's 1-job, 2-job and loky
+processes, and a row's speed-ups are divided by the median of its own ceiling samples.
 """
 from __future__ import annotations
 
@@ -83,15 +86,31 @@ def run_process(args: list[str]) -> tuple[float, float, float]:
     return wall, usage.ru_maxrss / 1024.0, float(phase.group(1)) if phase else float("nan")
 
 
+def _run_args(config: str, sets: list[str], jobs: int, tmp: str) -> list[str]:
+    args = ["run", config, "--out", str(Path(tmp) / "bench.parquet"), "--force", "--jobs", str(jobs), "--quiet"]
+    for s in sets:
+        args += ["--set", s]
+    return args
+
+
 def sweep(config: str, sets: list[str], jobs: int, repeat: int, tmp: str) -> tuple[float, float, float]:
     """Medians of wall [s], peak RSS [MiB] and simulate phase [s] of ``suspsweep run`` over
     ``repeat`` processes."""
-    out = str(Path(tmp) / "bench.parquet")
-    args = ["run", config, "--out", out, "--force", "--jobs", str(jobs), "--quiet"]
-    for s in sets:
-        args += ["--set", s]
-    runs = [run_process(args) for _ in range(repeat)]
+    runs = [run_process(_run_args(config, sets, jobs, tmp)) for _ in range(repeat)]
     return tuple(statistics.median(r[i] for r in runs) for i in range(3))
+
+
+def row(config: str, variants: list[tuple[list[str], int]], repeat: int, tmp: str) -> tuple[list[tuple], float]:
+    """Each ``(sets, jobs)`` variant's medians (as :func:`sweep`) and the median ceiling of samples
+    taken beside them: every repeat runs one ceiling sample, then one process of each variant."""
+    runs: list[list[tuple]] = [[] for _ in variants]
+    ceilings = []
+    for _ in range(repeat):
+        ceilings.append(ceiling(1)[2])
+        for runs_of, (sets, jobs) in zip(runs, variants):
+            runs_of.append(run_process(_run_args(config, sets, jobs, tmp)))
+    medians = [tuple(statistics.median(r[i] for r in rs) for i in range(3)) for rs in runs]
+    return medians, statistics.median(ceilings)
 
 
 def type2_grid(n_points: int) -> str:
@@ -156,13 +175,12 @@ def main() -> None:
     r = args.repeat
     with tempfile.TemporaryDirectory() as tmp:
         sweep(fig4, ["simulation.duration=0.2", "simulation.t_settle=0.1"], 2, 1, tmp)  # warm the cache
-        alone, pair, ceil = ceiling(r)
-        print(f"ceiling: alone {alone:.2f} s, side by side {pair:.2f} s -> {ceil:.2f}x")
+        alone, pair, ceil_start = ceiling(r)
+        print(f"ceiling: alone {alone:.2f} s, side by side {pair:.2f} s -> {ceil_start:.2f}x")
         kern = kernel_only(fig4, r)
-        f1 = sweep(fig4, [], 1, r, tmp)
-        f2 = sweep(fig4, [], 2, r, tmp)
-        f2p = sweep(fig4, [LOKY], 2, r, tmp)
-        print(f"fig4: kernel {kern:.2f} s, 1 job {f1[0]:.2f} s, 2 jobs {f2[0]:.2f} s (loky {f2p[0]:.2f} s)")
+        (f1, f2, f2p), ceil = row(fig4, [([], 1), ([], 2), ([LOKY], 2)], r, tmp)
+        print(f"fig4: kernel {kern:.2f} s, 1 job {f1[0]:.2f} s, 2 jobs {f2[0]:.2f} s (loky {f2p[0]:.2f} s), "
+              f"ceiling beside them {ceil:.2f}x")
         rows = []
         for method, sizes, extra in (
                 ("exact", [n for n in (10**3, 10**4, 10**5, 10**6) if n <= args.max_exact], ["simulation.method=exact"]),
@@ -170,21 +188,23 @@ def main() -> None:
                  ["simulation.duration=10", "simulation.t_settle=1"])):
             for n in sizes:
                 sets = extra + [type2_grid(n)]
-                one = sweep(fig4, sets, 1, r, tmp)
-                two = sweep(fig4, sets, 2, r, tmp)
-                procs = sweep(fig4, sets + [LOKY], 2, r, tmp)
-                rows.append((method, n, one, two, fans_out(fig4, sets, n), procs))
+                (one, two, procs), c = row(fig4, [(sets, 1), (sets, 2), (sets + [LOKY], 2)], r, tmp)
+                rows.append((method, n, one, two, fans_out(fig4, sets, n), procs, c))
                 print(f"{method} {n}: 1 job {one[0]:.2f} s {one[1]:.0f} MiB, 2 jobs {two[0]:.2f} s {two[1]:.0f} MiB, "
-                      f"loky {procs[0]:.2f} s")
+                      f"loky {procs[0]:.2f} s, ceiling beside them {c:.2f}x")
     bound = f1[0] / ((f1[0] - f1[2]) + f1[2] / ceil)  # Amdahl: the 1-job run's serial part stays serial
+    ceilings = [ceil] + [x[6] for x in rows]
     lines = [
         "## Scale (whole `suspsweep run` processes, warm numba cache)",
         "",
         f"Median of {r} fresh processes each. Two-process ceiling of this machine, measured in the same run: "
-        f"a pure numba loop takes {alone:.2f} s alone and {pair:.2f} s as two copies side by side, "
-        f"a speed-up ceiling of **{ceil:.2f}x** for two jobs (0.9 x ceiling = {0.9 * ceil:.2f}x).",
+        f"a pure numba loop takes {alone:.2f} s alone and {pair:.2f} s as two copies side by side at the start, "
+        f"a speed-up ceiling of **{ceil_start:.2f}x** for two jobs. It drifts (a shared machine), so it is sampled "
+        f"again beside every row (one sample per repeat, between the row's processes), and each row's speed-ups "
+        f"are divided by its own median: {min(ceilings):.2f}x to {max(ceilings):.2f}x in this run.",
         "",
-        "### `configs/paper_fig4.yaml` (RK4, 3906 points x 105 000 steps)",
+        f"### `configs/paper_fig4.yaml` (RK4, 3906 points x 105 000 steps; ceiling beside it {ceil:.2f}x, "
+        f"0.9 x ceiling = {0.9 * ceil:.2f}x)",
         "",
         "| what | wall (s) | vs kernel-only | speed-up | vs ceiling |",
         "|---|---:|---:|---:|---:|",
@@ -217,14 +237,14 @@ def main() -> None:
         "less than 3 s of estimated work stays in the parent (starting a worker process costs about a second). "
         "Peak RSS is the parent's (a loky worker's own memory, one chunk and the mapped road, is not in it).",
         "",
-        "| method | points | 1 job (s) | points/s | peak RSS (MiB) | 2 jobs as | 2 jobs (s) | points/s | peak RSS (MiB) | speed-up | vs ceiling | simulate phase speed-up | vs ceiling | 2 loky processes (s) | speed-up |",
-        "|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| method | points | 1 job (s) | points/s | peak RSS (MiB) | 2 jobs as | 2 jobs (s) | points/s | peak RSS (MiB) | ceiling beside | speed-up | vs ceiling | simulate phase speed-up | vs ceiling | 2 loky processes (s) | speed-up |",
+        "|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for method, n, one, two, split, procs in rows:
-        phase = (f"{one[2] / two[2]:.2f}x | {one[2] / two[2] / ceil:.2f} |" if split and two[2] > 0 else "- | - |")
+    for method, n, one, two, split, procs, c in rows:
+        phase = (f"{one[2] / two[2]:.2f}x | {one[2] / two[2] / c:.2f} |" if split and two[2] > 0 else "- | - |")
         lines.append(f"| {method} | {n:,} | {one[0]:.2f} | {n / one[0]:,.0f} | {one[1]:.0f} | "
                      f"{'2 threads' if split else '1 thread'} | {two[0]:.2f} | {n / two[0]:,.0f} | {two[1]:.0f} | "
-                     f"{one[0] / two[0]:.2f}x | {one[0] / two[0] / ceil:.2f} | " + phase +
+                     f"{c:.2f}x | {one[0] / two[0]:.2f}x | {one[0] / two[0] / c:.2f} | " + phase +
                      f" {procs[0]:.2f} | {one[0] / procs[0]:.2f}x |")
     big_exact = [x for x in rows if x[0] == "exact" and x[1] == 10**6]
     big_rk4 = [x for x in rows if x[0] == "rk4" and x[1] == 10**5]
