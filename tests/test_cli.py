@@ -342,12 +342,20 @@ def test_results_carry_units_in_the_arrow_schema(small_results):
 HEAVY_MODULES = ("numba", "pandas", "pyarrow", "scipy.signal", "scipy.linalg", "matplotlib", "joblib")
 
 
-@pytest.mark.parametrize("argv", [["--help"], ["validate", "configs/paper_fig4.yaml"], ["--version"]])
-def test_cli_start_up_imports_no_heavy_module(argv):
+#: what ``--help`` and ``--version`` need no more than the rest: the config models (pydantic, about
+#: 0.3 s) and the installed package's metadata (importlib.metadata, about 0.05 s)
+CONFIG_MODULES = ("pydantic", "importlib.metadata")
+
+
+@pytest.mark.parametrize("argv, heavy", [(["--help"], HEAVY_MODULES + CONFIG_MODULES),
+                                         (["validate", "configs/paper_fig4.yaml"], HEAVY_MODULES),
+                                         (["--version"], HEAVY_MODULES + CONFIG_MODULES)])
+def test_cli_start_up_imports_no_heavy_module(argv, heavy):
     """`suspsweep --help` and `validate` start without numba, pandas, scipy.signal or matplotlib
-    (their import is most of a second); the commands that compute load them on first use."""
+    (their import is most of a second), and `--help` without pydantic; the commands that compute
+    load them on first use."""
     code = ("import sys; from suspsweep.cli import main; sys.argv = ['suspsweep'] + sys.argv[1:]\n"
             "try:\n    main()\nexcept SystemExit:\n    pass\n"
-            f"print('LOADED', [m for m in {HEAVY_MODULES!r} if m in sys.modules])")
+            f"print('LOADED', [m for m in {heavy!r} if m in sys.modules])")
     res = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=ROOT)
     assert "LOADED []" in res.stdout, res.stdout[-300:] + res.stderr[-300:]

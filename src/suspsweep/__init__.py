@@ -10,12 +10,9 @@ Library entry points (all usable from a notebook):
 """
 from __future__ import annotations
 
-try:
-    from importlib.metadata import version as _version
-
-    __version__ = _version("suspsweep")
-except Exception:  # running from a source tree without installation
-    __version__ = "0.0.0+unknown"
+# the one place the version is written (pyproject.toml reads it from here): importlib.metadata
+# would cost every command, ``--help`` included, about 0.05 s
+__version__ = "0.1.0"
 
 # Nothing heavy is imported here: ``suspsweep --help`` and ``suspsweep validate`` must start fast,
 # so the entry points load their modules (numba, scipy, pandas) on first use (PEP 562).

@@ -17,10 +17,19 @@ from typing import Optional
 import typer
 
 from . import __version__
-from .config import load_config, one_line
-from .errors import SuspsweepError
+from .errors import SuspsweepError, one_line
 from .models import LINEAR_KINDS, MODEL_KINDS, REFERENCE_MODELS
 from .storage import EnvironmentFailure, check_output, check_outputs
+
+
+
+def load_config(*args, **kwargs):
+    """:func:`suspsweep.config.load_config`, imported on first use: pydantic and the config models
+    take about 0.3 s to import, which ``--help`` and ``--version`` do not need."""
+    from .config import load_config as load
+
+    return load(*args, **kwargs)
+
 
 HELP = f"suspsweep {__version__}: conflict diagrams for passive, frequency-selective and semi-active quarter cars."
 app = typer.Typer(no_args_is_help=True, help=HELP)

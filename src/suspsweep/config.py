@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .errors import SuspsweepError
+from .errors import SuspsweepError, one_line  # noqa: F401  (one_line: re-exported)
 
 from .models import LINEAR_KINDS, MODEL_KINDS, MODEL_PARAMS, PARAMS
 from .roads import ISO_CLASSES, ROAD_KINDS
@@ -505,16 +505,6 @@ def apply_override(raw: dict, assignment: str, source: str = "--set") -> None:
 MAX_CONFIG_BYTES = 1 << 20
 MAX_YAML_NODES = 100_000
 MAX_YAML_DEPTH = 64
-
-_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")
-
-
-def one_line(text: str, limit: int = 200) -> str:
-    """``text`` as one printable line: control bytes escaped, cut at ``limit`` characters."""
-    text = _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", str(text)).replace("\n", " ").replace("\r", " ")
-    text = " ".join(text.split())
-    return text if len(text) <= limit else text[:limit - 3] + "..."
-
 
 def _check_yaml_tree(root, where: str) -> None:
     """Refuse duplicate mapping keys, deep nesting and alias expansion beyond the limits (iterative)."""

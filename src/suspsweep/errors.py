@@ -7,6 +7,18 @@ reported as bad input.
 """
 from __future__ import annotations
 
+import re
+
 
 class SuspsweepError(ValueError):
     """Bad input: a config, a file or a value that suspsweep cannot use (one-line message)."""
+
+
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f]")
+
+
+def one_line(text: str, limit: int = 200) -> str:
+    """``text`` as one printable line: control bytes escaped, cut at ``limit`` characters."""
+    text = _CONTROL.sub(lambda m: f"\\x{ord(m.group()):02x}", str(text)).replace("\n", " ").replace("\r", " ")
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
