@@ -22,7 +22,6 @@ from .models import LINEAR_KINDS, MODEL_KINDS, REFERENCE_MODELS
 from .storage import EnvironmentFailure, check_output, check_outputs
 
 
-
 def load_config(*args, **kwargs):
     """:func:`suspsweep.config.load_config`, imported on first use: pydantic and the config models
     take about 0.3 s to import, which ``--help`` and ``--version`` do not need."""

@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from .errors import SuspsweepError, one_line  # noqa: F401  (one_line: re-exported)
+from .errors import SuspsweepError, one_line
 
 from .models import LINEAR_KINDS, MODEL_KINDS, MODEL_PARAMS, PARAMS
 from .roads import ISO_CLASSES, ROAD_KINDS
