@@ -296,14 +296,24 @@ def stationary_rms_batch(A: np.ndarray, B: np.ndarray, C: np.ndarray, q: float,
     fallback : bool[N]
         Stable points this method cannot solve reliably (solve them one by one).
     """
-    wk = wk if wk is not None else wk_modal()
+    filt = _filter_constants(*(wk if wk is not None else wk_modal()))
     rms = np.empty((A.shape[0], len(RMS_KEYS)))
     fallback = np.empty(A.shape[0], dtype=bool)
     with np.errstate(divide="ignore", invalid="ignore"):  # unstable points divide by ~0: masked below
         for lo in range(0, A.shape[0], EXACT_BLOCK):
             sl = slice(lo, lo + EXACT_BLOCK)
-            rms[sl], fallback[sl] = _stationary_rms_batch(A[sl], B[sl], C[sl], q, *wk)
+            rms[sl], fallback[sl] = _stationary_rms_batch(A[sl], B[sl], C[sl], q, *filt)
     return rms, fallback
+
+
+def _filter_constants(lw, Vw, Vwi, bw, cw, dw):
+    """What :func:`_stationary_rms_batch` needs of the Wk filter, once per call:
+    ``(lw, Vw, u, k, cw, dw)`` with ``u = Vw^-1 bw`` and ``k = Re(Vw^-T mvec)``,
+    ``mvec_b = sum_a s_a u_a s_b / (lw_a + lw_b)``, ``s = Vw^T cw`` (derivation there)."""
+    u = Vwi @ bw
+    s_w = Vw.T @ cw
+    k_w = (Vwi.T @ ((s_w * u)[:, None] * s_w[None, :] / (lw[:, None] + lw[None, :])).sum(axis=0)).real
+    return lw, Vw, u, k_w, cw, dw
 
 
 #: Points solved together by :func:`stationary_rms_batch`: a block's temporaries (a few hundred kB)
@@ -317,7 +327,7 @@ EXACT_BLOCK = 1024
 COND_MAX = 1e7
 
 
-def _stationary_rms_batch(A, B, C, q, lw, Vw, Vwi, bw, cw, dw):
+def _stationary_rms_batch(A, B, C, q, lw, Vw, u, k_w, cw, dw):
     n_pts, m = A.shape[0], A.shape[1]
     lc, Vc = np.linalg.eig(A)                                  # (N, m), (N, m, m)
     stable = np.all(lc.real < -STABILITY_RTOL * np.abs(lc), axis=1)
@@ -342,10 +352,8 @@ def _stationary_rms_batch(A, B, C, q, lw, Vw, Vwi, bw, cw, dw):
     # coupling Aw P21 + P21 Ac^T + G P11 = 0 gives, with u = Vw^-1 bw, v = Vc^-1 P11 c_acc^T and
     # r = Vc^T c_acc^T, h = Re(Vw y), y_a = -u_a sum_j v_j r_j / (lw_a + lc_j);
     # filter block Aw P22 + P22 Aw^T + (G P21^T + P21 G^T) = 0 gives cw P22 cw^T = -2 Re(k) . h
-    # with the constant k = Vw^-T mvec, mvec_b = sum_a s_a u_a s_b / (lw_a + lw_b), s = Vw^T cw.
-    u = Vwi @ bw
-    s_w = Vw.T @ cw
-    k_w = (Vwi.T @ ((s_w * u)[:, None] * s_w[None, :] / (lw[:, None] + lw[None, :])).sum(axis=0)).real
+    # with the constant k = Vw^-T mvec, mvec_b = sum_a s_a u_a s_b / (lw_a + lw_b), s = Vw^T cw
+    # (u and k: _filter_constants).
     g = np.einsum("nj,njk->nk", c_acc, P11)                     # P11 c_acc^T (P11 symmetric)
     z = np.einsum("njk,nk->nj", Vci, g) * np.einsum("nij,ni->nj", Vc, c_acc)   # v_j r_j
     y = -u[None, :] * (z[:, None, :] / (lw[None, :, None] + lc[:, None, :])).sum(axis=2)
