@@ -93,16 +93,10 @@ def _run_args(config: str, sets: list[str], jobs: int, tmp: str) -> list[str]:
     return args
 
 
-def sweep(config: str, sets: list[str], jobs: int, repeat: int, tmp: str) -> tuple[float, float, float]:
-    """Medians of wall [s], peak RSS [MiB] and simulate phase [s] of ``suspsweep run`` over
-    ``repeat`` processes."""
-    runs = [run_process(_run_args(config, sets, jobs, tmp)) for _ in range(repeat)]
-    return tuple(statistics.median(r[i] for r in runs) for i in range(3))
-
-
 def row(config: str, variants: list[tuple[list[str], int]], repeat: int, tmp: str) -> tuple[list[tuple], float]:
-    """Each ``(sets, jobs)`` variant's medians (as :func:`sweep`) and the median ceiling of samples
-    taken beside them: every repeat runs one ceiling sample, then one process of each variant."""
+    """Each ``(sets, jobs)`` variant's medians of wall [s], peak RSS [MiB] and simulate phase [s]
+    over ``repeat`` processes, and the median ceiling of samples taken beside them: every repeat
+    runs one ceiling sample, then one process of each variant."""
     runs: list[list[tuple]] = [[] for _ in variants]
     ceilings = []
     for _ in range(repeat):
@@ -174,7 +168,7 @@ def main() -> None:
     fig4 = str(ROOT / "configs" / "paper_fig4.yaml")
     r = args.repeat
     with tempfile.TemporaryDirectory() as tmp:
-        sweep(fig4, ["simulation.duration=0.2", "simulation.t_settle=0.1"], 2, 1, tmp)  # warm the cache
+        run_process(_run_args(fig4, ["simulation.duration=0.2", "simulation.t_settle=0.1"], 2, tmp))  # warm the cache
         alone, pair, ceil_start = ceiling(r)
         print(f"ceiling: alone {alone:.2f} s, side by side {pair:.2f} s -> {ceil_start:.2f}x")
         kern = kernel_only(fig4, r)
