@@ -110,6 +110,41 @@ def vector_widths(seconds: float, repeat: int, pairs: int = 3) -> dict[str, tupl
             for k in POINTS}
 
 
+GROUP_SIZES = (8, 12, 16, 24, 32, 35, 36, 64)
+
+
+def group_sizes(road, repeat: int) -> dict[tuple[str, int], tuple[float, float]]:
+    """``(law, points) -> (ns per point-step unpadded, as the sweep runs them)``: a group of points
+    straight through the lane loop, and through :func:`suspsweep.kernel.simulate_lanes`, which pads
+    a small group to ``kernel.LANES_PADDED`` lanes; medians of ``repeat`` alternating runs."""
+    import statistics
+    import time
+
+    v = Vehicle()
+    veh = models.vehicle_vector(v)
+    sos = iso2631.digital_sos(road.dt)
+    out_rows = {}
+    for kind in ("type2", "sa_force"):
+        law, coef = models.kernel_coefficients(v, kind, POINTS[kind])
+        for n in GROUP_SIZES:
+            coefs = np.repeat(coef[None, :], n, axis=0)
+            out = np.zeros((n, kernel.N_METRICS))
+            runs = {"bare": [], "padded": []}
+            calls = {"bare": kernel._lanes_of_law, "padded": kernel.simulate_lanes}
+            args = (law, coefs, veh, road.stages, road.dt, 100, sos, out)
+            for call in calls.values():
+                call(*args)  # compile / load from cache
+            for _ in range(repeat):
+                for name, call in calls.items():
+                    t = time.perf_counter()
+                    call(*args)
+                    runs[name].append(time.perf_counter() - t)
+            per = road.n_steps * n / 1e9
+            out_rows[kind, n] = (statistics.median(runs["bare"]) / per, statistics.median(runs["padded"]) / per)
+            print(f"group {kind:9s} {n:3d} pts: {out_rows[kind, n][0]:6.1f} ns unpadded, {out_rows[kind, n][1]:6.1f} ns as run")
+    return out_rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="results/bench.md")
@@ -178,6 +213,15 @@ def main() -> None:
               "overhead included. Target <= 80 ns per step (the issue measured 370-420):", "",
               "| controller | ns/step | <= 80 |", "|---|---:|---|"]
     lines += [f"| {k} | {ns:.1f} | {'met' if ns <= 80 else 'not met'} |" for k, ns in cl_rows] + [""]
+    groups = group_sizes(road, args.repeat)
+    lines += ["Small groups (ns per point-step, 64-point rows above for scale): LLVM runs the lane loop "
+              "vectorised only from a number of points it derives from the cost of its runtime alias checks; "
+              f"below that it goes point by point. The sweep pads a group of {kernel.LANES_PAD_FROM} to "
+              f"{kernel.LANES_VECTOR_FROM - 1} points to {kernel.LANES_PADDED} lanes (copies of its last "
+              "point, results dropped; same bits). Medians of alternating runs in this process.", "",
+              "| law | points | lane loop as is (ns) | padded as the sweep runs it (ns) | speed-up |",
+              "|---|---:|---:|---:|---:|"]
+    lines += [f"| {k} | {n} | {a:.1f} | {b:.1f} | {a / b:.2f}x |" for (k, n), (a, b) in groups.items()] + [""]
     widths = vector_widths(args.seconds, args.repeat)
     if widths:
         lines += ["Vector width of the lane kernel (64-point batch, ns per point-step): numba's default CPU "

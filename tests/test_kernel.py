@@ -217,6 +217,35 @@ def test_damper_laws_in_lanes_equal_the_scalar_kernel_bit_for_bit(kind, params):
     np.testing.assert_array_equal(lanes[0], scalar)
 
 
+@pytest.mark.parametrize("kind, params, key", [("type2", {"fc_low": 1.1, "Dc_low": 0.4, "Dc_high": 0.2}, "Dc_low"),
+                                                ("sa_force", {"Ba_ratio": 1.0, "F_max": 900.0}, "Ba_ratio")])
+def test_small_groups_run_padded_with_the_scalar_kernels_numbers(kind, params, key):
+    """A group too small for the vectorised lane loop runs padded to kernel.LANES_PADDED lanes;
+    each of its points still gets the scalar kernel's numbers exactly, and the rows past the group
+    are left alone."""
+    from suspsweep.vehicle import whitlock_vehicle
+
+    assert [kernel.padded_lanes(p) for p in (1, 11, 12, 35, 36, 64)] == [1, 11, 40, 40, 36, 64]
+    v = whitlock_vehicle()
+    road = roads.white_velocity(3000, 1e-3, 50.0, 64e-6, seed=6)
+    veh = models.vehicle_vector(v)
+    sos = iso2631.digital_sos(road.dt)
+    rec = np.zeros((0, len(kernel.REC_CHANNELS)))
+    for n in (12, 23, 35):
+        pts = [{**params, key: x} for x in np.linspace(0.2, 0.9 if kind == "type2" else 3.0, n)]
+        law, _ = models.kernel_coefficients(v, kind, pts[0])
+        coefs = np.array([models.kernel_coefficients(v, kind, p)[1] for p in pts])
+        out = np.full((n + 1, kernel.N_METRICS), -7.0)  # one row more than the group: must stay untouched
+        out[:n] = 0.0
+        kernel.simulate_lanes(law, coefs, veh, road.stages, road.dt, 300, sos, out[:n])
+        assert np.all(out[n] == -7.0)
+        for i in range(n):
+            scalar = np.zeros(kernel.N_METRICS)
+            kernel.simulate_point(law, coefs[i], veh, road.stages, road.dt, 300, sos, scalar, rec)
+            assert scalar[kernel.M_STATUS] == kernel.STATUS_OK
+            np.testing.assert_array_equal(out[i], scalar)
+
+
 LANES_SCRIPT = """
 import sys
 import numpy as np

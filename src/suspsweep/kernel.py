@@ -474,8 +474,43 @@ def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
         out[j, M_VCW_MS] = vcw_ms[j] / m
 
 
+#: The lane loop runs vectorised only from a number of points that LLVM derives from the cost of
+#: its runtime alias checks (about 40 arrays); below it the loop runs point by point, 3-4x slower
+#: per point. Measured on AVX2 (``make bench``, small groups): from 36 points for the linear laws,
+#: from 32 for the switching laws. A group of LANES_PAD_FROM up to LANES_VECTOR_FROM points is
+#: padded to LANES_PADDED lanes (copies of its last point, results dropped): a point's numbers do
+#: not depend on the rest of its batch, and 40 vector lanes cost less than 12 point by point.
+LANES_VECTOR_FROM = 36
+LANES_PADDED = 40
+LANES_PAD_FROM = 12
+
+
+@njit(cache=True)
+def padded_lanes(p):
+    """Lanes the lane kernel runs for a group of ``p`` points (:data:`LANES_PADDED` or ``p``)."""
+    return LANES_PADDED if LANES_PAD_FROM <= p < LANES_VECTOR_FROM else p
+
+
 @njit(cache=True, error_model="numpy", nogil=True)
 def simulate_lanes(law, coefs, veh, road, dt, n_settle, sos, out):
+    """:func:`_lanes` for a group of points of one law (a linear law's code stands for all linear
+    laws), padded to :data:`LANES_PADDED` lanes where that is faster (:func:`padded_lanes`)."""
+    p = coefs.shape[0]
+    q = padded_lanes(p)
+    if q == p:
+        _lanes_of_law(law, coefs, veh, road, dt, n_settle, sos, out)
+        return
+    pad_coefs = np.empty((q, coefs.shape[1]))
+    pad_out = np.empty((q, out.shape[1]))
+    for i in range(q):
+        pad_coefs[i] = coefs[min(i, p - 1)]
+        pad_out[i] = out[min(i, p - 1)]
+    _lanes_of_law(law, pad_coefs, veh, road, dt, n_settle, sos, pad_out)
+    out[:] = pad_out[:p]
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _lanes_of_law(law, coefs, veh, road, dt, n_settle, sos, out):
     """:func:`_lanes` with the law as a constant at each call, so that LLVM compiles one loop per
     law without the other laws' code in it (a runtime law in the loop costs about 2x)."""
     if law < LAW_FIRST_DAMPER:
@@ -493,4 +528,4 @@ def simulate_lanes(law, coefs, veh, road, dt, n_settle, sos, out):
 @njit(cache=True, error_model="numpy", nogil=True)
 def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
     """:func:`simulate_lanes` for linear laws (they share one form)."""
-    _lanes(LAW_STANDARD, coefs, veh, road, dt, n_settle, sos, out)
+    simulate_lanes(LAW_STANDARD, coefs, veh, road, dt, n_settle, sos, out)
