@@ -110,13 +110,13 @@ def vector_widths(seconds: float, repeat: int, pairs: int = 3) -> dict[str, tupl
             for k in POINTS}
 
 
-GROUP_SIZES = (8, 12, 16, 24, 32, 35, 36, 64)
+GROUP_SIZES = (4, 8, 12, 15, 16, 24, 35, 64, 70)
 
 
 def group_sizes(road, repeat: int) -> dict[tuple[str, int], tuple[float, float]]:
-    """``(law, points) -> (ns per point-step unpadded, as the sweep runs them)``: a group of points
-    straight through the lane loop, and through :func:`suspsweep.kernel.simulate_lanes`, which pads
-    a small group to ``kernel.LANES_PADDED`` lanes; medians of ``repeat`` alternating runs."""
+    """``(law, points) -> (ns per point-step on exactly the group's lanes, as the sweep runs it)``:
+    :func:`suspsweep.kernel.simulate_lanes` with ``pad=False`` and with its padding to a multiple
+    of ``kernel.LANE_WIDTH`` lanes; medians of ``repeat`` alternating runs."""
     import statistics
     import time
 
@@ -129,18 +129,14 @@ def group_sizes(road, repeat: int) -> dict[tuple[str, int], tuple[float, float]]
         for n in GROUP_SIZES:
             coefs = np.repeat(coef[None, :], n, axis=0)
             out = np.zeros((n, kernel.N_METRICS))
-            runs = {"bare": [], "padded": []}
-            calls = {"bare": kernel._lanes_of_law, "padded": kernel.simulate_lanes}
-            args = (law, coefs, veh, road.stages, road.dt, 100, sos, out)
-            for call in calls.values():
-                call(*args)  # compile / load from cache
+            runs = {False: [], True: []}
             for _ in range(repeat):
-                for name, call in calls.items():
+                for pad in runs:
                     t = time.perf_counter()
-                    call(*args)
-                    runs[name].append(time.perf_counter() - t)
+                    kernel.simulate_lanes(law, coefs, veh, road.stages, road.dt, 100, sos, out, pad=pad)
+                    runs[pad].append(time.perf_counter() - t)
             per = road.n_steps * n / 1e9
-            out_rows[kind, n] = (statistics.median(runs["bare"]) / per, statistics.median(runs["padded"]) / per)
+            out_rows[kind, n] = (statistics.median(runs[False]) / per, statistics.median(runs[True]) / per)
             print(f"group {kind:9s} {n:3d} pts: {out_rows[kind, n][0]:6.1f} ns unpadded, {out_rows[kind, n][1]:6.1f} ns as run")
     return out_rows
 
@@ -214,19 +210,19 @@ def main() -> None:
               "| controller | ns/step | <= 80 |", "|---|---:|---|"]
     lines += [f"| {k} | {ns:.1f} | {'met' if ns <= 80 else 'not met'} |" for k, ns in cl_rows] + [""]
     groups = group_sizes(road, args.repeat)
-    lines += ["Small groups (ns per point-step, 64-point rows above for scale): LLVM runs the lane loop "
-              "vectorised only from a number of points it derives from the cost of its runtime alias checks; "
-              f"below that it goes point by point. The sweep pads a group of {kernel.LANES_PAD_FROM} to "
-              f"{kernel.LANES_VECTOR_FROM - 1} points to {kernel.LANES_PADDED} lanes (copies of its last "
-              "point, results dropped; same bits). Medians of alternating runs in this process.", "",
-              "| law | points | lane loop as is (ns) | padded as the sweep runs it (ns) | speed-up |",
+    lines += ["Small groups (ns per point-step, 64-point rows above for scale): the lane loop runs "
+              f"{kernel.LANE_WIDTH} points per vector iteration; the rest of a group runs point by point, so "
+              f"the sweep pads a group to a multiple of {kernel.LANE_WIDTH} lanes (copies of its last point, "
+              "results dropped; same bits) unless the rest is one point. Medians of alternating runs in this "
+              "process.", "",
+              "| law | points | on its own lanes (ns) | padded, as the sweep runs it (ns) | speed-up |",
               "|---|---:|---:|---:|---:|"]
     lines += [f"| {k} | {n} | {a:.1f} | {b:.1f} | {a / b:.2f}x |" for (k, n), (a, b) in groups.items()] + [""]
     widths = vector_widths(args.seconds, args.repeat)
     if widths:
         lines += ["Vector width of the lane kernel (64-point batch, ns per point-step): numba's default CPU "
-                  "features (LLVM keeps AVX-512 CPUs at 256-bit vectors, 4 points per instruction) against "
-                  "suspsweep's (512-bit, 8 points), medians of 3 alternating processes each, same bits "
+                  "features (LLVM keeps AVX-512 CPUs at 256-bit registers: the 8 points of an iteration in two) "
+                  "against suspsweep's (512-bit, one register), medians of 3 alternating processes each, same bits "
                   "(`test_lane_kernel_equals_scalar_kernel_bit_for_bit` runs with the latter). Targets: <= 10 ns "
                   "for the switching laws, <= 5 ns for the linear ones.", "",
                   "| law | 256-bit (ns) | 512-bit (ns) | speed-up |", "|---|---:|---:|---:|"]

@@ -219,19 +219,22 @@ def test_damper_laws_in_lanes_equal_the_scalar_kernel_bit_for_bit(kind, params):
 
 @pytest.mark.parametrize("kind, params, key", [("type2", {"fc_low": 1.1, "Dc_low": 0.4, "Dc_high": 0.2}, "Dc_low"),
                                                 ("sa_force", {"Ba_ratio": 1.0, "F_max": 900.0}, "Ba_ratio")])
-def test_small_groups_run_padded_with_the_scalar_kernels_numbers(kind, params, key):
-    """A group too small for the vectorised lane loop runs padded to kernel.LANES_PADDED lanes;
-    each of its points still gets the scalar kernel's numbers exactly, and the rows past the group
-    are left alone."""
+def test_lane_tiles_and_padding_keep_the_scalar_kernels_numbers(kind, params, key):
+    """The lane kernel runs a group in tiles of kernel.LANE_TILE points, and a tile that does not
+    fill whole vectors of kernel.LANE_WIDTH points padded with copies of its last point; each
+    point still gets the scalar kernel's numbers exactly, and the rows of out past the group are
+    left alone."""
     from suspsweep.vehicle import whitlock_vehicle
 
-    assert [kernel.padded_lanes(p) for p in (1, 11, 12, 35, 36, 64)] == [1, 11, 40, 40, 36, 64]
+    assert kernel.LANE_WIDTH == 8
+    assert [kernel.padded_lanes(p) for p in (1, 2, 8, 9, 10, 12, 35, 64)] == [1, 8, 8, 9, 16, 16, 40, 64]
     v = whitlock_vehicle()
     road = roads.white_velocity(3000, 1e-3, 50.0, 64e-6, seed=6)
     veh = models.vehicle_vector(v)
     sos = iso2631.digital_sos(road.dt)
     rec = np.zeros((0, len(kernel.REC_CHANNELS)))
-    for n in (12, 23, 35):
+    assert kernel.LANE_TILE == 64
+    for n in (5, 12, 35, 70, 129):
         pts = [{**params, key: x} for x in np.linspace(0.2, 0.9 if kind == "type2" else 3.0, n)]
         law, _ = models.kernel_coefficients(v, kind, pts[0])
         coefs = np.array([models.kernel_coefficients(v, kind, p)[1] for p in pts])

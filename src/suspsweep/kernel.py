@@ -11,9 +11,13 @@ force and acceleration there), so they cost no extra force evaluation.
 """
 from __future__ import annotations
 
+import threading
+from contextlib import contextmanager
+
 import llvmlite.binding as _llvm
 import numpy as np
 from numba import njit
+from numba.core import types as _nb_types
 
 from .models import (LAW_FIRST_DAMPER, LAW_SA_FORCE, LAW_SA_NOMINAL, LAW_SA_RESISTANCE, LAW_SKYHOOK, LAW_STANDARD,
                      N_VEHICLE, V_ASYM_C, V_ASYM_T)
@@ -474,39 +478,109 @@ def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
         out[j, M_VCW_MS] = vcw_ms[j] / m
 
 
-#: The lane loop runs vectorised only from a number of points that LLVM derives from the cost of
-#: its runtime alias checks (about 40 arrays); below it the loop runs point by point, 3-4x slower
-#: per point. Measured on AVX2 (``make bench``, small groups): from 36 points for the linear laws,
-#: from 32 for the switching laws. A group of LANES_PAD_FROM up to LANES_VECTOR_FROM points is
-#: padded to LANES_PADDED lanes (copies of its last point, results dropped): a point's numbers do
-#: not depend on the rest of its batch, and 40 vector lanes cost less than 12 point by point.
-LANES_VECTOR_FROM = 36
-LANES_PADDED = 40
-LANES_PAD_FROM = 12
+#: Points per vector iteration of the lane loop. LLVM would pick 4 on AVX2 (one 256-bit register
+#: per operation); 8 (two registers, or one 512-bit register with AVX-512) gives the out-of-order
+#: core two independent dependency chains per iteration: 4-15 % less time per point-step by law on
+#: an AMD EPYC (Zen 3), same bits. It also lowers the number of points from which LLVM runs the
+#: vectorised loop at all (its runtime alias checks must pay): 8 points, against 32-36 at width 4.
+LANE_WIDTH = 8
+#: Points the lane loop advances together at most: the ~40 arrays of 64 points (19 KiB) stay in
+#: the level-1 data cache over the whole road; one pass over 1024 points was 5-7 % slower.
+LANE_TILE = 64
+# the lane kernel's one compiled signature: law, coefs, veh, road, dt, n_settle, sos, out, pad
+_LANES_SIGNATURE = (_nb_types.int64, _nb_types.float64[:, ::1], _nb_types.float64[::1], _nb_types.float64[:, ::1],
+                    _nb_types.float64, _nb_types.int64, _nb_types.float64[:, ::1], _nb_types.float64[:, ::1],
+                    _nb_types.boolean)
+_compile_lock = threading.Lock()
 
 
 @njit(cache=True)
 def padded_lanes(p):
-    """Lanes the lane kernel runs for a group of ``p`` points (:data:`LANES_PADDED` or ``p``)."""
-    return LANES_PADDED if LANES_PAD_FROM <= p < LANES_VECTOR_FROM else p
+    """Lanes the lane loop runs for ``p`` points (at most :data:`LANE_TILE`): ``p`` rounded up to
+    a multiple of :data:`LANE_WIDTH`, unless the rest is a single point. The rest of the vectors
+    runs point by point at 4-6x the cost per point, so padding it with copies of a point (results
+    dropped) is cheaper; a point's numbers do not depend on the rest of its batch."""
+    rest = p % LANE_WIDTH
+    return p if p < 2 or rest < 2 else p + LANE_WIDTH - rest
+
+
+@contextmanager
+def _lane_vector_width():
+    """LLVM's loop vectoriser forced to :data:`LANE_WIDTH` while the lane kernel compiles, and
+    back to its own choice (``0``) after, so that no other numba code of the process is affected.
+    Forced, LLVM reports every loop it leaves scalar (the set-up loops) on standard error; those
+    lines are dropped, anything else written there meanwhile is passed on."""
+    import os
+    import re
+    import sys
+    import tempfile
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as captured:
+        os.dup2(captured.fileno(), 2)
+        _llvm.set_option("suspsweep", f"-force-vector-width={LANE_WIDTH}")
+        try:
+            yield
+        finally:
+            _llvm.set_option("suspsweep", "-force-vector-width=0")
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            captured.seek(0)
+            text = captured.read().decode(errors="replace")
+            kept = [line for line in text.splitlines(keepends=True)
+                    if not re.match(r"remark: .*loop not vectorized", line)]
+            if kept:
+                sys.stderr.write("".join(kept))
+
+
+def _compiled_lanes():
+    """The lane kernel, compiled (or loaded from numba's cache) once per process for its one
+    signature, with the vector width set (:func:`_lane_vector_width`)."""
+    if _LANES_SIGNATURE not in _simulate_lanes.overloads:
+        with _compile_lock:
+            if _LANES_SIGNATURE not in _simulate_lanes.overloads:
+                with _lane_vector_width():
+                    _simulate_lanes.compile(_LANES_SIGNATURE)
+    return _simulate_lanes
+
+
+def simulate_lanes(law, coefs, veh, road, dt, n_settle, sos, out, pad: bool = True) -> None:
+    """Integrate a group of points of one law with RK4 in the lane kernel (:func:`_lanes`) and
+    write their metrics into ``out`` (float64[p, 13], in place; rows marked ``STATUS_UNSTABLE``
+    keep that status). ``law``: a damper law's code, or any linear law's (they share one form).
+    ``pad``: run :func:`padded_lanes` lanes per tile (False: exactly the points, for the benchmark)."""
+    target = out if out.flags.c_contiguous else np.ascontiguousarray(out)
+    _compiled_lanes()(int(law), np.ascontiguousarray(coefs, dtype=np.float64), np.ascontiguousarray(veh, dtype=np.float64),
+                      np.ascontiguousarray(road, dtype=np.float64), float(dt), int(n_settle),
+                      np.ascontiguousarray(sos, dtype=np.float64), target, bool(pad))
+    if target is not out:
+        out[...] = target
+
+
+def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out) -> None:
+    """:func:`simulate_lanes` for linear laws (they share one form)."""
+    simulate_lanes(LAW_STANDARD, coefs, veh, road, dt, n_settle, sos, out)
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def simulate_lanes(law, coefs, veh, road, dt, n_settle, sos, out):
-    """:func:`_lanes` for a group of points of one law (a linear law's code stands for all linear
-    laws), padded to :data:`LANES_PADDED` lanes where that is faster (:func:`padded_lanes`)."""
+def _simulate_lanes(law, coefs, veh, road, dt, n_settle, sos, out, pad):
+    """:func:`_lanes_of_law` tile by tile (:data:`LANE_TILE` points), each tile on
+    :func:`padded_lanes` lanes if ``pad``: the rows past its points are copies of its last one,
+    run and dropped."""
     p = coefs.shape[0]
-    q = padded_lanes(p)
-    if q == p:
-        _lanes_of_law(law, coefs, veh, road, dt, n_settle, sos, out)
-        return
-    pad_coefs = np.empty((q, coefs.shape[1]))
-    pad_out = np.empty((q, out.shape[1]))
-    for i in range(q):
-        pad_coefs[i] = coefs[min(i, p - 1)]
-        pad_out[i] = out[min(i, p - 1)]
-    _lanes_of_law(law, pad_coefs, veh, road, dt, n_settle, sos, pad_out)
-    out[:] = pad_out[:p]
+    for start in range(0, p, LANE_TILE):
+        stop = min(start + LANE_TILE, p)
+        m = stop - start
+        lanes = padded_lanes(m) if pad else m
+        tile_coefs = np.empty((lanes, coefs.shape[1]))
+        tile_out = np.empty((lanes, out.shape[1]))
+        for i in range(lanes):
+            tile_coefs[i] = coefs[start + min(i, m - 1)]
+            tile_out[i] = out[start + min(i, m - 1)]
+        _lanes_of_law(law, tile_coefs, veh, road, dt, n_settle, sos, tile_out)
+        out[start:stop] = tile_out[:m]
 
 
 @njit(cache=True, error_model="numpy", nogil=True)
@@ -524,8 +598,3 @@ def _lanes_of_law(law, coefs, veh, road, dt, n_settle, sos, out):
     else:
         _lanes(LAW_SA_RESISTANCE, coefs, veh, road, dt, n_settle, sos, out)
 
-
-@njit(cache=True, error_model="numpy", nogil=True)
-def simulate_linear_lanes(coefs, veh, road, dt, n_settle, sos, out):
-    """:func:`simulate_lanes` for linear laws (they share one form)."""
-    simulate_lanes(LAW_STANDARD, coefs, veh, road, dt, n_settle, sos, out)
