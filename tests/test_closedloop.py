@@ -169,6 +169,24 @@ def test_interp1_equals_numpy_interp():
         assert cl.interp1(x, xp, fp) == pytest.approx(np.interp(x, xp, fp), abs=1e-12)
 
 
+def test_band_lines_equal_numpy_interp():
+    """The band as lines per interval (what the loop evaluates) gives numpy.interp's softest,
+    hardest and valve-position forces to rounding, inside the table, at its knots and beyond its
+    ends (clamped), from any previous interval."""
+    rng = np.random.default_rng(1)
+    bv = np.array([-1.0, -0.5, -0.2, -0.05, 0.0, 0.05, 0.2, 0.5, 1.0])
+    bs = np.sort(rng.uniform(-800, 800, 9))
+    bh = bs + rng.uniform(100, 3000, 9) * np.sign(bv + 1e-9)
+    ibv = cl.inverse_widths(bv)
+    lines = cl.band_lines(bv, ibv, bs, bh)
+    for v in np.r_[rng.uniform(-1.5, 1.5, 300), bv]:
+        u = rng.uniform(0, 1)
+        soft, hard = np.interp(v, bv, bs), np.interp(v, bv, bh)
+        got = cl._band_force(v, u, bv, ibv, lines, int(rng.integers(-1, 9)))
+        np.testing.assert_allclose(got[:3], (soft, hard, soft + u * (hard - soft)), rtol=1e-13, atol=1e-9)
+        assert got[3] == cl.locate(v, bv, ibv)[0]
+
+
 @settings(max_examples=300, deadline=None)
 @given(x=st.floats(-1.5, 1.5), guess=st.integers(-3, 12), pick=st.integers(0, 8))
 def test_locate_near_equals_locate_from_any_guess(x, guess, pick):

@@ -128,17 +128,51 @@ def inverse_widths(xp):
     return 1.0 / (xp[1:] - xp[:-1])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _band(v, bv, ibv, bs, bh, guess):
-    """Softest and hardest damper force [N] at damper velocity ``v`` (tables: velocity ``bv`` and
-    its reciprocal widths ``ibv``, soft ``bs``, hard ``bh``) and the interval found; one table
-    search for both, from ``guess``."""
-    lo, t = locate_near(v, bv, ibv, guess)
-    return at(bs, lo, t), at(bh, lo, t), lo
+@njit(cache=True, error_model="numpy")
+def band_lines(bv, ibv, bs, bh):
+    """The damper band as straight lines per interval of the velocity table ``bv`` (reciprocal
+    widths ``ibv``): row ``lo + 1`` of a :func:`locate` result holds ``(a, b)`` of the softest
+    force, of the hardest and of their difference, each ``a + b v`` [N] at velocity ``v`` [m/s];
+    rows 0 and ``n`` are the clamped ends (``b = 0``). The loop evaluates a force with one multiply
+    and one add after the table search, not four operations in a row (``numpy.interp``'s form):
+    the band is on the plant's dependency chain four times per step. Equal to that form to about
+    1e-16 relative per evaluation (rounding)."""
+    n = bv.shape[0]
+    lines = np.zeros((n + 1, 6))
+    lines[0, 0], lines[0, 2], lines[0, 4] = bs[0], bh[0], bh[0] - bs[0]
+    lines[n, 0], lines[n, 2], lines[n, 4] = bs[n - 1], bh[n - 1], bh[n - 1] - bs[n - 1]
+    for i in range(n - 1):
+        b_soft = (bs[i + 1] - bs[i]) * ibv[i]
+        b_hard = (bh[i + 1] - bh[i]) * ibv[i]
+        a_soft = bs[i] - b_soft * bv[i]
+        a_hard = bh[i] - b_hard * bv[i]
+        lines[i + 1] = (a_soft, b_soft, a_hard, b_hard, a_hard - a_soft, b_hard - b_soft)
+    return lines
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, kc, bv, ibv, bs, bh, guess):
+def _band(v, bv, ibv, bl, guess):
+    """Softest and hardest damper force [N] at damper velocity ``v`` (velocity table ``bv``, its
+    reciprocal widths ``ibv``, :func:`band_lines` ``bl``) and the interval found, from ``guess``."""
+    lo, _ = locate_near(v, bv, ibv, guess)
+    r = lo + 1
+    return bl[r, 0] + bl[r, 1] * v, bl[r, 2] + bl[r, 3] * v, lo
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _band_force(v, u, bv, ibv, bl, guess):
+    """:func:`_band` and the CVD's force at valve position ``u``: softest + ``u`` (hardest -
+    softest) [N]."""
+    lo, _ = locate_near(v, bv, ibv, guess)
+    r = lo + 1
+    # the valve position is known before the velocity (it does not depend on it): the force is
+    # one multiply and one add after v, the line's two terms summed beforehand
+    force = (bl[r, 0] + u * bl[r, 4]) + (bl[r, 1] + u * bl[r, 5]) * v
+    return bl[r, 0] + bl[r, 1] * v, bl[r, 2] + bl[r, 3] * v, force, lo
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, kc, bv, ibv, bl, guess):
     """The plant's body rows: ``zcw'``, ``zc''``, ``zwg'``, ``zw''``, the damper force [N], the band
     at the damper velocity (softest, hardest [N]) and the band interval found. They do not depend on
     the commands, so the measurement of a sample also serves as the first RK4 stage."""
@@ -147,8 +181,7 @@ def _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, kc, bv, ibv, bs, bh, guess):
     if pl[P_UNLIMITED] > 0.0:
         fd = x5
     else:
-        s, h, guess = _band(vcw, bv, ibv, bs, bh, guess)
-        fd = s + x5 * (h - s)
+        s, h, fd, guess = _band_force(vcw, x5, bv, ibv, bl, guess)
     fcw = -veh[V_CPHYS] * (x0 - x4) + buffer_force(x0, veh[V_ZMIN], veh[V_ZMAX], pl[P_BUF_GAP], pl[P_BUF_K]) - fd
     tire = veh[V_CW] * x2 + veh[V_DW] * (x3 - u)
     return vcw, fcw * kc[C_INV_MC], x3 - u, (-fcw - tire) * kc[C_INV_MW], fd, s, h, guess
@@ -163,9 +196,9 @@ def _commanded(x4, x5, z_cmd, target, pl, kc, ideal_act, ideal_cvd):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _plant(x0, x1, x2, x3, x4, x5, u, z_cmd, target, veh, pl, kc, bv, ibv, bs, bh, ideal_act, ideal_cvd, guess):
+def _plant(x0, x1, x2, x3, x4, x5, u, z_cmd, target, veh, pl, kc, bv, ibv, bl, ideal_act, ideal_cvd, guess):
     """Plant derivative ``[zcw, vc, zwg, vw, z_act, damper state]`` and the band interval."""
-    d0, d1, d2, d3, _, _, _, guess = _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, kc, bv, ibv, bs, bh, guess)
+    d0, d1, d2, d3, _, _, _, guess = _bodies(x0, x1, x2, x3, x4, x5, u, veh, pl, kc, bv, ibv, bl, guess)
     d4, d5 = _commanded(x4, x5, z_cmd, target, pl, kc, ideal_act, ideal_cvd)
     return d0, d1, d2, d3, d4, d5, guess
 
@@ -252,12 +285,12 @@ def _allocate(law, p0, p1, p2, x0, zl, vcw_hat, v1, sa, veh, pl, kc):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _valve_target(f_des, vcw_hat, bv, ibv, bs, bh, unlimited, guess):
+def _valve_target(f_des, vcw_hat, bv, ibv, bl, unlimited, guess):
     """The CVD's command: the force itself (ideal damper) or the valve position in [0, 1]; and the
     band interval found at the estimated velocity."""
     if unlimited:
         return f_des, guess
-    s_e, h_e, guess = _band(vcw_hat, bv, ibv, bs, bh, guess)
+    s_e, h_e, guess = _band(vcw_hat, bv, ibv, bl, guess)
     span = h_e - s_e
     if span == 0.0:
         return 0.0, guess
@@ -266,7 +299,7 @@ def _valve_target(f_des, vcw_hat, bv, ibv, bs, bh, unlimited, guess):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _plant_step(x0, x1, x2, x3, x4, x5, d0, d1, d2, d3, um, u1, z_cmd, target, veh, pl, kc, bv, ibv, bs, bh,
+def _plant_step(x0, x1, x2, x3, x4, x5, d0, d1, d2, d3, um, u1, z_cmd, target, veh, pl, kc, bv, ibv, bl,
                 ideal_act, ideal_cvd, dt, guess):
     """One classic RK4 step of the plant with the commands held; ``d0..d3`` are the body rows at
     the step's start (:func:`_bodies`)."""
@@ -274,11 +307,11 @@ def _plant_step(x0, x1, x2, x3, x4, x5, d0, d1, d2, d3, um, u1, z_cmd, target, v
     h6 = dt / 6.0
     d4, d5 = _commanded(x4, x5, z_cmd, target, pl, kc, ideal_act, ideal_cvd)
     a0, a1, a2, a3, a4, a5, guess = _plant(x0 + h2 * d0, x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4,
-                                           x5 + h2 * d5, um, z_cmd, target, veh, pl, kc, bv, ibv, bs, bh, ideal_act, ideal_cvd, guess)
+                                           x5 + h2 * d5, um, z_cmd, target, veh, pl, kc, bv, ibv, bl, ideal_act, ideal_cvd, guess)
     b0, b1, b2, b3, b4, b5, guess = _plant(x0 + h2 * a0, x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4,
-                                           x5 + h2 * a5, um, z_cmd, target, veh, pl, kc, bv, ibv, bs, bh, ideal_act, ideal_cvd, guess)
+                                           x5 + h2 * a5, um, z_cmd, target, veh, pl, kc, bv, ibv, bl, ideal_act, ideal_cvd, guess)
     c0, c1, c2, c3, c4, c5, guess = _plant(x0 + dt * b0, x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4,
-                                           x5 + dt * b5, u1, z_cmd, target, veh, pl, kc, bv, ibv, bs, bh, ideal_act, ideal_cvd, guess)
+                                           x5 + dt * b5, u1, z_cmd, target, veh, pl, kc, bv, ibv, bl, ideal_act, ideal_cvd, guess)
     return (x0 + h6 * (d0 + 2.0 * (a0 + b0) + c0), x1 + h6 * (d1 + 2.0 * (a1 + b1) + c1),
             x2 + h6 * (d2 + 2.0 * (a2 + b2) + c2), x3 + h6 * (d3 + 2.0 * (a3 + b3) + c3),
             x4 + h6 * (d4 + 2.0 * (a4 + b4) + c4), x5 + h6 * (d5 + 2.0 * (a5 + b5) + c5), guess)
@@ -315,8 +348,9 @@ def simulate_closed_loop(law, sa, sched, veh, pl, band, road, dt, n_settle, sos,
     bv = np.ascontiguousarray(band[0])
     w1 = np.zeros(sos.shape[0])  # Wk biquad states
     w2 = np.zeros(sos.shape[0])
-    _closed_loop(law, sa, st, inverse_widths(st[0]), veh, pl, loop_constants(veh, pl, dt), bv, inverse_widths(bv),
-                 band[1], band[2], road, dt, n_settle, sos, out, rec, rec_every, w1, w2)
+    ibv = inverse_widths(bv)
+    _closed_loop(law, sa, st, inverse_widths(st[0]), veh, pl, loop_constants(veh, pl, dt), bv, ibv,
+                 band_lines(bv, ibv, band[1], band[2]), road, dt, n_settle, sos, out, rec, rec_every, w1, w2)
 
 
 @njit(cache=True, error_model="numpy")
@@ -343,9 +377,9 @@ def loop_constants(veh, pl, dt):
 # incref/decref pair that numba cannot prune across the helpers' branches (numba issue #2350),
 # which was half of this loop's time. The loop allocates nothing, so it needs no runtime.
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _closed_loop(law, sa, st, iq, veh, pl, kc, bv, ibv, bs, bh, road, dt, n_settle, sos, out, rec, rec_every, w1, w2):
+def _closed_loop(law, sa, st, iq, veh, pl, kc, bv, ibv, bl, road, dt, n_settle, sos, out, rec, rec_every, w1, w2):
     """The loop of :func:`simulate_closed_loop` on prepared tables (``st``: the schedule's
-    columns as rows, ``iq`` q's reciprocal widths; ``bv, bs, bh``: the band's rows, ``ibv`` the
+    columns as rows, ``iq`` q's reciprocal widths; ``bv``: the band's velocities, ``ibv`` the
     velocities' reciprocal widths), constants ``kc`` (:func:`loop_constants`) and Wk states."""
     n = road.shape[0]
     ideal_act = not np.isfinite(pl[P_ACT_W])
@@ -371,7 +405,7 @@ def _closed_loop(law, sa, st, iq, veh, pl, kc, bv, ibv, bs, bh, road, dt, n_sett
     for k in range(n):
         u0, um, u1 = road[k, 0], road[k, 1], road[k, 2]
         # --- measure (held commands of the previous sample) ---
-        d0, d1, d2, d3, fd, s_t, h_t, g_true = _bodies(x0, x1, x2, x3, x4, x5, u0, veh, pl, kc, bv, ibv, bs, bh, g_true)
+        d0, d1, d2, d3, fd, s_t, h_t, g_true = _bodies(x0, x1, x2, x3, x4, x5, u0, veh, pl, kc, bv, ibv, bl, g_true)
         acc_c, acc_w = d1, d3
         # --- estimate, schedule, allocate ---
         zl, vcw_hat, v1, ms_f, ms_z = _estimate(x0, acc_c, acc_w, zl, z_last, vcw_hat, v1, ms_f, ms_z,
@@ -383,7 +417,7 @@ def _closed_loop(law, sa, st, iq, veh, pl, kc, bv, ibv, bs, bh, road, dt, n_sett
             p0, p1, p2, g_qf, g_qs = _schedule(qf, qs, st, iq, g_qf, g_qs)
         z_prev = z_cmd
         z_cmd, f_des = _allocate(law, p0, p1, p2, x0, zl, vcw_hat, v1, sa, veh, pl, kc)
-        target, g_est = _valve_target(f_des, vcw_hat, bv, ibv, bs, bh, unlimited, g_est)
+        target, g_est = _valve_target(f_des, vcw_hat, bv, ibv, bl, unlimited, g_est)
         if ideal_act:
             x4 = z_cmd
         if ideal_cvd:
@@ -407,7 +441,7 @@ def _closed_loop(law, sa, st, iq, veh, pl, kc, bv, ibv, bs, bh, road, dt, n_sett
             if p_act > 0.0:
                 p_sum += p_act
             if unlimited:  # else the measurement's band, at the same velocity
-                s_t, h_t, g_true = _band(v_true, bv, ibv, bs, bh, g_true)
+                s_t, h_t, g_true = _band(v_true, bv, ibv, bl, g_true)
             if min(s_t, h_t) <= f_des <= max(s_t, h_t):
                 inside += 1
             qf_sum += qf
@@ -426,9 +460,9 @@ def _closed_loop(law, sa, st, iq, veh, pl, kc, bv, ibv, bs, bh, road, dt, n_sett
             rec[r, 9] = x4
         # --- plant step with the new commands held ---
         if ideal_act or ideal_cvd:  # the state moved to the new commands: body rows again
-            d0, d1, d2, d3, _, _, _, g_true = _bodies(x0, x1, x2, x3, x4, x5, u0, veh, pl, kc, bv, ibv, bs, bh, g_true)
+            d0, d1, d2, d3, _, _, _, g_true = _bodies(x0, x1, x2, x3, x4, x5, u0, veh, pl, kc, bv, ibv, bl, g_true)
         x0, x1, x2, x3, x4, x5, g_true = _plant_step(x0, x1, x2, x3, x4, x5, d0, d1, d2, d3, um, u1, z_cmd, target,
-                                                     veh, pl, kc, bv, ibv, bs, bh, ideal_act, ideal_cvd, dt, g_true)
+                                                     veh, pl, kc, bv, ibv, bl, ideal_act, ideal_cvd, dt, g_true)
         if not unlimited:
             x5 = min(max(x5, 0.0), 1.0)
         if not (abs(x0) + abs(x2) < DIVERGED_BOUND and abs(x1) + abs(x3) < DIVERGED_BOUND):
