@@ -249,6 +249,29 @@ def test_lane_tiles_and_padding_keep_the_scalar_kernels_numbers(kind, params, ke
             np.testing.assert_array_equal(out[i], scalar)
 
 
+def test_llvm_remarks_are_dropped_and_the_rest_of_stderr_passes():
+    """While the lane kernel compiles with a forced vector width, LLVM's 'loop not vectorized'
+    remarks are taken out of standard error; every other byte passes, also a progress bar's line
+    without a newline that a remark follows, and a remark arriving in pieces."""
+    import os
+    import threading
+
+    src_r, src_w = os.pipe()
+    dst_r, dst_w = os.pipe()
+    pump = threading.Thread(target=kernel._forward_without_remarks, args=(src_r, dst_w))
+    pump.start()
+    for piece in (b"remark: <unknown>:0:0: loop not vectorized: x\n", b"kept line\n", b"\rbar 1/3", b"\rbar 2/3",
+                  b"rem", b"ark: <unknown>:0:0: loop not vectorized\n", b"after\n", b"remarkable: not one\n", b"tail"):
+        os.write(src_w, piece)
+    os.close(src_w)
+    pump.join()
+    os.close(dst_w)
+    with os.fdopen(dst_r, "rb") as f:
+        got = f.read()
+    os.close(src_r)
+    assert got == b"kept line\n\rbar 1/3\rbar 2/3after\nremarkable: not one\ntail"
+
+
 LANES_SCRIPT = """
 import sys
 import numpy as np

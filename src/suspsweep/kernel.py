@@ -11,6 +11,8 @@ force and acceleration there), so they cost no extra force evaluation.
 """
 from __future__ import annotations
 
+import os
+import sys
 import threading
 from contextlib import contextmanager
 
@@ -504,35 +506,69 @@ def padded_lanes(p):
     return p if p < 2 or rest < 2 else p + LANE_WIDTH - rest
 
 
+_LLVM_REMARK = b"remark: "
+
+
+def _held_back(data: bytes) -> int:
+    """Where in ``data`` (no newline in it) a possible LLVM remark starts: at ``remark: `` or at
+    a tail that may still grow into it; ``len(data)`` if nowhere."""
+    at = data.find(_LLVM_REMARK)
+    if at >= 0:
+        return at
+    for n in range(min(len(_LLVM_REMARK) - 1, len(data)), 0, -1):
+        if _LLVM_REMARK.startswith(data[-n:]):
+            return len(data) - n
+    return len(data)
+
+
+def _forward_without_remarks(read_fd: int, write_fd: int) -> None:
+    """Copy ``read_fd`` to ``write_fd`` as it comes, without LLVM's ``remark: ...`` lines (they
+    can follow a progress bar's unfinished line; what may still become one is held back)."""
+    pending = b""
+    while True:
+        chunk = os.read(read_fd, 65536)
+        if not chunk:
+            break
+        *lines, pending = (pending + chunk).split(b"\n")
+        out = []
+        for line in lines:
+            at = line.find(_LLVM_REMARK)
+            out.append(line + b"\n" if at < 0 else line[:at])  # a remark's newline is its own
+        cut = _held_back(pending)
+        out.append(pending[:cut])
+        pending = pending[cut:]
+        data = b"".join(out)
+        if data:
+            os.write(write_fd, data)
+    if pending and not pending.startswith(_LLVM_REMARK):
+        os.write(write_fd, pending)
+
+
 @contextmanager
 def _lane_vector_width():
     """LLVM's loop vectoriser forced to :data:`LANE_WIDTH` while the lane kernel compiles, and
     back to its own choice (``0``) after, so that no other numba code of the process is affected.
-    Forced, LLVM reports every loop it leaves scalar (the set-up loops) on standard error; those
-    lines are dropped, anything else written there meanwhile is passed on."""
-    import os
-    import re
-    import sys
-    import tempfile
-
+    Forced, LLVM reports every loop it leaves scalar (set-up loops) as a ``remark:`` line on
+    standard error; meanwhile standard error goes through a pipe that drops those lines and passes
+    everything else on at once (a progress bar, a message of another thread)."""
     sys.stderr.flush()
+    read_fd, write_fd = os.pipe()
     saved = os.dup(2)
-    with tempfile.TemporaryFile() as captured:
-        os.dup2(captured.fileno(), 2)
-        _llvm.set_option("suspsweep", f"-force-vector-width={LANE_WIDTH}")
-        try:
-            yield
-        finally:
-            _llvm.set_option("suspsweep", "-force-vector-width=0")
-            sys.stderr.flush()
-            os.dup2(saved, 2)
-            os.close(saved)
-            captured.seek(0)
-            text = captured.read().decode(errors="replace")
-            kept = [line for line in text.splitlines(keepends=True)
-                    if not re.match(r"remark: .*loop not vectorized", line)]
-            if kept:
-                sys.stderr.write("".join(kept))
+    os.dup2(write_fd, 2)
+    os.close(write_fd)
+    pump = threading.Thread(target=_forward_without_remarks, args=(read_fd, saved), daemon=True,
+                            name="suspsweep-llvm-remarks")
+    pump.start()
+    _llvm.set_option("suspsweep", f"-force-vector-width={LANE_WIDTH}")
+    try:
+        yield
+    finally:
+        _llvm.set_option("suspsweep", "-force-vector-width=0")
+        sys.stderr.flush()
+        os.dup2(saved, 2)  # the pipe's last write end closes: the pump reads to its end
+        pump.join()
+        os.close(read_fd)
+        os.close(saved)
 
 
 def _compiled_lanes():
