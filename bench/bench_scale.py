@@ -11,7 +11,9 @@ own process. On a shared virtual machine two processes need not get two cores' w
 ratio ``2 x alone / side-by-side`` is the largest 1 -> 2 jobs speed-up this machine can give now.
 What the machine gives drifts within minutes (a neighbour's load), so the ceiling is sampled again
 beside every row: each repeat runs one ceiling sample, then the row's 1-job, 2-job and loky
-processes, and a row's speed-ups are divided by the median of its own ceiling samples.
+processes, and a row's speed-ups are divided by the median of its own ceiling samples. For Fig. 4
+the lane kernel itself is also run split between two processes side by side: that loop's own
+ceiling (it is bound by the core's floating-point units, the spin loop by one dependency chain).
 """
 from __future__ import annotations
 
@@ -129,8 +131,10 @@ KERNEL_ONLY = textwrap.dedent("""
     cols, v, size = pre.columns, cfg.vehicle_obj, 256
     sos = iso2631.digital_sos(pre.road.dt)
     simulate_columns(v, pre.road, cfg.simulation.t_settle, "standard", resolved_of(cols, "standard", np.arange(2)), 2, sos=sos)
-    n, total = len(cols["point_id"]), 0.0
+    n, total, half = len(cols["point_id"]), 0.0, {half}
     for i in range(0, n, size):
+        if half >= 0 and (i // size) % 2 != half:  # one of two processes: every other block
+            continue
         idx = np.arange(i, min(i + size, n))
         sub = {{c: a[idx] for c, a in cols.items()}}
         for kind, j in model_blocks(sub["model"]):
@@ -153,9 +157,21 @@ def fans_out(config: str, sets: list[str], n_points: int) -> bool:
 
 def kernel_only(config: str, repeat: int) -> float:
     """Median time [s] of the lane kernel alone over every point of ``config`` (one process)."""
-    code = KERNEL_ONLY.format(src=str(ROOT / "src"), cfg=config)
+    code = KERNEL_ONLY.format(src=str(ROOT / "src"), cfg=config, half=-1)
     return statistics.median(float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                                                   text=True).stdout) for _ in range(repeat))
+
+
+def kernel_pair(config: str, repeat: int) -> float:
+    """Median time [s] of the lane kernel over the points of ``config`` split between two processes
+    side by side (every other block of 256 points each; the slower one's kernel time): the
+    two-process ceiling of this very loop, with no sweep around it."""
+    codes = [KERNEL_ONLY.format(src=str(ROOT / "src"), cfg=config, half=h) for h in (0, 1)]
+    runs = []
+    for _ in range(repeat):
+        procs = [subprocess.Popen([sys.executable, "-c", c], stdout=subprocess.PIPE, text=True) for c in codes]
+        runs.append(max(float(p.communicate()[0]) for p in procs))
+    return statistics.median(runs)
 
 
 def main() -> None:
@@ -172,8 +188,9 @@ def main() -> None:
         alone, pair, ceil_start = ceiling(r)
         print(f"ceiling: alone {alone:.2f} s, side by side {pair:.2f} s -> {ceil_start:.2f}x")
         kern = kernel_only(fig4, r)
+        kern_pair = kernel_pair(fig4, r)
         (f1, f2, f2p), ceil = row(fig4, [([], 1), ([], 2), ([LOKY], 2)], r, tmp)
-        print(f"fig4: kernel {kern:.2f} s, 1 job {f1[0]:.2f} s, 2 jobs {f2[0]:.2f} s (loky {f2p[0]:.2f} s), "
+        print(f"fig4: kernel {kern:.2f} s (two halves side by side {kern_pair:.2f} s), 1 job {f1[0]:.2f} s, 2 jobs {f2[0]:.2f} s (loky {f2p[0]:.2f} s), "
               f"ceiling beside them {ceil:.2f}x")
         rows = []
         for method, sizes, extra in (
@@ -203,6 +220,8 @@ def main() -> None:
         "| what | wall (s) | vs kernel-only | speed-up | vs ceiling |",
         "|---|---:|---:|---:|---:|",
         f"| lane kernel alone, same points (in one process, no imports) | {kern:.2f} | 1.00 | | |",
+        f"| the same split between two processes side by side (this loop's own ceiling) | {kern_pair:.2f} | "
+        f"{kern_pair / kern:.2f} | {kern / kern_pair:.2f}x | {kern / kern_pair / ceil:.2f} |",
         f"| `suspsweep run --jobs 1` | {f1[0]:.2f} | {f1[0] / kern:.2f} | 1.00x | |",
         f"| `suspsweep run --jobs 2` (threads) | {f2[0]:.2f} | {f2[0] / kern:.2f} | {f1[0] / f2[0]:.2f}x | "
         f"{f1[0] / f2[0] / ceil:.2f} |",
@@ -222,7 +241,9 @@ def main() -> None:
         "",
         "Targets: end to end with 2 jobs <= 1.3 x kernel-only: "
         f"**{f2[0] / kern:.2f}** ({'met' if f2[0] / kern <= 1.3 else 'not met'}); 1 -> 2 jobs >= 0.9 x ceiling: "
-        f"**{f1[0] / f2[0] / ceil:.2f}** ({'met' if f1[0] / f2[0] >= 0.9 * ceil else 'not met'}).",
+        f"**{f1[0] / f2[0] / ceil:.2f}** ({'met' if f1[0] / f2[0] >= 0.9 * ceil else 'not met'}). Against the "
+        f"lane kernel's own two-process speed-up ({kern / kern_pair:.2f}x) instead of the spin loop's: whole run "
+        f"{f1[0] / f2[0] / (kern / kern_pair):.2f}, simulate phase {f1[2] / f2[2] / (kern / kern_pair):.2f}.",
         "",
         "### Type 2 grids over the Fig. 4 ranges (RK4: 10 s road of 1 ms steps)",
         "",
