@@ -13,7 +13,8 @@ What the machine gives drifts within minutes (a neighbour's load), so the ceilin
 beside every row: each repeat runs one ceiling sample, then the row's 1-job, 2-job and loky
 processes, and a row's speed-ups are divided by the median of its own ceiling samples. For Fig. 4
 the lane kernel itself is also run split between two processes side by side: that loop's own
-ceiling (it is bound by the core's floating-point units, the spin loop by one dependency chain).
+ceiling (vector floating-point work over ~40 arrays per point, where the spin loop is one scalar
+dependency chain; the two need not scale alike on a shared machine).
 """
 from __future__ import annotations
 
