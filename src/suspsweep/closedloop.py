@@ -163,12 +163,11 @@ def _band(v, bv, ibv, bl, guess):
 def _band_force(v, u, bv, ibv, bl, guess):
     """:func:`_band` and the CVD's force at valve position ``u``: softest + ``u`` (hardest -
     softest) [N]."""
-    lo, _ = locate_near(v, bv, ibv, guess)
+    soft, hard, lo = _band(v, bv, ibv, bl, guess)
     r = lo + 1
     # the valve position is known before the velocity (it does not depend on it): the force is
     # one multiply and one add after v, the line's two terms summed beforehand
-    force = (bl[r, 0] + u * bl[r, 4]) + (bl[r, 1] + u * bl[r, 5]) * v
-    return bl[r, 0] + bl[r, 1] * v, bl[r, 2] + bl[r, 3] * v, force, lo
+    return soft, hard, (bl[r, 0] + u * bl[r, 4]) + (bl[r, 1] + u * bl[r, 5]) * v, lo
 
 
 @njit(cache=True, inline="always", error_model="numpy")

@@ -273,7 +273,7 @@ def chunk_size_for(cfg: SweepConfig, n_points: int, n_workers: int) -> int:
     """Points per chunk: ``execution.chunk_size`` if the config gives it, else about
     :data:`CHUNK_SECONDS` of work and at least eight chunks per worker (load balance), but no
     less than :data:`MIN_CHUNK_SECONDS` of work (a chunk's own cost) and never fewer than 64
-    points (a chunk of one kind then fills the lane kernel's vectors: :func:`suspsweep.kernel.padded_lanes`)."""
+    points (one whole tile of the lane kernel, :data:`suspsweep.kernel.LANE_TILE`)."""
     if cfg.execution.chunk_size is not None:
         return cfg.execution.chunk_size
     per_point = sweep_work(cfg, 1)
