@@ -19,20 +19,18 @@ dependency chain; the two need not scale alike on a shared machine).
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import statistics
 import subprocess
 import sys
 import tempfile
 import textwrap
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "bench"))
 
-from _common import write_markdown  # noqa: E402
+from _common import run_measured, write_markdown  # noqa: E402
 
 SUSPSWEEP = str(Path(sys.executable).with_name("suspsweep"))
 LOKY = "execution.backend=loky"  # two jobs on worker processes, beside the default threads
@@ -75,18 +73,14 @@ def ceiling(repeat: int, n: int = 600_000_000) -> tuple[float, float, float]:
 def run_process(args: list[str]) -> tuple[float, float, float]:
     """Wall time [s], peak RSS [MiB] and the simulate phase [s] of one ``suspsweep run`` process
     (the phase from the run's own summary line: chunks out and back, no start-up)."""
-    with tempfile.TemporaryFile() as out:
-        t0 = time.perf_counter()
-        proc = subprocess.Popen([SUSPSWEEP, *args], stdout=out, stderr=subprocess.PIPE)
-        _, status, usage = os.wait4(proc.pid, 0)
-        wall = time.perf_counter() - t0
-        err = proc.stderr.read().decode()
-        proc.stderr.close()
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        wall, rss, status = run_measured([SUSPSWEEP, *args], stdout=out, stderr=err)
         if status != 0:
-            raise RuntimeError(f"suspsweep {' '.join(args)} failed: {err[-500:]}")
+            err.seek(0)
+            raise RuntimeError(f"suspsweep {' '.join(args)} failed: {err.read().decode()[-500:]}")
         out.seek(0)
         phase = re.search(r"simulate ([0-9.]+)", out.read().decode())
-    return wall, usage.ru_maxrss / 1024.0, float(phase.group(1)) if phase else float("nan")
+    return wall, rss, float(phase.group(1)) if phase else float("nan")
 
 
 def _run_args(config: str, sets: list[str], jobs: int, tmp: str) -> list[str]:

@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
 import textwrap
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,7 +22,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 
 from suspsweep import load_config  # noqa: E402
 from suspsweep.sweep import run_sweep_detailed, sweep_size  # noqa: E402
-from _common import median_time, write_markdown  # noqa: E402
+from _common import median_time, run_measured, write_markdown  # noqa: E402
 
 
 def throughput(cfg, jobs: int, repeat: int) -> tuple[float, int]:
@@ -30,13 +31,10 @@ def throughput(cfg, jobs: int, repeat: int) -> tuple[float, int]:
 
 def child(code: str, env: dict | None = None) -> tuple[float, float]:
     """Run ``code`` in a fresh interpreter; wall time [s] and peak RSS [MiB] of that process."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, **(env or {})})
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
+    wall, rss, status = run_measured([sys.executable, "-c", code], {**os.environ, **(env or {})})
     if status != 0:
         raise RuntimeError(f"benchmark child failed ({status})")
-    return wall, usage.ru_maxrss / 1024.0
+    return wall, rss
 
 
 SWEEP_CODE = textwrap.dedent("""
@@ -48,10 +46,53 @@ SWEEP_CODE = textwrap.dedent("""
 """)
 
 
+# what the ``suspsweep`` entry point runs, with the package imported from ``src``
+CLI_CODE = "import sys; sys.path.insert(0, {src!r}); sys.argv = ['suspsweep', *{args!r}]; from suspsweep.cli import main; main()"
+CLI_TARGET = 0.5  # [s] the issue's bound for --help and validate
+
+
+def cli_startup(repeat: int) -> list[tuple[str, dict[bool, tuple[float, float]]]]:
+    """Whole-process wall time [s] and peak RSS [MiB], medians of ``repeat``, of the CLI's
+    cheapest commands and of the interpreter and numpy alone beside them, with (``True``) and
+    without (``False``) Python's bytecode cache of suspsweep's own modules. Each condition imports
+    its own copy of the sources, so the checkout is not touched; the runs are interleaved, so a
+    drift of the machine hits every row alike."""
+    fig4 = str(ROOT / "configs" / "paper_fig4.yaml")
+    rows = [("`python -c pass` (the interpreter alone)", "pass"), ("`python -c 'import numpy'`", "import numpy"),
+            ("`suspsweep --version`", ["--version"]), ("`suspsweep --help`", ["--help"]),
+            ("`suspsweep validate configs/paper_fig4.yaml`", ["validate", fig4])]
+    with tempfile.TemporaryDirectory() as tmp:
+        srcs = {c: Path(tmp) / ("cached" if c else "plain") for c in (True, False)}
+        for src in srcs.values():
+            shutil.copytree(ROOT / "src" / "suspsweep", src / "suspsweep", ignore=shutil.ignore_patterns("__pycache__"))
+
+        def run(what, cached: bool) -> tuple[float, float]:
+            code = what if isinstance(what, str) else CLI_CODE.format(src=str(srcs[cached]), args=what)
+            env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+            if not cached:  # compile suspsweep's modules from source in every process
+                env["PYTHONDONTWRITEBYTECODE"] = "1"
+            wall, rss, status = run_measured([sys.executable, "-c", code], env, stdout=subprocess.DEVNULL)
+            if status != 0:
+                raise RuntimeError(f"benchmark child {code!r} failed ({status})")
+            return wall, rss
+
+        for _, what in rows:  # writes the one copy's bytecode cache, warms the file cache
+            run(what, True)
+        samples = {(i, c): [] for i in range(len(rows)) for c in (True, False)}
+        for _ in range(repeat):
+            for i, (_, what) in enumerate(rows):
+                for c in (True, False):
+                    samples[i, c].append(run(what, c))
+    med = lambda xs, k: statistics.median(x[k] for x in xs)
+    return [(label, {c: (med(samples[i, c], 0), med(samples[i, c], 1)) for c in (True, False)})
+            for i, (label, _) in enumerate(rows)]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="results/bench_sweep.md")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cli-repeat", type=int, default=9)
     args = ap.parse_args()
     cfg_path = ROOT / "configs" / "paper_fig4.yaml"
     cfg = load_config(cfg_path)
@@ -76,6 +117,10 @@ def main() -> None:
         over = ["simulation.duration=2", "simulation.t_settle=1", f"models=[{{kind: standard, grid: {grid}}}]"]
         mem[npts] = child(SWEEP_CODE.format(src=str(ROOT / "src"), cfg=str(cfg_path), overrides=over))
         print(f"{npts} points: {mem[npts][1]:.0f} MiB peak")
+
+    cli = cli_startup(args.cli_repeat)
+    for label, r in cli:
+        print(f"{label}: {r[True][0]:.2f} s with bytecode cache, {r[False][0]:.2f} s without")
 
     lines = [
         "## Sweep throughput (`configs/paper_fig4.yaml`)",
@@ -108,6 +153,20 @@ def main() -> None:
         "",
         f"Growth from 1 000 to 10 000 points: {mem[10000][1] - mem[1000][1]:+.0f} MiB (the results table itself "
         f"is ~{10000 * 30 * 8 / 2**20:.1f} MiB): flat, results excepted.",
+        "",
+        "## CLI start-up (fresh process)",
+        "",
+        f"Median of {args.cli_repeat} processes each, interleaved. *Bytecode cache*: suspsweep's modules compiled "
+        "once and read from `__pycache__` (as after `pip install` or any earlier run); *none*: compiled from "
+        "source in every process (`PYTHONDONTWRITEBYTECODE=1` and no `__pycache__`). Libraries come from their "
+        f"installed bytecode in both. Target for `--help` and `validate`: <= {CLI_TARGET} s.",
+        "",
+        "| command | wall, bytecode cache (s) | peak RSS (MiB) | wall, none (s) | peak RSS (MiB) | target (cache / none) |",
+        "|---|---:|---:|---:|---:|---|",
+        *[f"| {label} | {r[True][0]:.2f} | {r[True][1]:.0f} | {r[False][0]:.2f} | {r[False][1]:.0f} | "
+          + (" / ".join("met" if r[c][0] <= CLI_TARGET else "not met" for c in (True, False))
+             if "--help" in label or "validate" in label else "") + " |"
+          for label, r in cli],
         "",
     ]
     write_markdown(args.out, lines)
