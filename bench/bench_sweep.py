@@ -118,6 +118,7 @@ def main() -> None:
         mem[npts] = child(SWEEP_CODE.format(src=str(ROOT / "src"), cfg=str(cfg_path), overrides=over))
         print(f"{npts} points: {mem[npts][1]:.0f} MiB peak")
 
+    growth, table = mem[10000][1] - mem[1000][1], 10000 * 30 * 8 / 2**20
     cli = cli_startup(args.cli_repeat)
     for label, r in cli:
         print(f"{label}: {r[True][0]:.2f} s with bytecode cache, {r[False][0]:.2f} s without")
@@ -151,8 +152,10 @@ def main() -> None:
         f"| 1 000 | {mem[1000][1]:.0f} | {mem[1000][0]:.1f} |",
         f"| 10 000 | {mem[10000][1]:.0f} | {mem[10000][0]:.1f} |",
         "",
-        f"Growth from 1 000 to 10 000 points: {mem[10000][1] - mem[1000][1]:+.0f} MiB (the results table itself "
-        f"is ~{10000 * 30 * 8 / 2**20:.1f} MiB): flat, results excepted.",
+        f"Growth from 1 000 to 10 000 points: {growth:+.0f} MiB, {growth * 2**20 / 9000 / 1024:.1f} kB per point, "
+        f"{growth / table:.1f} x the results table of 10 000 points (~{table:.1f} MiB, 30 columns of 8 bytes): "
+        "the table is held a few times while it is assembled (the chunks' frames, their concatenation, the "
+        "de-duplicated and sorted copies; this run writes no file); the rest (road, one chunk's arrays) does not depend on the number of points.",
         "",
         "## CLI start-up (fresh process)",
         "",
