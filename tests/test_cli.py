@@ -359,3 +359,21 @@ def test_cli_start_up_imports_no_heavy_module(argv, heavy):
             f"print('LOADED', [m for m in {heavy!r} if m in sys.modules])")
     res = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=ROOT)
     assert "LOADED []" in res.stdout, res.stdout[-300:] + res.stderr[-300:]
+
+
+@pytest.mark.parametrize("args", [["run", "configs/quick.yaml", "--set", "simulation.duration=3", "--set",
+                                   "simulation.t_settle=1"],
+                                  ["run", "configs/quick.yaml", "--quiet", "--set", "simulation.duration=3", "--set",
+                                   "simulation.t_settle=1"]])
+def test_run_started_without_standard_error_writes_its_results(tmp_path, args):
+    """A process started with standard error closed (``2>&-``, some service managers: Python's
+    ``sys.stderr`` is then None) runs the RK4 sweep, progress and kernel loading included, and
+    writes its results."""
+    import os
+
+    out = tmp_path / "r.parquet"
+    res = subprocess.run([SUSPSWEEP, *args, "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: os.close(2))
+    assert res.returncode == 0, res.stdout
+    assert f"results: {out}" in res.stdout
+    assert len(pd.read_parquet(out)) == 25

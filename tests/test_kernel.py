@@ -272,6 +272,27 @@ def test_llvm_remarks_are_dropped_and_the_rest_of_stderr_passes():
     assert got == b"kept line\n\rbar 1/3\rbar 2/3after\nremarkable: not one\ntail"
 
 
+def test_lane_kernel_loads_with_file_descriptor_2_closed(tmp_path):
+    """Where file descriptor 2 is closed after start-up (Python's ``sys.stderr`` still set), the
+    lane kernel compiles or loads without filtering standard error and gives its numbers."""
+    import subprocess
+    import sys
+
+    code = ("import os, sys; os.close(2)\n"
+            "import numpy as np\n"
+            "from suspsweep import iso2631, kernel, models, roads\n"
+            "from suspsweep.vehicle import Vehicle\n"
+            "v = Vehicle(); road = roads.white_velocity(500, 1e-3, 20.0, 64e-6, seed=1)\n"
+            "law, coef = models.kernel_coefficients(v, 'sa_force', {'Ba_ratio': 1.0})\n"
+            "out = np.zeros((9, kernel.N_METRICS))\n"
+            "kernel.simulate_lanes(law, np.repeat(coef[None], 9, 0), models.vehicle_vector(v), road.stages, road.dt, 10,\n"
+            "                      iso2631.digital_sos(road.dt), out)\n"
+            "print('finite', bool(np.isfinite(out[:, kernel.M_ACC_MS]).all()), 'fd2', kernel._stderr_is_open())\n")
+    res = subprocess.run([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert res.returncode == 0, res.stdout
+    assert res.stdout.strip() == "finite True fd2 False"
+
+
 LANES_SCRIPT = """
 import sys
 import numpy as np

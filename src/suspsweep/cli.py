@@ -92,7 +92,7 @@ class Progress:
         self._t0 = time.monotonic()
 
     def __enter__(self):
-        if not self.quiet and sys.stderr.isatty():
+        if not self.quiet and sys.stderr is not None and sys.stderr.isatty():  # None: started without one
             from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress as Bar, TextColumn, TimeRemainingColumn
 

@@ -551,24 +551,44 @@ def _lane_vector_width():
     Forced, LLVM reports every loop it leaves scalar (set-up loops) as a ``remark:`` line on
     standard error; meanwhile standard error goes through a pipe that drops those lines and passes
     everything else on at once (a progress bar, a message of another thread)."""
-    sys.stderr.flush()
-    read_fd, write_fd = os.pipe()
-    saved = os.dup(2)
-    os.dup2(write_fd, 2)
-    os.close(write_fd)
-    pump = threading.Thread(target=_forward_without_remarks, args=(read_fd, saved), daemon=True,
-                            name="suspsweep-llvm-remarks")
-    pump.start()
+    piped = _stderr_is_open()
+    if piped:
+        _flush_stderr()
+        read_fd, write_fd = os.pipe()
+        saved = os.dup(2)
+        os.dup2(write_fd, 2)
+        os.close(write_fd)
+        pump = threading.Thread(target=_forward_without_remarks, args=(read_fd, saved), daemon=True,
+                                name="suspsweep-llvm-remarks")
+        pump.start()
     _llvm.set_option("suspsweep", f"-force-vector-width={LANE_WIDTH}")
     try:
         yield
     finally:
         _llvm.set_option("suspsweep", "-force-vector-width=0")
-        sys.stderr.flush()
-        os.dup2(saved, 2)  # the pipe's last write end closes: the pump reads to its end
-        pump.join()
-        os.close(read_fd)
-        os.close(saved)
+        if piped:
+            _flush_stderr()
+            os.dup2(saved, 2)  # the pipe's last write end closes: the pump reads to its end
+            pump.join()
+            os.close(read_fd)
+            os.close(saved)
+
+
+def _stderr_is_open() -> bool:
+    """Whether file descriptor 2 is open: a process started with it closed (``2>&-``, some service
+    managers) has none to filter, and LLVM's writes to it fail without effect."""
+    try:
+        os.fstat(2)
+    except OSError:
+        return False
+    return True
+
+
+def _flush_stderr() -> None:
+    """Flush Python's ``sys.stderr`` (``None`` when the process started without a standard error)."""
+    stream = sys.stderr
+    if stream is not None:
+        stream.flush()
 
 
 def _compiled_lanes():
