@@ -377,3 +377,13 @@ def test_run_started_without_standard_error_writes_its_results(tmp_path, args):
     assert res.returncode == 0, res.stdout
     assert f"results: {out}" in res.stdout
     assert len(pd.read_parquet(out)) == 25
+
+
+def test_config_from_closed_standard_input_is_a_one_line_error():
+    """`validate -` in a process started with standard input closed (``<&-``): exit 2 and one line
+    saying there is nothing to read, not an internal error."""
+    import os
+
+    res = subprocess.run([SUSPSWEEP, "validate", "-"], capture_output=True, text=True, preexec_fn=lambda: os.close(0))
+    assert res.returncode == 2, res.stderr
+    assert res.stderr == "suspsweep: error: -: no standard input to read the config from\n"

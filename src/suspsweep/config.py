@@ -567,6 +567,8 @@ def read_yaml(path: str | Path) -> dict:
     path = Path(path)
     try:
         if str(path) == "-":
+            if sys.stdin is None:  # the process was started with standard input closed
+                raise ConfigError("-: no standard input to read the config from")
             blob = sys.stdin.buffer.read(MAX_CONFIG_BYTES + 1)
         else:
             with open(path, "rb") as fh:
