@@ -254,9 +254,11 @@ COST_EXACT_POINT = 15e-6
 #: below this much estimated work [s] a sweep runs in this process: starting workers (imports,
 #: numba cache) costs about a second, so two jobs cannot beat one on less
 MIN_PARALLEL_WORK = 3.0
-#: below this much estimated work [s] a threads sweep stays on one thread: each chunk's glue holds
-#: the GIL for about a millisecond, as much as 64 exact points take to compute
-MIN_THREAD_WORK = 0.1
+#: below this much estimated work [s] a threads sweep stays on one thread: the first fan-out of a
+#: process imports joblib (0.08-0.2 s) and each chunk's glue holds the GIL for about a millisecond.
+#: At 0.15 s (10^4 exact points) two threads were slower than one (simulate phase 0.76-0.84x, AMD
+#: EPYC, whole processes); at 0.3 s they paid (1.37x)
+MIN_THREAD_WORK = 0.3
 CHUNK_SECONDS = 0.25  # target work per chunk [s]: often enough to show progress, balance the workers and lose little on a kill
 #: least work per chunk [s]: each chunk also costs its part file and glue, 5-10 ms
 MIN_CHUNK_SECONDS = 0.1
