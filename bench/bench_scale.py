@@ -229,7 +229,7 @@ def main() -> None:
         f"{f1[2] / f2p[2]:.2f}x | {f1[2] / f2p[2] / ceil:.2f} |",
         "",
         f"The rest of each run is serial: start-up (interpreter, imports, config) and `prepare` (points, road, Wk "
-        f"filter design; on loky the workers starting): {f1[0] - f1[2]:.2f} s with 1 job, {f2[0] - f2[2]:.2f} s "
+        f"filter design; on threads importing joblib, on loky the workers starting): {f1[0] - f1[2]:.2f} s with 1 job, {f2[0] - f2[2]:.2f} s "
         f"with 2 threads, {f2p[0] - f2p[2]:.2f} s with 2 loky processes. With serial time S and simulate time P "
         f"(1 job), two jobs can at best give (S + P) / (S + P / ceiling) = **{bound:.2f}x** here, "
         f"{bound / ceil:.2f} of the ceiling.",

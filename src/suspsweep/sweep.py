@@ -241,7 +241,7 @@ class SweepResult:
     computed: int
     reused: int
     seconds: float
-    #: where ``seconds`` went [s]: ``prepare`` (points, road, checks, workers starting), ``simulate``
+    #: where ``seconds`` went [s]: ``prepare`` (points, road, checks, joblib or workers starting), ``simulate``
     #: (chunks out and back), ``write`` (assembly, sort, the results file)
     phases: dict
 
@@ -344,6 +344,9 @@ class _Executor:
 
             self.pool = get_reusable_executor(max_workers=self.n_workers, initializer=watch_parent,
                                               initargs=(os.getpid(),))
+        elif not self.in_process:
+            import joblib  # noqa: F401 - imported here, with the executor, not in the first chunk's time
+
         return self
 
     def warm_up(self, ctx: ChunkContext) -> None:
