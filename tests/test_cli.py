@@ -369,11 +369,10 @@ def test_run_started_without_standard_error_writes_its_results(tmp_path, args):
     """A process started with standard error closed (``2>&-``, some service managers: Python's
     ``sys.stderr`` is then None) runs the RK4 sweep, progress and kernel loading included, and
     writes its results."""
-    import os
-
     out = tmp_path / "r.parquet"
-    res = subprocess.run([SUSPSWEEP, *args, "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, text=True,
-                         preexec_fn=lambda: os.close(2))
+    # the shell closes the descriptor before exec (no preexec_fn: it is not safe in a threaded parent)
+    res = subprocess.run(["sh", "-c", 'exec "$0" "$@" 2>&-', SUSPSWEEP, *args, "--out", str(out)], cwd=ROOT,
+                         stdout=subprocess.PIPE, text=True)
     assert res.returncode == 0, res.stdout
     assert f"results: {out}" in res.stdout
     assert len(pd.read_parquet(out)) == 25
@@ -382,8 +381,6 @@ def test_run_started_without_standard_error_writes_its_results(tmp_path, args):
 def test_config_from_closed_standard_input_is_a_one_line_error():
     """`validate -` in a process started with standard input closed (``<&-``): exit 2 and one line
     saying there is nothing to read, not an internal error."""
-    import os
-
-    res = subprocess.run([SUSPSWEEP, "validate", "-"], capture_output=True, text=True, preexec_fn=lambda: os.close(0))
+    res = subprocess.run(["sh", "-c", 'exec "$0" "$@" <&-', SUSPSWEEP, "validate", "-"], capture_output=True, text=True)
     assert res.returncode == 2, res.stderr
     assert res.stderr == "suspsweep: error: -: no standard input to read the config from\n"
