@@ -169,6 +169,29 @@ def kernel_pair(config: str, repeat: int) -> float:
     return statistics.median(runs)
 
 
+SERIAL_PARTS = textwrap.dedent("""
+    import sys, time
+    t0 = time.perf_counter()
+    sys.path.insert(0, {src!r})
+    import suspsweep.cli, suspsweep.sweep
+    t1 = time.perf_counter()
+    from suspsweep import kernel
+    t2 = time.perf_counter()
+    kernel._compiled_lanes()
+    print(t1 - t0, t2 - t1, time.perf_counter() - t2)
+""")
+
+
+def serial_parts(repeat: int) -> tuple[float, float, float]:
+    """Medians [s], each in a fresh process (warm numba cache), of three serial pieces of an RK4
+    run: importing what ``run`` imports (the CLI, the sweep with pandas, pyarrow, pydantic and the
+    config models), numba with the kernel module, and the first load of the lane kernel."""
+    code = SERIAL_PARTS.format(src=str(ROOT / "src"))
+    runs = [tuple(map(float, subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                            text=True).stdout.split())) for _ in range(repeat)]
+    return tuple(statistics.median(r[i] for r in runs) for i in range(3))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="results/bench_scale.md")
@@ -184,6 +207,7 @@ def main() -> None:
         print(f"ceiling: alone {alone:.2f} s, side by side {pair:.2f} s -> {ceil_start:.2f}x")
         kern = kernel_only(fig4, r)
         kern_pair = kernel_pair(fig4, r)
+        parts = serial_parts(r)
         (f1, f2, f2p), ceil = row(fig4, [([], 1), ([], 2), ([LOKY], 2)], r, tmp)
         print(f"fig4: kernel {kern:.2f} s (two halves side by side {kern_pair:.2f} s), 1 job {f1[0]:.2f} s, 2 jobs {f2[0]:.2f} s (loky {f2p[0]:.2f} s), "
               f"ceiling beside them {ceil:.2f}x")
@@ -232,7 +256,11 @@ def main() -> None:
         f"filter design; on threads importing joblib, on loky the workers starting): {f1[0] - f1[2]:.2f} s with 1 job, {f2[0] - f2[2]:.2f} s "
         f"with 2 threads, {f2p[0] - f2p[2]:.2f} s with 2 loky processes. With serial time S and simulate time P "
         f"(1 job), two jobs can at best give (S + P) / (S + P / ceiling) = **{bound:.2f}x** here, "
-        f"{bound / ceil:.2f} of the ceiling.",
+        f"{bound / ceil:.2f} of the ceiling. Measured apart in fresh processes (median of {r}): importing what "
+        f"`run` imports (the CLI, the sweep with pandas, pyarrow, pydantic and the config models) {parts[0]:.2f} s, "
+        f"numba and the kernel module {parts[1]:.2f} s, the first load of the lane kernel from the warm cache "
+        f"{parts[2]:.2f} s (numba's registries and scipy.linalg for its BLAS check, docs/sweep.md; on threads "
+        "this load is inside the simulate phase, one thread loading while the other waits).",
         "",
         "Targets: end to end with 2 jobs <= 1.3 x kernel-only: "
         f"**{f2[0] / kern:.2f}** ({'met' if f2[0] / kern <= 1.3 else 'not met'}); 1 -> 2 jobs >= 0.9 x ceiling: "
