@@ -259,8 +259,8 @@ def main() -> None:
         f"{bound / ceil:.2f} of the ceiling. Measured apart in fresh processes (median of {r}): importing what "
         f"`run` imports (the CLI, the sweep with pandas, pyarrow, pydantic and the config models) {parts[0]:.2f} s, "
         f"numba and the kernel module {parts[1]:.2f} s, the first load of the lane kernel from the warm cache "
-        f"{parts[2]:.2f} s (numba's registries and scipy.linalg for its BLAS check, docs/sweep.md; on threads "
-        "this load is inside the simulate phase, one thread loading while the other waits).",
+        f"{parts[2]:.2f} s (numba's registries and scipy.linalg for its BLAS check, docs/sweep.md). The last two "
+        "are not in S: the first chunk does them, inside the simulate phase, one thread while the other waits.",
         "",
         "Targets: end to end with 2 jobs <= 1.3 x kernel-only: "
         f"**{f2[0] / kern:.2f}** ({'met' if f2[0] / kern <= 1.3 else 'not met'}); 1 -> 2 jobs >= 0.9 x ceiling: "
