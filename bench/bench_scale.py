@@ -223,6 +223,9 @@ def main() -> None:
                 print(f"{method} {n}: 1 job {one[0]:.2f} s {one[1]:.0f} MiB, 2 jobs {two[0]:.2f} s {two[1]:.0f} MiB, "
                       f"loky {procs[0]:.2f} s, ceiling beside them {c:.2f}x")
     bound = f1[0] / ((f1[0] - f1[2]) + f1[2] / ceil)  # Amdahl: the 1-job run's serial part stays serial
+    # and with the first chunk's serial work too (numba's import, the first kernel load)
+    first = parts[1] + parts[2]
+    bound_first = f1[0] / ((f1[0] - f1[2]) + first + (f1[2] - first) / ceil)
     ceilings = [ceil] + [x[6] for x in rows]
     lines = [
         "## Scale (whole `suspsweep run` processes, warm numba cache)",
@@ -260,7 +263,9 @@ def main() -> None:
         f"`run` imports (the CLI, the sweep with pandas, pyarrow, pydantic and the config models) {parts[0]:.2f} s, "
         f"numba and the kernel module {parts[1]:.2f} s, the first load of the lane kernel from the warm cache "
         f"{parts[2]:.2f} s (numba's registries and scipy.linalg for its BLAS check, docs/sweep.md). The last two "
-        "are not in S: the first chunk does them, inside the simulate phase, one thread while the other waits.",
+        "are not in S: the first chunk does them, inside the simulate phase, one thread while the other waits. "
+        f"Counted as serial too, they lower the bound to **{bound_first:.2f}x**, {bound_first / ceil:.2f} of the "
+        f"ceiling (measured: {f1[0] / f2[0]:.2f}x).",
         "",
         "Targets: end to end with 2 jobs <= 1.3 x kernel-only: "
         f"**{f2[0] / kern:.2f}** ({'met' if f2[0] / kern <= 1.3 else 'not met'}); 1 -> 2 jobs >= 0.9 x ceiling: "
