@@ -53,11 +53,19 @@ SPIN = textwrap.dedent("""
 """)
 
 
+def _side_by_side(codes: list[str], *argv: str) -> float:
+    """Start one fresh interpreter per code string together (each with ``argv``); the longest of
+    the times [s] they print (each times its own loop, not its start-up)."""
+    procs = [subprocess.Popen([sys.executable, "-c", c, *argv], stdout=subprocess.PIPE, text=True) for c in codes]
+    outs = [p.communicate()[0] for p in procs]
+    if any(p.returncode for p in procs):
+        raise RuntimeError(f"a benchmark child failed (exit codes {[p.returncode for p in procs]})")
+    return max(float(o) for o in outs)
+
+
 def _spin_processes(copies: int, n: int) -> float:
     """Wall time [s] of ``copies`` processes of the spin loop started together (loop time only)."""
-    procs = [subprocess.Popen([sys.executable, "-c", SPIN, str(n)], stdout=subprocess.PIPE, text=True)
-             for _ in range(copies)]
-    return max(float(p.communicate()[0]) for p in procs)
+    return _side_by_side([SPIN] * copies, str(n))
 
 
 def ceiling(repeat: int, n: int = 600_000_000) -> tuple[float, float, float]:
@@ -153,8 +161,7 @@ def fans_out(config: str, sets: list[str], n_points: int) -> bool:
 def kernel_only(config: str, repeat: int) -> float:
     """Median time [s] of the lane kernel alone over every point of ``config`` (one process)."""
     code = KERNEL_ONLY.format(src=str(ROOT / "src"), cfg=config, half=-1)
-    return statistics.median(float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
-                                                  text=True).stdout) for _ in range(repeat))
+    return statistics.median(_side_by_side([code]) for _ in range(repeat))
 
 
 def kernel_pair(config: str, repeat: int) -> float:
@@ -162,11 +169,7 @@ def kernel_pair(config: str, repeat: int) -> float:
     side by side (every other block of 256 points each; the slower one's kernel time): the
     two-process ceiling of this very loop, with no sweep around it."""
     codes = [KERNEL_ONLY.format(src=str(ROOT / "src"), cfg=config, half=h) for h in (0, 1)]
-    runs = []
-    for _ in range(repeat):
-        procs = [subprocess.Popen([sys.executable, "-c", c], stdout=subprocess.PIPE, text=True) for c in codes]
-        runs.append(max(float(p.communicate()[0]) for p in procs))
-    return statistics.median(runs)
+    return statistics.median(_side_by_side(codes) for _ in range(repeat))
 
 
 SERIAL_PARTS = textwrap.dedent("""
