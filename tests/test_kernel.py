@@ -272,7 +272,7 @@ def test_llvm_remarks_are_dropped_and_the_rest_of_stderr_passes():
     assert got == b"kept line\n\rbar 1/3\rbar 2/3after\nremarkable: not one\ntail"
 
 
-def test_lane_kernel_loads_with_file_descriptor_2_closed(tmp_path):
+def test_lane_kernel_loads_with_file_descriptor_2_closed():
     """Where file descriptor 2 is closed after start-up (Python's ``sys.stderr`` still set), the
     lane kernel compiles or loads without filtering standard error and gives its numbers."""
     import subprocess
