@@ -120,10 +120,52 @@ def read_profile(path: str | Path) -> dict[str, np.ndarray]:
     return out
 
 
-def _table_with_metadata(df: pd.DataFrame, metadata: dict | None, units: dict[str, str] | None = None) -> pa.Table:
+def arrow_table(columns) -> pa.Table:
+    """Named numpy columns as an Arrow table, typed as suspsweep's Parquet files have always been
+    (as pandas wrote them): a NaN is a null (a parameter a model does not have, a metric it does
+    not give), text is ``large_string``, flags are ``bool``.
+
+    Built from the arrays' buffers (``pyarrow.Array.from_buffers``), because ``pyarrow.array``
+    imports pandas (0.3-0.4 s) to look for pandas types, which a run never has.
+    """
     import pyarrow as pa
 
-    table = pa.Table.from_pandas(df, preserve_index=False)
+    return pa.Table.from_arrays([_arrow_array(np.asarray(v)) for v in columns.values()], names=list(columns))
+
+
+def _arrow_array(values: np.ndarray) -> pa.Array:
+    import pyarrow as pa
+
+    n = len(values)
+    if values.dtype == object:
+        if all(isinstance(v, str) for v in values):
+            labels, codes = np.unique(values.astype(str), return_inverse=True)
+            encoded = [str(label).encode() for label in labels]
+            offsets = np.zeros(len(encoded) + 1, dtype=np.int64)
+            offsets[1:] = np.cumsum([len(e) for e in encoded])
+            dictionary = pa.Array.from_buffers(pa.large_string(), len(encoded),
+                                               [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))])
+            return dictionary.take(_arrow_array(codes.astype(np.int64).reshape(-1)))
+        values = np.array(values.tolist())  # numbers or flags held as objects (a scenario's assignments)
+        if values.dtype == object:
+            raise TypeError(f"cannot store a column of mixed types ({sorted({type(v).__name__ for v in values})})")
+    if values.dtype.kind == "b":
+        return pa.Array.from_buffers(pa.bool_(), n, [None, pa.py_buffer(np.packbits(values, bitorder="little"))])
+    if values.dtype.kind not in "iuf":
+        raise TypeError(f"cannot store a column of dtype {values.dtype}")
+    values = np.ascontiguousarray(values)
+    validity = None
+    if values.dtype.kind == "f":
+        missing = np.isnan(values)
+        if missing.any():
+            validity = pa.py_buffer(np.packbits(~missing, bitorder="little"))
+    return pa.Array.from_buffers(pa.from_numpy_dtype(values.dtype), n, [validity, pa.py_buffer(values)])
+
+
+def _with_metadata(table: pa.Table, metadata: dict | None, units: dict[str, str] | None = None) -> pa.Table:
+    """``table`` with each unit in its field's metadata and the provenance under :data:`METADATA_KEY`."""
+    import pyarrow as pa
+
     if units:
         fields = [f.with_metadata({b"unit": units[f.name].encode()}) if f.name in units else f for f in table.schema]
         table = table.cast(pa.schema(fields, metadata=table.schema.metadata))
@@ -262,9 +304,17 @@ def write_parquet_atomic(df: pd.DataFrame, path: str | Path, metadata: dict | No
 
     ``units`` (column -> unit string) go into each Arrow field's metadata under ``unit``.
     """
+    import pyarrow as pa
+
+    return write_table_atomic(pa.Table.from_pandas(df, preserve_index=False), path, metadata, units)
+
+
+def write_table_atomic(table: pa.Table, path: str | Path, metadata: dict | None = None,
+                       units: dict[str, str] | None = None) -> Path:
+    """:func:`write_parquet_atomic` for an Arrow table (no pandas: what ``suspsweep run`` writes)."""
     import pyarrow.parquet as pq
 
-    table = _table_with_metadata(df, metadata, units)
+    table = _with_metadata(table, metadata, units)
     return _atomic(path, lambda tmp: pq.write_table(table, tmp))
 
 

@@ -1,0 +1,54 @@
+"""Storage: numpy columns to Arrow without pandas, typed as the results files always were."""
+import numpy as np
+import pyarrow as pa
+import pytest
+from hypothesis import given, settings, strategies as st
+from hypothesis.extra.numpy import arrays
+
+from suspsweep.storage import arrow_table
+
+
+def pandas_typed(values: np.ndarray) -> pa.Array:
+    """What writing through pandas gave: pandas' null semantics (a NaN is missing), text as
+    ``large_string`` (pandas 3's string dtype)."""
+    array = pa.array(values, from_pandas=True)
+    return array.cast(pa.large_string()) if pa.types.is_string(array.type) else array
+
+
+text = st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00"), max_size=12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(0, 300), data=st.data())
+def test_arrow_table_equals_what_pandas_semantics_give(n, data):
+    """Every column kind a sweep writes (int64 ids, floats with NaN, flags, text, numbers held as
+    objects) comes out of the buffer-built table as ``pyarrow.array(..., from_pandas=True)`` makes it."""
+    floats = data.draw(arrays(np.float64, n, elements=st.floats(allow_nan=True, allow_infinity=True, width=64)))
+    labels = data.draw(st.lists(text, min_size=1, max_size=4))
+    columns = {
+        "point_id": np.arange(n, dtype=np.int64) * 7 - 3,
+        "fdyn_rms": floats,
+        "sliced": floats[::2],
+        "safety_ok": data.draw(arrays(np.bool_, n)),
+        "model": np.array([labels[i % len(labels)] for i in range(n)], dtype=object),
+        "scenario_value": np.full(n, 2.5, dtype=object),
+    }
+    columns["sliced"] = np.resize(columns["sliced"], n)
+    table = arrow_table(columns)
+    assert table.column_names == list(columns)
+    for name, values in columns.items():
+        # an empty object column has no values to type: text (pyarrow says "null")
+        expected = pandas_typed(values) if n or values.dtype != object else pa.array([], type=pa.large_string())
+        got = table.column(name).chunk(0)
+        assert got.type == expected.type, name
+        assert got.equals(expected), name  # nulls where pandas put them, the same bits elsewhere
+
+
+def test_arrow_table_keeps_text_that_is_not_ascii():
+    table = arrow_table({"model": np.array(["type2", "Fahrbahn-Ü", "", "type2"], dtype=object)})
+    assert table.column("model").to_pylist() == ["type2", "Fahrbahn-Ü", "", "type2"]
+
+
+def test_arrow_table_refuses_a_column_it_cannot_type():
+    with pytest.raises(TypeError, match="mixed types"):
+        arrow_table({"x": np.array([1.0, "a", None], dtype=object)})
