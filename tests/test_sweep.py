@@ -386,3 +386,32 @@ def test_workers_get_the_road_once_as_a_file_with_the_same_numbers(tmp_path, sma
     a, b = run_chunk(ctx, chunk), run_chunk(shared, chunk)
     for name in a:
         np.testing.assert_array_equal(a[name], b[name])
+
+
+@pytest.mark.parametrize("method", ["rk4", "exact"])
+def test_a_run_writes_its_results_without_importing_pandas(tmp_path, method):
+    """`suspsweep run` keeps and writes its results as Arrow tables: pandas, 0.3-0.4 s of every
+    run's start-up, is never imported; the file reads back in pandas as the library's DataFrame."""
+    from suspsweep import load_config
+
+    out = tmp_path / "r.parquet"
+    over = ["simulation.duration=3", "simulation.t_settle=1", f"simulation.method={method}"]
+    argv = ["run", "configs/quick.yaml", "--quiet", "--out", str(out)] + [a for o in over for a in ("--set", o)]
+    code = ("import sys; from suspsweep.cli import main; sys.argv = ['suspsweep'] + sys.argv[1:]\n"
+            "try:\n    main()\nexcept SystemExit as exc:\n    print('EXIT', exc.code)\n"
+            "print('PANDAS', 'pandas' in sys.modules)")
+    res = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=CONFIGS.parent)
+    assert "EXIT 0" in res.stdout and "PANDAS False" in res.stdout, res.stdout[-300:] + res.stderr[-300:]
+    expected = run_sweep(load_config(CONFIGS / "quick.yaml", over), jobs=1)
+    pd.testing.assert_frame_equal(pd.read_parquet(out), expected, check_exact=True)
+
+
+def test_assembly_sorts_by_point_and_keeps_the_first_row_of_a_point_twice():
+    from suspsweep.storage import arrow_table
+    from suspsweep.sweep import assemble
+
+    a = arrow_table({"point_id": np.array([4, 1]), "v": np.array([40.0, 10.0])})
+    b = arrow_table({"point_id": np.array([2, 4, 0]), "v": np.array([20.0, -1.0, 0.0])})
+    out = assemble([a, b])
+    assert out.column("point_id").to_pylist() == [0, 1, 2, 4]
+    assert out.column("v").to_pylist() == [0.0, 10.0, 20.0, 40.0]

@@ -269,7 +269,7 @@ def run(
         _fail(str(exc))
     except EnvironmentFailure as exc:
         _fail(str(exc), code=1)
-    counts = res.frame["status"].value_counts().to_dict()
+    counts = res.status_counts()
     typer.echo(f"{size['total']} points ({', '.join(f'{k}: {v}' for k, v in size.items() if k != 'total')}) "
                f"in {res.seconds:.1f} s (" + ", ".join(f"{k} {v:.2f}" for k, v in res.phases.items())
                + f" s); computed {res.computed}, reused {res.reused}; "

@@ -146,7 +146,8 @@ class _Runner:
 
     def run(self, kind: str, given: dict[str, np.ndarray], level: int) -> pd.DataFrame:
         from .simulate import StepSizeError, check_columns
-        from .sweep import _chunks, _Executor
+        from .storage import arrow_table
+        from .sweep import _chunks, _Executor, assemble
         from .worker import STABLE
 
         n = len(next(iter(given.values())))
@@ -161,29 +162,25 @@ class _Runner:
         for c in self.param_columns:
             cols[c] = p.get(c, np.full(n, math.nan))
         self.next_id += n
-        points = pd.DataFrame(cols)
         if self.road is not None:
             try:
-                points[STABLE] = check_columns(self.vehicle, kind, p, n, self.road.dt)
+                cols[STABLE] = check_columns(self.vehicle, kind, p, n, self.road.dt)
             except StepSizeError as exc:
                 raise RefineError(f"{self.cfg.source}: {exc}") from None
         else:
-            points[STABLE] = True
-        frames = []
+            cols[STABLE] = np.ones(n, dtype=bool)
+        tables = []
         start = self.simulated
 
         def on_chunk(columns):
-            frames.append(pd.DataFrame(columns))
+            tables.append(arrow_table(columns))
             if self.progress:  # points simulated so far, of those planned up to this batch
-                self.progress(start + sum(len(f) for f in frames), start + n)
+                self.progress(start + sum(t.num_rows for t in tables), start + n)
 
         executor = _Executor(self.cfg, self.jobs, n)
         with executor:
-            executor.run(self.ctx, _chunks(points, executor.chunk_size), on_chunk)
-        out = pd.concat(frames, ignore_index=True).sort_values("point_id", kind="stable").reset_index(drop=True)
-        out["status"] = out["status"].astype(str)
-        for col in ("safety_ok", "travel_ok"):
-            out[col] = out[col].astype(bool)
+            executor.run(self.ctx, _chunks(cols, executor.chunk_size), on_chunk)
+        out = assemble(tables).to_pandas()
         out["level"] = np.int64(level)
         self.simulated += n
         if self.pdir is not None:

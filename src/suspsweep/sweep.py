@@ -19,21 +19,26 @@ import tempfile
 import time
 import uuid
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from . import __version__
 from .config import SweepConfig
 from .roads import Road, iso8608_gd, white_velocity_intensity
 from .points import SweepError, expand_points, preflight, sweep_size  # noqa: F401  (expand_points: re-exported)
 from .simulate import METRICS
-from .worker import STABLE, ChunkContext, make_context, run_chunk, share_road, warm_up
+from .worker import STABLE, ChunkContext, empty_metrics, make_context, run_chunk, share_road, warm_up
 from .nomenclature import units_of
 from .storage import (EnvironmentFailure, OutputLock, check_output, display_path, provenance_stamp, sha256_of,
-                      write_parquet_atomic, write_text_atomic)
+                      arrow_table, write_table_atomic, write_text_atomic)
+
+if TYPE_CHECKING:  # a run builds Arrow tables; pandas loads only when a DataFrame is asked for
+    import pandas as pd
+    import pyarrow as pa
 
 Progress = Callable[[int, int], None]
 
@@ -155,8 +160,8 @@ def _chunk_records(pdir: Path) -> dict[str, dict]:
     return out
 
 
-def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: pd.DataFrame | None = None,
-                digests: dict | None = None, log: Callable[[str], None] | None = None) -> list[pd.DataFrame]:
+def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: Mapping[str, np.ndarray] | None = None,
+                digests: dict | None = None, log: Callable[[str], None] | None = None) -> list[pa.Table]:
     """The finished chunks of an interrupted run that can be trusted.
 
     A chunk is reused only when its bytes match the checksum recorded when it was written, its
@@ -182,7 +187,9 @@ def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: pd.
         raise SweepError(f"{pdir}: parts were computed from {why}; run with --force to start over")
     say = log or (lambda message: None)
     records = _chunk_records(pdir)
-    expected_cols = None if points is None else [c for c in points.columns if c != STABLE] + list(METRICS)
+    import pyarrow.parquet as pq
+
+    expected_cols = None if points is None else [c for c in points if c != STABLE] + list(METRICS)
     valid_ids = None if points is None else set(points["point_id"].tolist())
     frames, kept, unrecorded = [], [], 0
     for f in sorted(pdir.glob("chunk-*.parquet")):
@@ -194,13 +201,14 @@ def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: pd.
             why = "its bytes do not match the checksum recorded when it was written"
         else:
             try:
-                frame = pd.read_parquet(f)
+                frame = pq.read_table(f)
             except Exception as exc:
                 why = f"unreadable ({exc.__class__.__name__})"
             else:
-                ids = frame["point_id"].tolist() if "point_id" in frame.columns else None
-                if expected_cols is not None and list(frame.columns) != expected_cols:
-                    missing = sorted(set(expected_cols) - set(frame.columns)) or sorted(set(frame.columns) - set(expected_cols))
+                names = frame.column_names
+                ids = frame.column("point_id").to_pylist() if "point_id" in names else None
+                if expected_cols is not None and names != expected_cols:
+                    missing = sorted(set(expected_cols) - set(names)) or sorted(set(names) - set(expected_cols))
                     why = f"its columns are not the sweep's ({', '.join(map(str, missing[:3])) or 'order'})"
                 elif ids is None or ids != rec["point_ids"]:
                     why = "its point ids are not the recorded ones"
@@ -236,7 +244,10 @@ def _append_record(pdir: Path, record: dict) -> None:
 
 @dataclass
 class SweepResult:
-    frame: pd.DataFrame
+    """A finished sweep: its results table (one row per point, sorted by ``point_id``), where it
+    was written, how many points were computed and reused, and where the time went."""
+
+    table: pa.Table
     path: Path | None
     computed: int
     reused: int
@@ -244,6 +255,21 @@ class SweepResult:
     #: where ``seconds`` went [s]: ``prepare`` (points, road, checks, joblib or workers starting), ``simulate``
     #: (chunks out and back), ``write`` (assembly, sort, the results file)
     phases: dict
+
+    @cached_property
+    def frame(self) -> pd.DataFrame:
+        """The results as a pandas.DataFrame (what :func:`run_sweep` returns; built on first use)."""
+        return self.to_pandas()
+
+    def to_pandas(self) -> pd.DataFrame:
+        """The results as a new pandas.DataFrame (RangeIndex; a missing value is NaN)."""
+        return self.table.to_pandas()
+
+    def status_counts(self) -> dict[str, int]:
+        """Points per ``status`` (``ok``, ``unstable``, ...)."""
+        import pyarrow.compute as pc
+
+        return {row["values"]: row["counts"] for row in pc.value_counts(self.table.column("status")).to_pylist()}
 
 
 #: rough cost of one point [s] (RK4: per step), for sizing chunks and deciding whether workers pay;
@@ -299,9 +325,27 @@ def runs_in_process(cfg: SweepConfig, n_workers: int, n_points: int) -> bool:
     return sweep_work(cfg, n_points) < least and cfg.execution.chunk_size is None
 
 
-def _chunks(points: pd.DataFrame, size: int) -> list[dict[str, np.ndarray]]:
-    cols = {c: points[c].to_numpy() for c in points.columns}
-    return [{c: v[i:i + size] for c, v in cols.items()} for i in range(0, len(points), size)]
+def _chunks(points: Mapping[str, np.ndarray], size: int) -> list[dict[str, np.ndarray]]:
+    """Point columns cut into chunks of ``size`` rows (views, not copies)."""
+    n = len(points["point_id"])
+    return [{c: v[i:i + size] for c, v in points.items()} for i in range(0, n, size)]
+
+
+def assemble(tables: list[pa.Table]) -> pa.Table:
+    """Chunk tables as one, sorted by ``point_id`` (a stable sort; a point present twice is kept
+    once, its first row)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    table = pa.concat_tables(tables)
+    order = pc.sort_indices(table, sort_keys=[("point_id", "ascending")])
+    ids = table.column("point_id")
+    if pc.count_distinct(ids).as_py() < table.num_rows:  # parts of one point twice: keep the first
+        sorted_ids = np.asarray(ids.take(order).to_pylist())
+        first = np.ones(len(sorted_ids), dtype=bool)
+        first[1:] = sorted_ids[1:] != sorted_ids[:-1]
+        order = order.filter(arrow_table({"first": first}).column("first").chunk(0))
+    return table.take(order).combine_chunks()
 
 
 class _Executor:
@@ -492,10 +536,10 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
     with executor:  # workers start now and warm up while the points and the road are built
         executor.warm_up(ChunkContext(cfg.simulation.method, cfg.vehicle_obj, cfg.simulation.t_settle))
         points, roads = _scenario_points(units)  # everything that can be checked, before anything is created
-        total = len(points)
+        total = len(points["point_id"])
         digests = _unit_digests(cfg, units)
         fp = fingerprint(cfg, digests)
-        done_frames: list[pd.DataFrame] = []
+        done_frames: list[pa.Table] = []
         pdir = None
         if path is not None:
             pdir = parts_dir(path)
@@ -527,7 +571,7 @@ def _units(cfg: SweepConfig) -> list[_Unit]:
     return [_Unit(s.config, s) for s in scen] if scen else [_Unit(cfg)]
 
 
-def _scenario_points(units: list[_Unit]) -> tuple[pd.DataFrame, dict[int, Road | None]]:
+def _scenario_points(units: list[_Unit]) -> tuple[dict[str, np.ndarray], dict[int, Road | None]]:
     """The points of every unit (numbered across all), with the stability flags; the road of each
     scenario (key -1 without scenarios)."""
     frames, roads, offset = [], {}, 0
@@ -542,12 +586,9 @@ def _scenario_points(units: list[_Unit]) -> tuple[pd.DataFrame, dict[int, Road |
             extra["scenario_id"] = np.full(n, u.scenario.index, dtype=np.int64)
             for k, v in u.scenario.assignments.items():
                 extra[k] = np.full(n, v, dtype=float if isinstance(v, float) else object)
-        ordered = {"point_id": cols.pop("point_id"), **extra, **cols}
-        frame = pd.DataFrame(ordered)
-        frame[STABLE] = pre.stable
-        frames.append(frame)
+        frames.append({"point_id": cols.pop("point_id"), **extra, **cols, STABLE: np.asarray(pre.stable, dtype=bool)})
         roads[u.scenario.index if u.scenario is not None else -1] = pre.road
-    return pd.concat(frames, ignore_index=True), roads
+    return {c: np.concatenate([f[c] for f in frames]) for c in frames[0]}, roads
 
 
 def _unit_digests(cfg: SweepConfig, units: list[_Unit]) -> dict:
@@ -561,26 +602,26 @@ def _unit_digests(cfg: SweepConfig, units: list[_Unit]) -> dict:
 
 
 def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, progress, digests) -> SweepResult:
-    total = len(points)
+    total = len(points["point_id"])
     done_ids = set()
     for f in done_frames:
-        done_ids.update(int(i) for i in f["point_id"])
-    todo = points[~points["point_id"].isin(done_ids)]
-    reused = total - len(todo)
+        done_ids.update(f.column("point_id").to_pylist())
+    todo_mask = ~np.isin(points["point_id"], np.fromiter(done_ids, dtype=np.int64, count=len(done_ids)))
+    n_todo = int(todo_mask.sum())
+    reused = total - n_todo
     results = list(done_frames)
     state = {"done": reused}
     if progress:
         progress(state["done"], total)
 
     def on_chunk(columns: dict) -> None:
-        frame = pd.DataFrame(columns)
+        table = arrow_table(columns)
         if pdir is not None:
-            first = int(frame["point_id"].iloc[0])
-            chunk = write_parquet_atomic(frame, pdir / f"chunk-{first:09d}-{uuid.uuid4().hex[:8]}.parquet")
-            _append_record(pdir, {"file": chunk.name, "sha256": sha256_of(chunk),
-                                  "point_ids": frame["point_id"].tolist()})
-        results.append(frame)
-        state["done"] += len(frame)
+            ids = columns["point_id"]
+            chunk = write_table_atomic(table, pdir / f"chunk-{int(ids[0]):09d}-{uuid.uuid4().hex[:8]}.parquet")
+            _append_record(pdir, {"file": chunk.name, "sha256": sha256_of(chunk), "point_ids": ids.tolist()})
+        results.append(table)
+        state["done"] += table.num_rows
         if progress:
             progress(state["done"], total)
 
@@ -588,22 +629,20 @@ def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, pro
     for u in units:  # one context (vehicle, road) per scenario; chunks never mix scenarios
         c = u.config
         key = u.scenario.index if u.scenario is not None else -1
-        sub = todo if u.scenario is None else todo[todo["scenario_id"] == key]
-        if sub.empty:
+        mask = todo_mask if u.scenario is None else todo_mask & (points["scenario_id"] == key)
+        if not mask.any():
             continue
         ctx = make_context(c.simulation.method, c.vehicle_obj, c.simulation.t_settle,
                            white_velocity_q(c) if c.simulation.method == "exact" else None, roads[key])
         t_run = time.perf_counter()
-        executor.run(ctx, _chunks(sub, executor.chunk_size), on_chunk)
+        executor.run(ctx, _chunks({k: v[mask] for k, v in points.items()}, executor.chunk_size), on_chunk)
         simulating += time.perf_counter() - t_run
     t_write = time.perf_counter()
-    frame = (pd.concat(results, ignore_index=True) if results else points.iloc[0:0].drop(columns=[STABLE]))
-    frame = frame.drop_duplicates("point_id").sort_values("point_id", kind="stable").reset_index(drop=True)
-    if len(frame) != total:  # pragma: no cover - would be a bug
-        raise RuntimeError(f"sweep produced {len(frame)} of {total} points")
-    frame["status"] = frame["status"].astype(str)
-    for col in ("safety_ok", "travel_ok"):
-        frame[col] = frame[col].astype(bool)
+    if not results:  # pragma: no cover - a config always has points
+        results = [arrow_table({**{k: v[:0] for k, v in points.items() if k != STABLE}, **empty_metrics(0)})]
+    table = assemble(results)
+    if table.num_rows != total:  # pragma: no cover - would be a bug
+        raise RuntimeError(f"sweep produced {table.num_rows} of {total} points")
     if path is not None:
         meta = provenance(cfg, roads[min(roads)], digests)
         if units[0].scenario is not None:  # the road entry is scenario 0's; each scenario's own below
@@ -611,8 +650,8 @@ def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, pro
                                   "road_seed": getattr(u.config.road, "seed", None),
                                   "road": dict(roads[u.scenario.index].info) if roads[u.scenario.index] is not None
                                   else {"q": white_velocity_q(u.config)}} for u in units]
-        write_parquet_atomic(frame, path, meta, units_of(frame.columns))
+        write_table_atomic(table, path, meta, units_of(table.column_names))
         shutil.rmtree(pdir, ignore_errors=True)
     t_end = time.perf_counter()
     phases = {"prepare": t_write - t0 - simulating, "simulate": simulating, "write": t_end - t_write}
-    return SweepResult(frame, path, len(todo), reused, t_end - t0, phases)
+    return SweepResult(table, path, n_todo, reused, t_end - t0, phases)

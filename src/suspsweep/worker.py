@@ -80,15 +80,21 @@ def _road_of(ctx: ChunkContext) -> Road | None:
     return road
 
 
+def empty_metrics(n: int) -> dict[str, np.ndarray]:
+    """The :data:`METRICS` columns of ``n`` points before they are computed: flags False, status
+    unset, every number NaN."""
+    return {name: (np.zeros(n, dtype=bool) if name in ("safety_ok", "travel_ok")
+                   else np.empty(n, dtype=object) if name == "status" else np.full(n, math.nan))
+            for name in METRICS}
+
+
 def run_chunk(ctx: ChunkContext, chunk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The results columns of a chunk of points (:func:`suspsweep.points.point_columns`, plus the
     optional :data:`STABLE` flags): the chunk's own columns followed by :data:`METRICS`, one batch
     per model kind."""
     n = len(chunk["point_id"])
     stable = chunk.get(STABLE)
-    metrics = {name: (np.zeros(n, dtype=bool) if name in ("safety_ok", "travel_ok")
-                      else np.empty(n, dtype=object) if name == "status" else np.full(n, math.nan))
-               for name in METRICS}
+    metrics = empty_metrics(n)
     road = _road_of(ctx)
     for kind, idx in model_blocks(chunk["model"]):
         p = resolved_of(chunk, kind, idx)
