@@ -2,7 +2,7 @@
 
 Writes a Markdown table (``--out``, default results/bench.md). Every number is the median of
 ``--repeat`` runs measured in this process, and ratios are against baselines measured in the
-same run. Single core: the kernel is serial; joblib fans out above it.
+same run. Single core: the kernel is serial; the sweep fans out above it.
 """
 from __future__ import annotations
 

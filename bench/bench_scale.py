@@ -176,7 +176,7 @@ SERIAL_PARTS = textwrap.dedent("""
     import sys, time
     t0 = time.perf_counter()
     sys.path.insert(0, {src!r})
-    import suspsweep.cli, suspsweep.sweep
+    import suspsweep.cli, suspsweep.sweep, pyarrow.compute, pyarrow.parquet
     t1 = time.perf_counter()
     from suspsweep import kernel
     t2 = time.perf_counter()
@@ -187,7 +187,7 @@ SERIAL_PARTS = textwrap.dedent("""
 
 def serial_parts(repeat: int) -> tuple[float, float, float]:
     """Medians [s], each in a fresh process (warm numba cache), of three serial pieces of an RK4
-    run: importing what ``run`` imports (the CLI, the sweep with pandas, pyarrow, pydantic and the
+    run: importing what ``run`` imports (the CLI, the sweep with pyarrow, pydantic and the
     config models), numba with the kernel module, and the first load of the lane kernel."""
     code = SERIAL_PARTS.format(src=str(ROOT / "src"))
     runs = [tuple(map(float, subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
@@ -259,11 +259,11 @@ def main() -> None:
         f"{f1[2] / f2p[2]:.2f}x | {f1[2] / f2p[2] / ceil:.2f} |",
         "",
         f"The rest of each run is serial: start-up (interpreter, imports, config) and `prepare` (points, road, Wk "
-        f"filter design; on threads importing joblib, on loky the workers starting): {f1[0] - f1[2]:.2f} s with 1 job, {f2[0] - f2[2]:.2f} s "
+        f"filter design; on threads starting the thread pool, on loky the workers starting): {f1[0] - f1[2]:.2f} s with 1 job, {f2[0] - f2[2]:.2f} s "
         f"with 2 threads, {f2p[0] - f2p[2]:.2f} s with 2 loky processes. With serial time S and simulate time P "
         f"(1 job), two jobs can at best give (S + P) / (S + P / ceiling) = **{bound:.2f}x** here, "
         f"{bound / ceil:.2f} of the ceiling. Measured apart in fresh processes (median of {r}): importing what "
-        f"`run` imports (the CLI, the sweep with pandas, pyarrow, pydantic and the config models) {parts[0]:.2f} s, "
+        f"`run` imports (the CLI, the sweep with pyarrow, pydantic and the config models; no pandas) {parts[0]:.2f} s, "
         f"numba and the kernel module {parts[1]:.2f} s, the first load of the lane kernel from the warm cache "
         f"{parts[2]:.2f} s (numba's registries and scipy.linalg for its BLAS check, docs/sweep.md). The last two "
         "are not in S: the first chunk does them, inside the simulate phase, one thread while the other waits. "

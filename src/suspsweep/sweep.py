@@ -1,4 +1,4 @@
-"""Sweeps: expand a config's grids into points, fan them out with joblib, keep finished chunks.
+"""Sweeps: expand a config's grids into points, fan them out (threads, loky, dask), keep finished chunks.
 
 Orchestration only. Every point of a sweep sees the same road realisation (common random
 numbers), and a point's metrics do not depend on ``jobs``, ``chunk_size`` or the backend: the
@@ -252,7 +252,7 @@ class SweepResult:
     computed: int
     reused: int
     seconds: float
-    #: where ``seconds`` went [s]: ``prepare`` (points, road, checks, joblib or workers starting), ``simulate``
+    #: where ``seconds`` went [s]: ``prepare`` (points, road, checks, the thread pool or workers starting), ``simulate``
     #: (chunks out and back), ``write`` (assembly, sort, the results file)
     phases: dict
 
@@ -280,10 +280,11 @@ COST_EXACT_POINT = 15e-6
 #: below this much estimated work [s] a sweep runs in this process: starting workers (imports,
 #: numba cache) costs about a second, so two jobs cannot beat one on less
 MIN_PARALLEL_WORK = 3.0
-#: below this much estimated work [s] a threads sweep stays on one thread: the first fan-out of a
-#: process imports joblib (0.08-0.2 s) and each chunk's glue holds the GIL for about a millisecond.
-#: At 0.15 s (10^4 exact points) two threads were slower than one (simulate phase 0.76-0.84x, AMD
-#: EPYC, whole processes); at 0.3 s they paid (1.37x)
+#: below this much estimated work [s] a threads sweep stays on one thread: it has few chunks of at
+#: least :data:`MIN_CHUNK_SECONDS`, and each chunk's glue holds the GIL for about a millisecond.
+#: At 0.15 s (10^4 exact points) two threads were slower than one when the fan-out imported joblib
+#: (simulate phase 0.76-0.84x, AMD EPYC, whole processes) and no faster on the thread pool (four
+#: chunks: 0.98x); at 0.3 s they paid (1.37x)
 MIN_THREAD_WORK = 0.3
 CHUNK_SECONDS = 0.25  # target work per chunk [s]: often enough to show progress, balance the workers and lose little on a kill
 #: least work per chunk [s]: each chunk also costs its part file and glue, 5-10 ms
@@ -351,11 +352,12 @@ def assemble(tables: list[pa.Table]) -> pa.Table:
 class _Executor:
     """Where chunks run: on threads of this process, on loky worker processes, or on a dask cluster.
 
-    Threads (the default; joblib's threading backend, through the same generator as dask): the
-    kernels release the GIL (``nogil``) and the exact path's batched linear algebra runs mostly in
-    numpy's GIL-free loops, so two threads compute two chunks at once with no worker to start, no
-    imports or numba cache to load twice, and the road and context shared, not copied. Only the
-    per-chunk glue holds the GIL, a few milliseconds per chunk.
+    Threads (the default; a ``concurrent.futures.ThreadPoolExecutor``, started in milliseconds where
+    importing joblib took 0.1 s of every run): the kernels release the GIL (``nogil``) and the exact
+    path's batched linear algebra runs mostly in numpy's GIL-free loops, so two threads compute two
+    chunks at once with no worker to start, no imports or numba cache to load twice, and the road
+    and context shared, not copied. Only the per-chunk glue holds the GIL, a few milliseconds per
+    chunk.
 
     loky: the workers are started and warmed up (imports, numba cache) when the executor is opened,
     so that this start-up overlaps with the parent building the points and the road; the road's
@@ -389,13 +391,14 @@ class _Executor:
             self.pool = get_reusable_executor(max_workers=self.n_workers, initializer=watch_parent,
                                               initargs=(os.getpid(),))
         elif not self.in_process:
-            import joblib  # noqa: F401 - imported here, with the executor, not in the first chunk's time
+            from concurrent.futures import ThreadPoolExecutor
 
+            self.pool = ThreadPoolExecutor(max_workers=self.n_workers, thread_name_prefix="suspsweep-chunk")
         return self
 
     def warm_up(self, ctx: ChunkContext) -> None:
-        """Let every worker import and load its kernel while the parent still prepares."""
-        if self.pool is not None:
+        """Let every worker process import and load its kernel while the parent still prepares."""
+        if self.pool is not None and self.backend == "loky":
             for _ in range(self.n_workers):
                 self.pool.submit(warm_up, ctx)
 
@@ -418,7 +421,10 @@ class _Executor:
             self.client = Client(self.cluster)
 
     def __exit__(self, exc_type, *exc):
-        if self.pool is not None and exc_type is not None:
+        if self.pool is not None and self.backend == "threads":
+            # interrupted or failed: drop the queued chunks (a running kernel cannot be stopped)
+            self.pool.shutdown(wait=exc_type is None, cancel_futures=True)
+        elif self.pool is not None and exc_type is not None:
             # interrupted or failed: stop the workers now rather than after their current chunk
             self.pool.shutdown(wait=False, kill_workers=True)
         if self.tmp is not None:
@@ -436,11 +442,10 @@ class _Executor:
             for c in chunks:
                 on_chunk(run_chunk(ctx, c))
             return
-        if self.backend in ("threads", "dask"):  # joblib runs them and yields each as it finishes
+        if self.backend == "dask":  # joblib runs them on the cluster and yields each as it finishes
             import joblib
 
-            backend, n_jobs = ("threading", self.n_workers) if self.backend == "threads" else ("dask", -1)
-            with joblib.parallel_config(backend=backend, n_jobs=n_jobs):
+            with joblib.parallel_config(backend="dask", n_jobs=-1):
                 # one chunk per task (no auto-batching), at most two per worker ahead of on_chunk
                 par = joblib.Parallel(return_as="generator_unordered", batch_size=1, pre_dispatch="2*n_jobs")
                 for res in par(joblib.delayed(run_chunk)(ctx, c) for c in chunks):
@@ -448,9 +453,11 @@ class _Executor:
             return
         from concurrent.futures import FIRST_COMPLETED, wait
 
-        if self.tmp is None:  # one folder for every road of the sweep (one per scenario)
-            self.tmp = tempfile.TemporaryDirectory(prefix="suspsweep-")
-        shared = share_road(ctx, self.tmp.name)
+        shared = ctx
+        if self.backend == "loky":
+            if self.tmp is None:  # one folder for every road of the sweep (one per scenario)
+                self.tmp = tempfile.TemporaryDirectory(prefix="suspsweep-")
+            shared = share_road(ctx, self.tmp.name)
         pending, queue = set(), list(reversed(chunks))
         # a bounded number in flight: the parent holds few pickled chunks at a time
         while queue or pending:
