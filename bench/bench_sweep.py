@@ -62,6 +62,10 @@ def cli_startup(repeat: int) -> list[tuple[str, dict[bool, tuple[float, float]]]
             ("`suspsweep --version`", ["--version"]), ("`suspsweep --help`", ["--help"]),
             ("`suspsweep validate configs/paper_fig4.yaml`", ["validate", fig4])]
     with tempfile.TemporaryDirectory() as tmp:
+        # the smallest whole run: 25 exact points (no numba), its results file written
+        rows.append(("`suspsweep run configs/quick.yaml --method exact` (25 points, file written)",
+                     ["run", str(ROOT / "configs" / "quick.yaml"), "--method", "exact", "--quiet", "--force",
+                      "--out", str(Path(tmp) / "quick.parquet")]))
         srcs = {c: Path(tmp) / ("cached" if c else "plain") for c in (True, False)}
         for src in srcs.values():
             shutil.copytree(ROOT / "src" / "suspsweep", src / "suspsweep", ignore=shutil.ignore_patterns("__pycache__"))
@@ -154,8 +158,8 @@ def main() -> None:
         "",
         f"Growth from 1 000 to 10 000 points: {growth:+.0f} MiB, {growth * 2**20 / 9000 / 1024:.1f} kB per point, "
         f"{growth / table:.1f} x the results table of 10 000 points (~{table:.1f} MiB, 30 columns of 8 bytes): "
-        "the table is held a few times while it is assembled (the chunks' frames, their concatenation, the "
-        "de-duplicated and sorted copies; this run writes no file); the rest (road, one chunk's arrays) does not depend on the number of points.",
+        "the table is held a few times while it is assembled (the chunks' Arrow tables, their concatenation "
+        "and the sorted copy; this run writes no file); the rest (road, one chunk's arrays) does not depend on the number of points.",
         "",
         "## CLI start-up (fresh process)",
         "",

@@ -356,7 +356,7 @@ def test_a_small_sweep_runs_in_this_process_and_a_large_one_on_workers(small_cfg
     assert _Executor(big, 1, 3906).in_process
     # 0.4 s of work in 5 chunks: two threads pay, two loky processes (a second to start) do not
     assert not _Executor(big, None, 400).in_process
-    assert _Executor(big, None, 200).in_process                                    # 0.2 s: too few chunks
+    assert _Executor(big, None, 200).in_process                                    # 0.2 s: below the fan-out threshold
     loky = small_cfg(simulation={"dt": 0.001, "duration": 105, "t_settle": 5}, execution={"jobs": 2, "backend": "loky"})
     assert _Executor(loky, None, 400).in_process and not _Executor(loky, None, 3906).in_process
     assert _Executor(big, None, 50).in_process                                     # 0.05 s of work
