@@ -305,8 +305,9 @@ def main() -> None:
     lines += [
         "",
         "Memory: a thread holds one chunk's arrays (the road is shared); a loky worker holds one chunk and the "
-        "road (mapped from one file). Finished chunks stream to `<out>.parts/` as they arrive. The parent's peak is the assembled results table (about 0.3 kB "
-        "per point: 27 numeric columns and two string columns) plus one copy while it is sorted and written, "
+        "road (mapped from one file). Finished chunks stream to `<out>.parts/` as they arrive. The parent's peak is the results table (about 0.3 kB "
+        "per point: 27 numeric columns and two string columns), held once: the chunks are sorted runs of ids, "
+        "joined in order without a copy (a sorted copy only for a resume whose parts interleave), "
         "so it grows with the number of points and nothing else.",
         "",
     ]

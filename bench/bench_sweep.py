@@ -158,8 +158,8 @@ def main() -> None:
         "",
         f"Growth from 1 000 to 10 000 points: {growth:+.0f} MiB, {growth * 2**20 / 9000 / 1024:.1f} kB per point, "
         f"{growth / table:.1f} x the results table of 10 000 points (~{table:.1f} MiB, 30 columns of 8 bytes): "
-        "the table is held a few times while it is assembled (the chunks' Arrow tables, their concatenation "
-        "and the sorted copy; this run writes no file); the rest (road, one chunk's arrays) does not depend on the number of points.",
+        "the chunks' Arrow tables are the table (joined in order, not copied), and this run also builds the "
+        "DataFrame that run_sweep returns (a second copy; no file is written); the rest (road, one chunk's arrays) does not depend on the number of points.",
         "",
         "## CLI start-up (fresh process)",
         "",

@@ -415,3 +415,17 @@ def test_assembly_sorts_by_point_and_keeps_the_first_row_of_a_point_twice():
     out = assemble([a, b])
     assert out.column("point_id").to_pylist() == [0, 1, 2, 4]
     assert out.column("v").to_pylist() == [0.0, 10.0, 20.0, 40.0]
+
+
+def test_assembly_of_sorted_runs_copies_nothing():
+    """Chunks are sorted runs of ids: put in order of their first id they are the sorted table, and
+    the results are then held once (the chunks' own buffers), not twice."""
+    from suspsweep.storage import arrow_table
+    from suspsweep.sweep import assemble
+
+    runs = [arrow_table({"point_id": np.arange(lo, lo + 3), "v": np.arange(lo, lo + 3) * 1.5}) for lo in (6, 0, 3)]
+    out = assemble(runs)
+    assert out.column("point_id").to_pylist() == list(range(9))
+    assert out.column("v").to_pylist() == [1.5 * i for i in range(9)]
+    addresses = {c.buffers()[1].address for c in out.column("v").chunks}
+    assert addresses == {r.column("v").chunk(0).buffers()[1].address for r in runs}

@@ -334,11 +334,22 @@ def _chunks(points: Mapping[str, np.ndarray], size: int) -> list[dict[str, np.nd
 
 def assemble(tables: list[pa.Table]) -> pa.Table:
     """Chunk tables as one, sorted by ``point_id`` (a stable sort; a point present twice is kept
-    once, its first row)."""
+    once, its first row).
+
+    Each chunk is a sorted run of ids, so the chunks put in order of their first id usually are
+    the sorted table already: then nothing is copied (the results are held once, not twice).
+    """
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    table = pa.concat_tables(tables)
+    def first_id(t: pa.Table) -> int:
+        return t.column("point_id")[0].as_py() if t.num_rows else -1
+
+    table = pa.concat_tables(sorted(tables, key=first_id))
+    ids = table.column("point_id")
+    if table.num_rows < 2 or pc.all(pc.greater(ids.slice(1), ids.slice(0, table.num_rows - 1))).as_py():
+        return table
+    table = pa.concat_tables(tables)  # the arrival order: which row of a point twice comes first
     order = pc.sort_indices(table, sort_keys=[("point_id", "ascending")])
     ids = table.column("point_id")
     if pc.count_distinct(ids).as_py() < table.num_rows:  # parts of one point twice: keep the first
