@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import copy
+import sys
 
 import pytest
 
@@ -15,6 +16,14 @@ BASE = {
     "simulation": {"method": "rk4", "dt": 0.001, "duration": 20, "t_settle": 2},
     "models": [{"kind": "standard", "grid": {"fc": [1.0, 1.2], "Dc": [0.2, 0.4]}}],
 }
+
+
+def interruptible(argv: list[str]) -> list[str]:
+    """``argv`` started with SIGINT at its default: a suite launched as a background job inherits
+    SIGINT ignored (the shell's rule for background jobs), and Ctrl-C would then never reach the
+    child. An ignored signal stays ignored across exec, a default one stays default."""
+    code = "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); os.execv(sys.argv[1], sys.argv[1:])"
+    return [sys.executable, "-c", code, *argv]
 
 
 def build_config(tmp_path=None, **sections):

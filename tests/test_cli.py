@@ -14,6 +14,8 @@ from typer.testing import CliRunner
 from suspsweep.cli import app
 from suspsweep.storage import read_metadata
 
+from conftest import interruptible
+
 runner = CliRunner()
 
 
@@ -252,7 +254,7 @@ def test_interrupted_run_says_what_is_kept_and_how_to_resume(tmp_path, base_raw,
     p.write_text(yaml.safe_dump(base_raw))
     out = tmp_path / "r.parquet"
     pdir = out.with_name(out.name + ".parts")
-    proc = subprocess.Popen([SUSPSWEEP, "run", str(p), "--out", str(out)], stdout=subprocess.PIPE,
+    proc = subprocess.Popen(interruptible([SUSPSWEEP, "run", str(p), "--out", str(out)]), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while time.time() < deadline and len(list(pdir.glob("chunk-*.parquet"))) < 2:

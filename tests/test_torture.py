@@ -24,6 +24,8 @@ from suspsweep import load_config
 from suspsweep.cli import app
 from suspsweep.sweep import CHUNK_LOG, parts_dir, run_sweep, run_sweep_detailed
 
+from conftest import interruptible
+
 SUSPSWEEP = str(Path(sys.executable).with_name("suspsweep"))
 runner = CliRunner()
 
@@ -45,8 +47,8 @@ def write(tmp_path: Path, raw: dict, name: str = "c.yaml") -> Path:
 
 
 def start(cfg: Path, out: Path, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([SUSPSWEEP, "run", str(cfg), "--out", str(out), *extra], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(interruptible([SUSPSWEEP, "run", str(cfg), "--out", str(out), *extra]),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def wait_for_chunks(proc: subprocess.Popen, out: Path, n: int, timeout: float = 120.0) -> None:
