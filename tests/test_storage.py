@@ -15,7 +15,7 @@ def pandas_typed(values: np.ndarray) -> pa.Array:
     return array.cast(pa.large_string()) if pa.types.is_string(array.type) else array
 
 
-text = st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00"), max_size=12)
+text = st.text(alphabet=st.characters(blacklist_categories=("Cs",)), max_size=12)
 
 
 @settings(max_examples=60, deadline=None)
@@ -44,9 +44,9 @@ def test_arrow_table_equals_what_pandas_semantics_give(n, data):
         assert got.equals(expected), name  # nulls where pandas put them, the same bits elsewhere
 
 
-def test_arrow_table_keeps_text_that_is_not_ascii():
-    table = arrow_table({"model": np.array(["type2", "Fahrbahn-Ü", "", "type2"], dtype=object)})
-    assert table.column("model").to_pylist() == ["type2", "Fahrbahn-Ü", "", "type2"]
+def test_arrow_table_keeps_text_as_it_is():
+    text = ["type2", "Fahrbahn-Ü", "", "type2", "ends in NUL\x00"]  # numpy's str dtype would drop that NUL
+    assert arrow_table({"model": np.array(text, dtype=object)}).column("model").to_pylist() == text
 
 
 def test_arrow_table_refuses_a_column_it_cannot_type():

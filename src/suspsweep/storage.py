@@ -139,7 +139,7 @@ def _arrow_array(values: np.ndarray) -> pa.Array:
     n = len(values)
     if values.dtype == object:
         if all(isinstance(v, str) for v in values):
-            labels, codes = np.unique(values.astype(str), return_inverse=True)
+            labels, codes = np.unique(values, return_inverse=True)  # the Python strings as they are
             encoded = [str(label).encode() for label in labels]
             offsets = np.zeros(len(encoded) + 1, dtype=np.int64)
             offsets[1:] = np.cumsum([len(e) for e in encoded])
