@@ -349,15 +349,13 @@ def assemble(tables: list[pa.Table]) -> pa.Table:
     ids = table.column("point_id")
     if table.num_rows < 2 or pc.all(pc.greater(ids.slice(1), ids.slice(0, table.num_rows - 1))).as_py():
         return table
-    table = pa.concat_tables(tables)  # the arrival order: which row of a point twice comes first
-    order = pc.sort_indices(table, sort_keys=[("point_id", "ascending")])
-    ids = table.column("point_id")
-    if pc.count_distinct(ids).as_py() < table.num_rows:  # parts of one point twice: keep the first
-        sorted_ids = np.asarray(ids.take(order).to_pylist())
-        first = np.ones(len(sorted_ids), dtype=bool)
-        first[1:] = sorted_ids[1:] != sorted_ids[:-1]
-        order = order.filter(arrow_table({"first": first}).column("first").chunk(0))
-    return table.take(order).combine_chunks()
+    # interleaved runs (a resume) or a point twice: one stable sort in arrival order, first rows kept
+    table = pa.concat_tables(tables)
+    ids = np.asarray(table.column("point_id").to_pylist(), dtype=np.int64)
+    order = np.argsort(ids, kind="stable")
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = ids[order[1:]] != ids[order[:-1]]
+    return table.take(arrow_table({"row": order[first]}).column("row")).combine_chunks()
 
 
 class _Executor:
