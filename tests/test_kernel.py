@@ -217,6 +217,29 @@ def test_damper_laws_in_lanes_equal_the_scalar_kernel_bit_for_bit(kind, params):
     np.testing.assert_array_equal(lanes[0], scalar)
 
 
+@pytest.mark.parametrize("n_settle", [0, 1, 777, 2999, 3000, 3005])
+@pytest.mark.parametrize("kind, params", [("type2", {"fc_low": 1.1, "Dc_low": 0.4, "Dc_high": 0.2}),
+                                          ("sa_force", {"Ba_ratio": 1.0, "F_max": 700.0})])
+def test_lanes_split_at_the_settling_step_keep_the_scalar_kernels_bits(n_settle, kind, params):
+    """The lane kernel runs the settling steps and the measured ones as two passes and resets its
+    sums in between; every metric keeps the scalar kernel's bits (compared as integers, so that
+    the sign of a zero counts too) whether no step, every step or none is measured."""
+    v = Vehicle(damper_asymmetry=2.0)
+    road = roads.white_velocity(3000, 1e-3, 50.0, 64e-6, seed=4)
+    law, coef = models.kernel_coefficients(v, kind, params)
+    veh = models.vehicle_vector(v)
+    sos = iso2631.digital_sos(road.dt)
+    lanes = np.zeros((9, kernel.N_METRICS))
+    kernel.simulate_lanes(law, np.repeat(coef[None, :], 9, axis=0), veh, road.stages, road.dt, n_settle, sos, lanes)
+    scalar = np.zeros(kernel.N_METRICS)
+    kernel.simulate_point(law, coef, veh, road.stages, road.dt, n_settle, sos, scalar,
+                          np.zeros((0, len(kernel.REC_CHANNELS))))
+    assert scalar[kernel.M_STATUS] == kernel.STATUS_OK
+    np.testing.assert_array_equal(lanes.view(np.int64), np.repeat(scalar[None, :], 9, axis=0).view(np.int64))
+    if n_settle >= 3000:  # nothing measured: the sums and extremes at their start values
+        assert scalar[kernel.M_ACC_MS] == 0.0 and scalar[kernel.M_ZCW_MIN] == np.inf
+
+
 @pytest.mark.parametrize("kind, params, key", [("type2", {"fc_low": 1.1, "Dc_low": 0.4, "Dc_high": 0.2}, "Dc_low"),
                                                 ("sa_force", {"Ba_ratio": 1.0, "F_max": 900.0}, "Ba_ratio")])
 def test_lane_tiles_and_padding_keep_the_scalar_kernels_numbers(kind, params, key):

@@ -295,6 +295,17 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
     metrics[M_VCW_MS] = vcw_ms / m
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _reset_accumulators(acc_ms, iso_ms, fdyn_ms, zcw_ms, p_sum, fa_ms, fa_max, zc_ms, vc_ms, zw_ms, vw_ms, vcw_ms,
+                        acc_max, fdyn_min, zcw_min, zcw_max):
+    """The lane kernel's metric accumulators back to their start values (after the settling steps)."""
+    for a in (acc_ms, iso_ms, fdyn_ms, zcw_ms, p_sum, fa_ms, fa_max, zc_ms, vc_ms, zw_ms, vw_ms, vcw_ms, acc_max):
+        a[:] = 0.0
+    fdyn_min[:] = np.inf
+    zcw_min[:] = np.inf
+    zcw_max[:] = -np.inf
+
+
 @njit(cache=True, error_model="numpy")
 def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
     """Points of one law advance together, one step at a time (structure of arrays).
@@ -381,81 +392,89 @@ def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
     sb0, sb1, sb2, sb4, sb5 = sos[1, 0], sos[1, 1], sos[1, 2], sos[1, 4], sos[1, 5]
     sc0, sc1, sc2, sc4, sc5 = sos[2, 0], sos[2, 1], sos[2, 2], sos[2, 4], sos[2, 5]
     sd0, sd1, sd2, sd4, sd5 = sos[3, 0], sos[3, 1], sos[3, 2], sos[3, 4], sos[3, 5]
-    for k in range(n):
-        u0 = road[k, 0]
-        um = road[k, 1]
-        u1 = road[k, 2]
-        zg = road[k, 3]
-        sample = 1.0 if k >= n_settle else 0.0
-        off = 0.0 if k >= n_settle else np.inf
-        for j in range(p):
-            x0, x1, x2, x3, x4 = zcw[j], vc[j], zwg[j], vw[j], zl[j]
-            g0, g1, g2, g3, g4, g5, g6, g7 = k0[j], k1[j], k2[j], k3[j], k4[j], k5[j], k6[j], k7[j]
-            # stage 1 (also the sample at t_k)
-            d0, d1, d2, d3, d4, _, fd = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
-                                               x0, x1, x2, x3, x4, u0)
-            # Wk biquads, direct form II transposed
-            y = sa0 * d1 + wa1[j]
-            wa1[j] = sa1 * d1 - sa4 * y + wa2[j]
-            wa2[j] = sa2 * d1 - sa5 * y
-            yy = sb0 * y + wb1[j]
-            wb1[j] = sb1 * y - sb4 * yy + wb2[j]
-            wb2[j] = sb2 * y - sb5 * yy
-            y = sc0 * yy + wc1[j]
-            wc1[j] = sc1 * yy - sc4 * y + wc2[j]
-            wc2[j] = sc2 * yy - sc5 * y
-            iso = sd0 * y + wd1[j]
-            wd1[j] = sd1 * y - sd4 * iso + wd2[j]
-            wd2[j] = sd2 * y - sd5 * iso
-            fdyn = -cw * x2
-            if linear:
-                fs = -(g6 + g4) * x0 - g5 * x4
-                p_act = fs * (-(g4 * d0 + g5 * d4) / g6)
-                fa = 0.0
-            else:
-                p_act = -fd * d0
-                fa = fd - g1 * d0
-            # branch-free accumulation (sample = 0 or 1, off = +inf or 0) keeps the loop vectorisable.
-            # Running extremes use np.maximum/np.minimum, not max(a[j], x): LLVM turns that select of
-            # the stored value into a masked store, which AMD CPUs execute slowly (about 20 % of the
-            # loop there). Same bits for a finite point: ties keep the stored value, as max() does;
-            # the two differ only where a NaN enters, and such a point ends 'diverged' (no metrics).
-            acc_ms[j] += sample * (d1 * d1)
-            iso_ms[j] += sample * (iso * iso)
-            fdyn_ms[j] += sample * (fdyn * fdyn)
-            zcw_ms[j] += sample * (x0 * x0)
-            p_sum[j] += sample * max(p_act, 0.0)
-            fa_ms[j] += sample * (fa * fa)
-            fa_max[j] = np.maximum(fa_max[j], sample * abs(fa))
-            zw_abs = x2 + zg
-            zc_abs = x0 + zw_abs
-            zc_ms[j] += sample * (zc_abs * zc_abs)
-            vc_ms[j] += sample * (x1 * x1)
-            zw_ms[j] += sample * (zw_abs * zw_abs)
-            vw_ms[j] += sample * (x3 * x3)
-            vcw_ms[j] += sample * (d0 * d0)
-            acc_max[j] = np.maximum(acc_max[j], sample * abs(d1))
-            fdyn_min[j] = np.minimum(fdyn_min[j], fdyn + off)
-            zcw_min[j] = np.minimum(zcw_min[j], x0 + off)
-            zcw_max[j] = np.maximum(zcw_max[j], x0 - off)
-            a0, a1, a2, a3, a4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
-                                               x0 + h2 * d0,
-                                                x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4, um)
-            b0, b1, b2, b3, b4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
-                                               x0 + h2 * a0,
-                                                x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4, um)
-            c0, c1, c2, c3, c4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
-                                               x0 + dt * b0,
-                                                x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4, u1)
-            x0 += h6 * (d0 + 2.0 * (a0 + b0) + c0)
-            x1 += h6 * (d1 + 2.0 * (a1 + b1) + c1)
-            x2 += h6 * (d2 + 2.0 * (a2 + b2) + c2)
-            x3 += h6 * (d3 + 2.0 * (a3 + b3) + c3)
-            x4 += h6 * (d4 + 2.0 * (a4 + b4) + c4)
-            zcw[j], vc[j], zwg[j], vw[j], zl[j] = x0, x1, x2, x3, x4
-            # running max of the state size; NaN, once in, stays (the states stay NaN too)
-            size = abs(x0) + abs(x2) + abs(x1) + abs(x3)
-            bad[j] = np.maximum(bad[j], size)
+    # two passes of one loop, so that no step weighs its terms by 0 or 1: the settling steps, then
+    # the accumulators reset to their start values and the measured steps. Same numbers as adding
+    # the settling steps' terms times 0, with 16 fewer operations per point-step (13 weights, 3 offsets)
+    n_first = min(max(n_settle, 0), n)
+    for phase in range(2):
+        if phase == 1:
+            _reset_accumulators(acc_ms, iso_ms, fdyn_ms, zcw_ms, p_sum, fa_ms, fa_max, zc_ms, vc_ms, zw_ms, vw_ms,
+                                vcw_ms, acc_max, fdyn_min, zcw_min, zcw_max)
+        for k in range(0 if phase == 0 else n_first, n_first if phase == 0 else n):
+            u0 = road[k, 0]
+            um = road[k, 1]
+            u1 = road[k, 2]
+            zg = road[k, 3]
+            for j in range(p):
+                x0, x1, x2, x3, x4 = zcw[j], vc[j], zwg[j], vw[j], zl[j]
+                g0, g1, g2, g3, g4, g5, g6, g7 = k0[j], k1[j], k2[j], k3[j], k4[j], k5[j], k6[j], k7[j]
+                # stage 1 (also the sample at t_k)
+                d0, d1, d2, d3, d4, _, fd = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                                   x0, x1, x2, x3, x4, u0)
+                # Wk biquads, direct form II transposed
+                y = sa0 * d1 + wa1[j]
+                wa1[j] = sa1 * d1 - sa4 * y + wa2[j]
+                wa2[j] = sa2 * d1 - sa5 * y
+                yy = sb0 * y + wb1[j]
+                wb1[j] = sb1 * y - sb4 * yy + wb2[j]
+                wb2[j] = sb2 * y - sb5 * yy
+                y = sc0 * yy + wc1[j]
+                wc1[j] = sc1 * yy - sc4 * y + wc2[j]
+                wc2[j] = sc2 * yy - sc5 * y
+                iso = sd0 * y + wd1[j]
+                wd1[j] = sd1 * y - sd4 * iso + wd2[j]
+                wd2[j] = sd2 * y - sd5 * iso
+                fdyn = -cw * x2
+                if linear:
+                    fs = -(g6 + g4) * x0 - g5 * x4
+                    p_act = fs * (-(g4 * d0 + g5 * d4) / g6)
+                    fa = 0.0
+                else:
+                    p_act = -fd * d0
+                    fa = fd - g1 * d0
+                # Running extremes use np.maximum/np.minimum, not max(a[j], x): LLVM turns that select of
+                # the stored value into a masked store, which AMD CPUs execute slowly (about 20 % of the
+                # loop there). Same bits for a finite point: ties keep the stored value, as max() does;
+                # the two differ only where a NaN enters, and such a point ends 'diverged' (no metrics).
+                acc_ms[j] += d1 * d1
+                iso_ms[j] += iso * iso
+                fdyn_ms[j] += fdyn * fdyn
+                zcw_ms[j] += x0 * x0
+                p_sum[j] += max(p_act, 0.0)
+                if not linear:  # a linear law's fa is 0: its sums keep their start value, 0
+                    fa_ms[j] += fa * fa
+                    fa_max[j] = np.maximum(fa_max[j], abs(fa))
+                zw_abs = x2 + zg
+                zc_abs = x0 + zw_abs
+                zc_ms[j] += zc_abs * zc_abs
+                vc_ms[j] += x1 * x1
+                zw_ms[j] += zw_abs * zw_abs
+                vw_ms[j] += x3 * x3
+                vcw_ms[j] += d0 * d0
+                acc_max[j] = np.maximum(acc_max[j], abs(d1))
+                fdyn_min[j] = np.minimum(fdyn_min[j], fdyn)
+                zcw_min[j] = np.minimum(zcw_min[j], x0)
+                zcw_max[j] = np.maximum(zcw_max[j], x0)
+                a0, a1, a2, a3, a4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                                   x0 + h2 * d0,
+                                                    x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4, um)
+                b0, b1, b2, b3, b4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                                   x0 + h2 * a0,
+                                                    x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4, um)
+                c0, c1, c2, c3, c4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                                   x0 + dt * b0,
+                                                    x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4, u1)
+                x0 += h6 * (d0 + 2.0 * (a0 + b0) + c0)
+                x1 += h6 * (d1 + 2.0 * (a1 + b1) + c1)
+                x2 += h6 * (d2 + 2.0 * (a2 + b2) + c2)
+                x3 += h6 * (d3 + 2.0 * (a3 + b3) + c3)
+                x4 += h6 * (d4 + 2.0 * (a4 + b4) + c4)
+                zcw[j], vc[j], zwg[j], vw[j] = x0, x1, x2, x3
+                if linear:  # a damper law does not read zl: its rows are left out of the loop
+                    zl[j] = x4
+                # running max of the state size; NaN, once in, stays (the states stay NaN too)
+                size = abs(x0) + abs(x2) + abs(x1) + abs(x3)
+                bad[j] = np.maximum(bad[j], size)
     m = max(n - n_settle, 1)
     for j in range(p):
         if out[j, M_STATUS] == STATUS_UNSTABLE:
