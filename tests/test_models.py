@@ -21,7 +21,7 @@ finite = st.floats(-2.0, 2.0, allow_nan=False)
 def _damper_force(vehicle, kind, params, zcw, vc, vw):
     law, coef = models.kernel_coefficients(vehicle, kind, params)
     res = kernel._rhs(law, coef, 0.0, 0.0, 1 / vehicle.mc, 1 / vehicle.mw, vehicle.cw, vehicle.dw, 1 / vehicle.T,
-                      zcw, vc, 0.0, vw, 0.0, 0.0)
+                      zcw, vc, 0.0, vw, 0.0, 0.0, True)
     return res[6], res[5]
 
 
@@ -172,7 +172,7 @@ def test_asymmetric_damping_part_dissipates_in_every_state(kind, r, zcw, vcw, zl
     law, c = models.kernel_coefficients(v, kind, {})
     veh = models.vehicle_vector(v)
     at, ac = veh[models.V_ASYM_T], veh[models.V_ASYM_C]
-    f = kernel.reference_force(c[0], c[1], c[2], c[3], c[7], at, ac, zcw, vcw, zl, vc)
+    f = kernel.reference_force(c[0], c[1], c[2], c[3], c[7], at, ac, zcw, vcw, zl, vc, False)
     spring = -((c[0] - c[7]) * zcw + (c[2] + c[7]) * zl + c[3] * vc)
     damping = c[1] * vcw + c[7] * (zcw - zl)
     s = models.damper_scales(r)[0 if vcw > 0 else 1]

@@ -66,7 +66,7 @@ from .kernel_layout import (DIVERGED_BOUND, M_ACC_MAX, M_ACC_MS, M_FA_MAX, M_FA_
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def reference_force(kz, kv, kl, kc, kd, asym_t, asym_c, zcw, vcw, zl, vc):
+def reference_force(kz, kv, kl, kc, kd, asym_t, asym_c, zcw, vcw, zl, vc, symmetric):
     """Suspension force ``Fcw`` [N] of a linear reference model with an asymmetric damper.
 
     ``Fcw = -(spring part + s(vcw) * damping part)``, damping part ``kv vcw + kd (zcw - zl)``
@@ -74,8 +74,13 @@ def reference_force(kz, kv, kl, kc, kd, asym_t, asym_c, zcw, vcw, zl, vc):
     in tension (``vcw > 0``), ``1 + asym_c`` in compression. Written as the symmetric force minus
     ``(s - 1)`` times the damping part, so a symmetric damper (``asym_t = asym_c = 0``) gives
     the symmetric force bit for bit. The select keeps the lane kernel's loop branch-free.
+    ``symmetric``: the caller's ``asym_t == asym_c == 0``; the correction, then zero, is left out
+    (a constant in each compiled lane loop: about 10 % of a linear law's time there). Only the sign
+    of an exactly zero force can differ from subtracting the zero.
     """
     f = -(kz * zcw + kv * vcw + kl * zl + kc * vc)
+    if symmetric:
+        return f
     s1 = asym_t if vcw > 0.0 else asym_c
     return f - s1 * (kv * vcw + kd * (zcw - zl))
 
@@ -110,24 +115,25 @@ def damper_force(law, bp, ba, b_min, b_max, f_max, vcw, vc):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _linear_rhs(kz, kv, kl, kc, kd, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u):
+def _linear_rhs(kz, kv, kl, kc, kd, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u, symmetric):
     """State derivative of a linear reference model (:func:`reference_force`), and ``Fcw``.
 
     The one place both sweep kernels take the linear physics from, so that they agree bit for bit."""
     vcw = vc - vw
-    fcw = reference_force(kz, kv, kl, kc, kd, asym_t, asym_c, zcw, vcw, zl, vc)
+    fcw = reference_force(kz, kv, kl, kc, kd, asym_t, asym_c, zcw, vcw, zl, vc, symmetric)
     tire = cw * zwg + dw * (vw - u)
     return vcw, fcw * inv_mc, vw - u, (-fcw - tire) * inv_mw, (zcw - zl) * inv_t, fcw
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _rhs_s(law, c0, c1, c2, c3, c4, c5, c7, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u):
+def _rhs_s(law, c0, c1, c2, c3, c4, c5, c7, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u,
+           symmetric):
     """State derivative, the suspension force ``Fcw`` and the damper force ``fd`` of any law, from
     the coefficients as scalars (the layout of :func:`suspsweep.models.kernel_coefficients`); the
     one right-hand side of the scalar and the lane kernel."""
     if law < LAW_FIRST_DAMPER:
         d0, d1, d2, d3, d4, fcw = _linear_rhs(c0, c1, c2, c3, c7, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t,
-                                              zcw, vc, zwg, vw, zl, u)
+                                              zcw, vc, zwg, vw, zl, u, symmetric)
         return d0, d1, d2, d3, d4, fcw, 0.0
     vcw = vc - vw
     fd = damper_force(law, c1, c2, c3, c4, c5, vcw, vc)
@@ -137,10 +143,10 @@ def _rhs_s(law, c0, c1, c2, c3, c4, c5, c7, asym_t, asym_c, inv_mc, inv_mw, cw, 
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _rhs(law, coef, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u):
+def _rhs(law, coef, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u, symmetric):
     """:func:`_rhs_s` with the coefficients as a vector."""
     return _rhs_s(law, coef[0], coef[1], coef[2], coef[3], coef[4], coef[5], coef[7], asym_t, asym_c,
-                  inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u)
+                  inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u, symmetric)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -188,6 +194,7 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
     inv_mw = 1.0 / veh[1]
     inv_t = 1.0 / veh[4]
     at, ac = veh[V_ASYM_T], veh[V_ASYM_C]
+    symmetric = at == 0.0 and ac == 0.0
     n = road.shape[0]
     ns = sos.shape[0]
     record = rec.shape[0] == n
@@ -208,7 +215,8 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
         u0 = road[k, 0]
         um = road[k, 1]
         u1 = road[k, 2]
-        d0, d1, d2, d3, d4, fcw, fd = _rhs(law, coef, at, ac, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u0)
+        d0, d1, d2, d3, d4, fcw, fd = _rhs(law, coef, at, ac, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg, vw, zl, u0,
+                                         symmetric)
         # --- metrics at t_k from the first stage ---
         iso = wk_filter_step(sos, w1, w2, d1)
         fdyn = -cw * zwg
@@ -260,11 +268,11 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
                 zcw_max = zcw
         # --- classic RK4 ---
         a1, a2, a3, a4, a5, _, _ = _rhs(law, coef, at, ac, inv_mc, inv_mw, cw, dw, inv_t, zcw + h2 * d0, vc + h2 * d1,
-                                        zwg + h2 * d2, vw + h2 * d3, zl + h2 * d4, um)
+                                        zwg + h2 * d2, vw + h2 * d3, zl + h2 * d4, um, symmetric)
         b1, b2, b3, b4, b5, _, _ = _rhs(law, coef, at, ac, inv_mc, inv_mw, cw, dw, inv_t, zcw + h2 * a1, vc + h2 * a2,
-                                        zwg + h2 * a3, vw + h2 * a4, zl + h2 * a5, um)
+                                        zwg + h2 * a3, vw + h2 * a4, zl + h2 * a5, um, symmetric)
         c1, c2, c3, c4, c5, _, _ = _rhs(law, coef, at, ac, inv_mc, inv_mw, cw, dw, inv_t, zcw + dt * b1, vc + dt * b2,
-                                        zwg + dt * b3, vw + dt * b4, zl + dt * b5, u1)
+                                        zwg + dt * b3, vw + dt * b4, zl + dt * b5, u1, symmetric)
         zcw += h6 * (d0 + 2.0 * (a1 + b1) + c1)
         vc += h6 * (d1 + 2.0 * (a2 + b2) + c2)
         zwg += h6 * (d2 + 2.0 * (a3 + b3) + c3)
@@ -307,7 +315,7 @@ def _reset_accumulators(acc_ms, iso_ms, fdyn_ms, zcw_ms, p_sum, fa_ms, fa_max, z
 
 
 @njit(cache=True, error_model="numpy")
-def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
+def _lanes(law, symmetric, coefs, veh, road, dt, n_settle, sos, out):
     """Points of one law advance together, one step at a time (structure of arrays).
 
     The inner loop over points is branch-free (the law is the same for the batch; the damper laws'
@@ -323,6 +331,8 @@ def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
     ----------
     law : int
         Law code of every point of the batch.
+    symmetric : bool
+        The vehicle's damper is symmetric (no asymmetry terms; :func:`reference_force`).
     coefs : float64[p, 8]
         Coefficients per point (:func:`suspsweep.models.kernel_coefficients`).
     veh : float64[14]
@@ -410,7 +420,7 @@ def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
                 g0, g1, g2, g3, g4, g5, g6, g7 = k0[j], k1[j], k2[j], k3[j], k4[j], k5[j], k6[j], k7[j]
                 # stage 1 (also the sample at t_k)
                 d0, d1, d2, d3, d4, _, fd = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
-                                                   x0, x1, x2, x3, x4, u0)
+                                                   x0, x1, x2, x3, x4, u0, symmetric)
                 # Wk biquads, direct form II transposed
                 y = sa0 * d1 + wa1[j]
                 wa1[j] = sa1 * d1 - sa4 * y + wa2[j]
@@ -457,13 +467,13 @@ def _lanes(law, coefs, veh, road, dt, n_settle, sos, out):
                 zcw_max[j] = np.maximum(zcw_max[j], x0)
                 a0, a1, a2, a3, a4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
                                                    x0 + h2 * d0,
-                                                    x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4, um)
+                                                    x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4, um, symmetric)
                 b0, b1, b2, b3, b4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
                                                    x0 + h2 * a0,
-                                                    x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4, um)
+                                                    x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4, um, symmetric)
                 c0, c1, c2, c3, c4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
                                                    x0 + dt * b0,
-                                                    x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4, u1)
+                                                    x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4, u1, symmetric)
                 x0 += h6 * (d0 + 2.0 * (a0 + b0) + c0)
                 x1 += h6 * (d1 + 2.0 * (a1 + b1) + c1)
                 x2 += h6 * (d2 + 2.0 * (a2 + b2) + c2)
@@ -663,13 +673,16 @@ def _lanes_of_law(law, coefs, veh, road, dt, n_settle, sos, out):
     """:func:`_lanes` with the law as a constant at each call, so that LLVM compiles one loop per
     law without the other laws' code in it (a runtime law in the loop costs about 2x)."""
     if law < LAW_FIRST_DAMPER:
-        _lanes(LAW_STANDARD, coefs, veh, road, dt, n_settle, sos, out)
-    elif law == LAW_SKYHOOK:
-        _lanes(LAW_SKYHOOK, coefs, veh, road, dt, n_settle, sos, out)
+        if veh[V_ASYM_T] == 0.0 and veh[V_ASYM_C] == 0.0:
+            _lanes(LAW_STANDARD, True, coefs, veh, road, dt, n_settle, sos, out)
+        else:
+            _lanes(LAW_STANDARD, False, coefs, veh, road, dt, n_settle, sos, out)
+    elif law == LAW_SKYHOOK:  # the damper laws do not read the asymmetry
+        _lanes(LAW_SKYHOOK, True, coefs, veh, road, dt, n_settle, sos, out)
     elif law == LAW_SA_NOMINAL:
-        _lanes(LAW_SA_NOMINAL, coefs, veh, road, dt, n_settle, sos, out)
+        _lanes(LAW_SA_NOMINAL, True, coefs, veh, road, dt, n_settle, sos, out)
     elif law == LAW_SA_FORCE:
-        _lanes(LAW_SA_FORCE, coefs, veh, road, dt, n_settle, sos, out)
+        _lanes(LAW_SA_FORCE, True, coefs, veh, road, dt, n_settle, sos, out)
     else:
-        _lanes(LAW_SA_RESISTANCE, coefs, veh, road, dt, n_settle, sos, out)
+        _lanes(LAW_SA_RESISTANCE, True, coefs, veh, road, dt, n_settle, sos, out)
 
