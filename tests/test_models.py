@@ -53,6 +53,31 @@ def test_resistance_law_stays_between_its_coefficient_limits(vc, vw, ratio, bmin
         assert fd == pytest.approx(v.d_phys * vrel)
 
 
+def _nested_clip(fd, f_max):
+    """The force limit as it was first written: one nested select."""
+    return f_max if fd > f_max else (-f_max if fd < -f_max else fd)
+
+
+@settings(max_examples=300, deadline=None)
+@given(kind=st.sampled_from(["skyhook_active"] + sorted(SA)), vc=st.floats(-2.0, 2.0), vw=st.floats(-2.0, 2.0),
+       fmax=st.one_of(st.just(math.inf), st.floats(1e-3, 5000.0)), tie=st.booleans())
+def test_force_limit_gives_the_nested_selects_bits(kind, vc, vw, fmax, tie):
+    """The damper force limit is two clips in a row (one vmaxpd and one vminpd in the lane loop);
+    for any F_max > 0 it gives exactly the bits of the nested select, ties at +-F_max included."""
+    v = Vehicle()
+    p = {"Ba_ratio": 1.5, "F_max": math.inf}
+    if kind == "sa_resistance":
+        p["B_max"] = 8000.0
+    free, _ = _damper_force(v, kind, p, 0.0, vc, vw)
+    if tie and free != 0.0 and math.isfinite(fmax):
+        fmax = abs(free)  # the unclipped force sits exactly on the limit
+    clipped, _ = _damper_force(v, kind, {**p, "F_max": fmax}, 0.0, vc, vw)
+    want = _nested_clip(free, fmax)
+    assert np.float64(clipped).view(np.int64) == np.float64(want).view(np.int64)
+    nan, _ = _damper_force(v, kind, {**p, "F_max": fmax}, 0.0, math.nan, vw)
+    assert math.isnan(nan)  # a state that is no longer finite stays so
+
+
 def test_skyhook_active_needs_power_somewhere():
     v = Vehicle()
     fd, _ = _damper_force(v, "skyhook_active", {"Ba_ratio": 2.0}, 0.0, 0.5, 0.6)  # vrel < 0, V1 > 0

@@ -110,7 +110,10 @@ def damper_force(law, bp, ba, b_min, b_max, f_max, vcw, vc):
         b = bp + ba * vc / vcw
         b = b_min if b < b_min else (b_max if b > b_max else b)
         fd = (b if same_sign else bp) * vcw
-    fd = f_max if fd > f_max else (-f_max if fd < -f_max else fd)
+    # two clips in a row (the same values as one nested select, for f_max >= 0): each is one
+    # vmaxpd/vminpd, where the nested form took two compares and two blends
+    fd = -f_max if fd < -f_max else fd
+    fd = f_max if fd > f_max else fd
     return fd
 
 
