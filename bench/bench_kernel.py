@@ -203,7 +203,14 @@ def main() -> None:
     lines += ["", f"Target (issue 2): type2 with Wk <= 30 ns per step per point: **{t2[2]:.1f} ns** "
               f"({'met' if t2[2] <= 30 else 'not met'}); >= 1000x faster than solve_ivp at equal step: "
               f"**{t2[3] / t2[2]:,.0f}x** ({'met' if t2[3] / t2[2] >= 1000 else 'not met'}).",
-              "Every law runs in the vectorised lane kernel (SIMD over points, switching laws as selects); the 1-point column is the scalar kernel.", "",
+              "Every law runs in the vectorised lane kernel (SIMD over points, switching laws as selects); the 1-point column is the scalar kernel."]
+    switching = [r for r in rows if models.REGISTRY[r[0]].law >= models.LAW_FIRST_DAMPER]
+    linear_rows = [r for r in rows if models.REGISTRY[r[0]].law < models.LAW_FIRST_DAMPER]
+    lines += ["Targets (issue 12, 64-point batch): switching laws <= 10 ns per point-step: "
+              + ", ".join(f"{k} {many:.1f} ({'met' if many <= 10 else 'not met'})" for k, _, many, _, _ in switching)
+              + "; linear laws with Wk <= 5 ns: "
+              + ", ".join(f"{k} {many:.1f} ({'met' if many <= 5 else 'not met'})" for k, _, many, _, _ in linear_rows)
+              + ".", "",
               "Closed-loop hybrid suspension: `suspsweep compare`'s controllers on the Table 1 config (actuator, CVD band, "
               "estimators; the reference models on their online adaptation maps), one run at a time, Python call "
               "overhead included. Target <= 80 ns per step (the issue measured 370-420):", "",
