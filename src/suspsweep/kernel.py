@@ -153,13 +153,18 @@ def _rhs(law, coef, asym_t, asym_c, inv_mc, inv_mw, cw, dw, inv_t, zcw, vc, zwg,
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def biquad(x, b0, b1, b2, a1, a2, s1, s2):
+    """One sample through one biquad in direct form II transposed: the output and the two new
+    states, from the input ``x``, the coefficients (``a0 = 1``) and the states ``s1``, ``s2``."""
+    y = b0 * x + s1
+    return y, b1 * x - a1 * y + s2, b2 * x - a2 * y
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def wk_filter_step(sos, w1, w2, x):
     """One sample through the Wk biquads (direct form II transposed); states ``w1``, ``w2`` in place."""
     for s in range(sos.shape[0]):
-        y = sos[s, 0] * x + w1[s]
-        w1[s] = sos[s, 1] * x - sos[s, 4] * y + w2[s]
-        w2[s] = sos[s, 2] * x - sos[s, 5] * y
-        x = y
+        x, w1[s], w2[s] = biquad(x, sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5], w1[s], w2[s])
     return x
 
 
@@ -424,19 +429,11 @@ def _lanes(law, symmetric, coefs, veh, road, dt, n_settle, sos, out):
                 # stage 1 (also the sample at t_k)
                 d0, d1, d2, d3, d4, _, fd = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
                                                    x0, x1, x2, x3, x4, u0, symmetric)
-                # Wk biquads, direct form II transposed
-                y = sa0 * d1 + wa1[j]
-                wa1[j] = sa1 * d1 - sa4 * y + wa2[j]
-                wa2[j] = sa2 * d1 - sa5 * y
-                yy = sb0 * y + wb1[j]
-                wb1[j] = sb1 * y - sb4 * yy + wb2[j]
-                wb2[j] = sb2 * y - sb5 * yy
-                y = sc0 * yy + wc1[j]
-                wc1[j] = sc1 * yy - sc4 * y + wc2[j]
-                wc2[j] = sc2 * yy - sc5 * y
-                iso = sd0 * y + wd1[j]
-                wd1[j] = sd1 * y - sd4 * iso + wd2[j]
-                wd2[j] = sd2 * y - sd5 * iso
+                # Wk: the four biquads with their coefficients in registers
+                y, wa1[j], wa2[j] = biquad(d1, sa0, sa1, sa2, sa4, sa5, wa1[j], wa2[j])
+                y, wb1[j], wb2[j] = biquad(y, sb0, sb1, sb2, sb4, sb5, wb1[j], wb2[j])
+                y, wc1[j], wc2[j] = biquad(y, sc0, sc1, sc2, sc4, sc5, wc1[j], wc2[j])
+                iso, wd1[j], wd2[j] = biquad(y, sd0, sd1, sd2, sd4, sd5, wd1[j], wd2[j])
                 fdyn = -cw * x2
                 if linear:
                     fs = -(g6 + g4) * x0 - g5 * x4
