@@ -66,6 +66,12 @@ from .kernel_layout import (DIVERGED_BOUND, M_ACC_MAX, M_ACC_MS, M_FA_MAX, M_FA_
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def symmetric_damper(veh):
+    """Whether the vehicle vector's damper has no asymmetry (:func:`reference_force`'s ``symmetric``)."""
+    return veh[V_ASYM_T] == 0.0 and veh[V_ASYM_C] == 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def reference_force(kz, kv, kl, kc, kd, asym_t, asym_c, zcw, vcw, zl, vc, symmetric):
     """Suspension force ``Fcw`` [N] of a linear reference model with an asymmetric damper.
 
@@ -202,7 +208,7 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
     inv_mw = 1.0 / veh[1]
     inv_t = 1.0 / veh[4]
     at, ac = veh[V_ASYM_T], veh[V_ASYM_C]
-    symmetric = at == 0.0 and ac == 0.0
+    symmetric = symmetric_damper(veh)
     n = road.shape[0]
     ns = sos.shape[0]
     record = rec.shape[0] == n
@@ -314,7 +320,7 @@ def simulate_point(law, coef, veh, road, dt, n_settle, sos, metrics, rec):
 @njit(cache=True, inline="always", error_model="numpy")
 def _reset_accumulators(acc_ms, iso_ms, fdyn_ms, zcw_ms, p_sum, fa_ms, fa_max, zc_ms, vc_ms, zw_ms, vw_ms, vcw_ms,
                         acc_max, fdyn_min, zcw_min, zcw_max):
-    """The lane kernel's metric accumulators back to their start values (after the settling steps)."""
+    """The lane kernel's metric accumulators at their start values (before each pass)."""
     for a in (acc_ms, iso_ms, fdyn_ms, zcw_ms, p_sum, fa_ms, fa_max, zc_ms, vc_ms, zw_ms, vw_ms, vcw_ms, acc_max):
         a[:] = 0.0
     fdyn_min[:] = np.inf
@@ -389,22 +395,23 @@ def _lanes(law, symmetric, coefs, veh, road, dt, n_settle, sos, out):
     wc2 = np.zeros(p)
     wd1 = np.zeros(p)
     wd2 = np.zeros(p)
-    acc_ms = np.zeros(p)
-    iso_ms = np.zeros(p)
-    fdyn_ms = np.zeros(p)
-    zcw_ms = np.zeros(p)
-    p_sum = np.zeros(p)
-    fa_ms = np.zeros(p)
-    fa_max = np.zeros(p)
-    zc_ms = np.zeros(p)
-    vc_ms = np.zeros(p)
-    zw_ms = np.zeros(p)
-    vw_ms = np.zeros(p)
-    vcw_ms = np.zeros(p)
-    acc_max = np.zeros(p)
-    fdyn_min = np.full(p, np.inf)
-    zcw_min = np.full(p, np.inf)
-    zcw_max = np.full(p, -np.inf)
+    # metric accumulators: their start values are set by _reset_accumulators at each pass
+    acc_ms = np.empty(p)
+    iso_ms = np.empty(p)
+    fdyn_ms = np.empty(p)
+    zcw_ms = np.empty(p)
+    p_sum = np.empty(p)
+    fa_ms = np.empty(p)
+    fa_max = np.empty(p)
+    zc_ms = np.empty(p)
+    vc_ms = np.empty(p)
+    zw_ms = np.empty(p)
+    vw_ms = np.empty(p)
+    vcw_ms = np.empty(p)
+    acc_max = np.empty(p)
+    fdyn_min = np.empty(p)
+    zcw_min = np.empty(p)
+    zcw_max = np.empty(p)
     bad = np.zeros(p)
     sa0, sa1, sa2, sa4, sa5 = sos[0, 0], sos[0, 1], sos[0, 2], sos[0, 4], sos[0, 5]
     sb0, sb1, sb2, sb4, sb5 = sos[1, 0], sos[1, 1], sos[1, 2], sos[1, 4], sos[1, 5]
@@ -415,9 +422,8 @@ def _lanes(law, symmetric, coefs, veh, road, dt, n_settle, sos, out):
     # the settling steps' terms times 0, with 16 fewer operations per point-step (13 weights, 3 offsets)
     n_first = min(max(n_settle, 0), n)
     for phase in range(2):
-        if phase == 1:
-            _reset_accumulators(acc_ms, iso_ms, fdyn_ms, zcw_ms, p_sum, fa_ms, fa_max, zc_ms, vc_ms, zw_ms, vw_ms,
-                                vcw_ms, acc_max, fdyn_min, zcw_min, zcw_max)
+        _reset_accumulators(acc_ms, iso_ms, fdyn_ms, zcw_ms, p_sum, fa_ms, fa_max, zc_ms, vc_ms, zw_ms, vw_ms,
+                            vcw_ms, acc_max, fdyn_min, zcw_min, zcw_max)
         for k in range(0 if phase == 0 else n_first, n_first if phase == 0 else n):
             u0 = road[k, 0]
             um = road[k, 1]
@@ -673,7 +679,7 @@ def _lanes_of_law(law, coefs, veh, road, dt, n_settle, sos, out):
     """:func:`_lanes` with the law as a constant at each call, so that LLVM compiles one loop per
     law without the other laws' code in it (a runtime law in the loop costs about 2x)."""
     if law < LAW_FIRST_DAMPER:
-        if veh[V_ASYM_T] == 0.0 and veh[V_ASYM_C] == 0.0:
+        if symmetric_damper(veh):
             _lanes(LAW_STANDARD, True, coefs, veh, road, dt, n_settle, sos, out)
         else:
             _lanes(LAW_STANDARD, False, coefs, veh, road, dt, n_settle, sos, out)

@@ -351,7 +351,7 @@ def assemble(tables: list[pa.Table]) -> pa.Table:
         return table
     # interleaved runs (a resume) or a point twice: one stable sort in arrival order, first rows kept
     table = pa.concat_tables(tables)
-    ids = np.asarray(table.column("point_id").to_pylist(), dtype=np.int64)
+    ids = np.asarray(table.column("point_id").to_pylist(), dtype=np.int64)  # Arrow's to_numpy imports pandas
     order = np.argsort(ids, kind="stable")
     first = np.ones(len(order), dtype=bool)
     first[1:] = ids[order[1:]] != ids[order[:-1]]
