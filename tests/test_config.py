@@ -133,3 +133,67 @@ def test_a_profile_with_text_names_the_file_row_and_column(tmp_path, base_raw):
     res = CliRunner().invoke(app, ["validate", str(p)])
     assert res.exit_code == 2
     assert "road.csv: column 'z' row 3: not a number ('abc')" in res.output
+
+
+# --- fingerprints: what a resume may reuse -------------------------------------------------------
+
+def _interrupted_exact_run(cfg, out):
+    """A run into ``out`` stopped after its first chunk (a Ctrl-C), leaving its parts."""
+    from suspsweep.sweep import run_sweep
+
+    calls = []
+
+    def stop(done, total):
+        calls.append(done)
+        if done > 0:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(cfg, out=out, jobs=1, progress=stop)
+    assert out.with_name(out.name + ".parts").is_dir()
+
+
+def test_resume_refuses_parts_of_the_same_grid_with_its_axes_swapped(tmp_path, base_raw):
+    from suspsweep.points import point_columns
+    from suspsweep.sweep import SweepError, run_sweep
+
+    base_raw["simulation"]["method"] = "exact"
+    base_raw["execution"] = {"chunk_size": 1}
+    written = load_config(_write(tmp_path, yaml.safe_dump(base_raw, sort_keys=False)))  # {fc: ..., Dc: ...}
+    base_raw["models"][0]["grid"] = dict(reversed(list(base_raw["models"][0]["grid"].items())))
+    swapped = load_config(_write(tmp_path, yaml.safe_dump(base_raw, sort_keys=False), "swapped.yaml"))
+    # the same settings under other point ids: reusing the parts would duplicate some and lose others
+    a, b = point_columns(written), point_columns(swapped)
+    assert sorted(zip(a["fc"], a["Dc"])) == sorted(zip(b["fc"], b["Dc"]))
+    assert list(zip(a["fc"], a["Dc"])) != list(zip(b["fc"], b["Dc"]))
+    out = tmp_path / "r.parquet"
+    _interrupted_exact_run(written, out)
+    with pytest.raises(SweepError, match=r"differs in axis_order\.models\[0\]; run with --force"):
+        run_sweep(swapped, out=out, jobs=1, resume=True)
+    res = run_sweep(written, out=out, jobs=1, resume=True)  # the config that wrote them resumes
+    assert len(res) == 4
+
+
+def test_fingerprint_and_provenance_carry_a_digest_of_the_package_source(tmp_path, base_raw, monkeypatch):
+    from suspsweep import sweep
+
+    cfg = load_config(_write(tmp_path, base_raw))
+    digest = sweep.source_digest()
+    assert len(digest) == 64 and sweep.source_digest() is digest  # once per process
+    assert sweep.provenance(cfg, None)["source_sha256"] == digest
+    before = sweep.fingerprint(cfg)
+    monkeypatch.setattr(sweep, "source_digest", lambda: "0" * 64)  # the same version, edited code
+    assert sweep.fingerprint(cfg) != before
+
+
+def test_resume_refuses_parts_computed_by_edited_source(tmp_path, base_raw, monkeypatch):
+    from suspsweep import sweep
+
+    base_raw["simulation"]["method"] = "exact"
+    base_raw["execution"] = {"chunk_size": 1}
+    cfg = load_config(_write(tmp_path, base_raw))
+    out = tmp_path / "r.parquet"
+    _interrupted_exact_run(cfg, out)
+    monkeypatch.setattr(sweep, "source_digest", lambda: "0" * 64)
+    with pytest.raises(sweep.SweepError, match="source code edited since"):
+        sweep.run_sweep(cfg, out=out, jobs=1, resume=True)

@@ -212,3 +212,13 @@ def test_regret_is_zero_on_the_front_and_positive_off_it(points):
     regret = y / attainment(x[m], y[m], x) - 1.0
     assert np.all(regret >= -1e-15)
     np.testing.assert_allclose(regret[m], 0.0, atol=1e-15)
+
+
+def test_fingerprint_follows_the_written_order_of_the_scenario_axes(tmp_path):
+    from suspsweep.sweep import fingerprint
+
+    a = _cfg(tmp_path, _raw({"vehicle.mc": [400.0, 500.0], "road.speed_kmh": [80.0, 100.0]}), "a.yaml")
+    b = _cfg(tmp_path, _raw({"road.speed_kmh": [80.0, 100.0], "vehicle.mc": [400.0, 500.0]}), "b.yaml")
+    # the same scenarios under other scenario ids (and so point ids)
+    assert [s.assignments["vehicle.mc"] for s in scenarios_of(a)] != [s.assignments["vehicle.mc"] for s in scenarios_of(b)]
+    assert fingerprint(a) != fingerprint(b)

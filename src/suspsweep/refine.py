@@ -286,7 +286,10 @@ def _candidates(state: ModelState, front: pd.DataFrame, evaluated: set[tuple], l
 
 
 def _fingerprint(source_path: Path, options: dict) -> str:
-    blob = json.dumps({"source": sha256_of(source_path), "options": options, "version": __version__}, sort_keys=True)
+    from .sweep import source_digest  # the package's own code: an edit between kill and resume is a new refinement
+
+    blob = json.dumps({"source": sha256_of(source_path), "options": options, "version": __version__,
+                       "code": source_digest()}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 

@@ -11,6 +11,7 @@ computes only the missing points.
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -61,17 +62,34 @@ def provenance(cfg: SweepConfig, road: Road | None, digests: dict | None = None)
     ``digests``: the input files' digests taken when the run started (default: hash them now)."""
     info = dict(road.info) if road is not None else {"q": white_velocity_q(cfg), "speed_m_s": cfg.road.speed}
     digests = input_digests(cfg) if digests is None else digests
-    return {**provenance_stamp("sweep_results", cfg), "fingerprint": fingerprint(cfg, digests), "inputs": digests,
+    return {**provenance_stamp("sweep_results", cfg), "fingerprint": fingerprint(cfg, digests),
+            "source_sha256": source_digest(), "inputs": digests,
             "road": {"kind": cfg.road.kind, **info,
                      "units": {k: u for k, u in ROAD_INFO_UNITS.items() if k in info}}}
 
 
 def _numeric_config(cfg: SweepConfig) -> dict:
-    """The part of a config that changes a point's numbers (no execution, output, name, closed loop)."""
+    """The part of a config that changes a point's numbers or ids (no execution, output, name,
+    closed loop), with the written order of every model's grid axes and of the scenario axes: the
+    point ids follow it (the last axis varies fastest), and a fingerprint hashes keys sorted."""
     d = cfg.to_dict()
     for key in ("execution", "output", "name", "hybrid", "compare"):
         d.pop(key, None)
+    d["axis_order"] = {f"models[{i}]": list(m.grid) for i, m in enumerate(cfg.models)}
+    if cfg.scenarios is not None:
+        d["axis_order"]["scenarios"] = [k for k in cfg.scenarios if k != "zip"]
     return d
+
+
+@functools.cache
+def source_digest() -> str:
+    """SHA-256 of the package's own source (every ``.py`` file of ``suspsweep``, by name), taken
+    once per process: an edited checkout without a version bump never shares a fingerprint with
+    the code before the edit."""
+    h = hashlib.sha256()
+    for f in sorted(Path(__file__).resolve().parent.glob("*.py")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
 
 
 def input_files(cfg: SweepConfig) -> dict[str, Path]:
@@ -94,12 +112,13 @@ def input_digests(cfg: SweepConfig) -> dict[str, dict]:
 
 
 def fingerprint(cfg: SweepConfig, digests: dict | None = None) -> str:
-    """Hash of everything that changes a point's numbers: the config without execution/output,
-    the package version and the bytes of every input file."""
+    """Hash of everything that changes a point's numbers or ids: the config without
+    execution/output (grid axis order included), the package version and source, and the bytes of
+    every input file."""
     digests = input_digests(cfg) if digests is None else digests
     inputs = {k: v["sha256"] for k, v in digests.items()}
-    blob = json.dumps({"config": _numeric_config(cfg), "version": __version__, **({"inputs": inputs} if inputs else {})},
-                      sort_keys=True)
+    blob = json.dumps({"config": _numeric_config(cfg), "version": __version__, "source": source_digest(),
+                       **({"inputs": inputs} if inputs else {})}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -181,7 +200,8 @@ def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: Map
         elif isinstance(man.get("config"), dict) and cfg is not None:
             keys = changed_keys(man["config"], _numeric_config(cfg))
             why = ("a config that differs in " + ", ".join(keys[:8]) + (f" and {len(keys) - 8} more" if len(keys) > 8 else "")
-                   if keys else "different input files")
+                   if keys else "suspsweep source code edited since (same version number)"
+                   if man.get("source") not in (None, source_digest()) else "different input files")
         else:
             why = f"a different config or version (fingerprint {found} != {fp})"
         raise SweepError(f"{pdir}: parts were computed from {why}; run with --force to start over")
@@ -565,7 +585,8 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
                 done_frames = _read_parts(pdir, fp, cfg, points, digests, log)
             pdir.mkdir(parents=True, exist_ok=True)
             write_text_atomic(pdir / MANIFEST, json.dumps({"fingerprint": fp, "total": total, "version": __version__,
-                                                           "config": _numeric_config(cfg), "inputs": digests}))
+                                                           "config": _numeric_config(cfg), "inputs": digests,
+                                                           "source": source_digest()}))
         try:
             return _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, progress, digests)
         except EnvironmentFailure as exc:
