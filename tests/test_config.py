@@ -197,3 +197,21 @@ def test_resume_refuses_parts_computed_by_edited_source(tmp_path, base_raw, monk
     monkeypatch.setattr(sweep, "source_digest", lambda: "0" * 64)
     with pytest.raises(sweep.SweepError, match="source code edited since"):
         sweep.run_sweep(cfg, out=out, jobs=1, resume=True)
+
+
+@pytest.mark.parametrize("key, value, where", [
+    ("models", [{"kind": "type2", "grid": {"fc_low": [1.0], "Dc_low": [False, 0.7]}}], r"models\[0\]\.grid\.Dc_low\[0\]"),
+    ("vehicle", {"mc": True}, r"vehicle\.mc"),
+    ("road", {"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": True}, r"road\.seed"),
+    ("scenarios", {"vehicle.mc": [400, False]}, r"scenarios\.vehicle\.mc\[1\]"),
+])
+def test_booleans_are_refused_where_a_number_is_expected(tmp_path, base_raw, key, value, where):
+    base_raw[key] = value
+    with pytest.raises(ConfigError, match=where + r": must be a number, got the boolean"):
+        load_config(_write(tmp_path, base_raw))
+
+
+def test_a_boolean_where_one_is_expected_is_kept(tmp_path, base_raw):
+    base_raw["hybrid"] = {"damper": {"unlimited": True}}
+    base_raw["scenarios"] = {"zip": False, "vehicle.mc": [400, 500]}
+    assert load_config(_write(tmp_path, base_raw)).hybrid.damper.unlimited is True

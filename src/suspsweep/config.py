@@ -293,6 +293,31 @@ def _non_finite(raw, path: str = ""):
     return None
 
 
+#: the keys whose value is a boolean, and those holding text (pydantic names a boolean there itself)
+_BOOL_KEYS = ("unlimited", "zip")
+_TEXT_KEYS = ("name", "output", "kind", "method", "backend", "scheduler", "file", "iso_class", "d_high_ref", "sweep")
+
+
+def _boolean_number(raw, path: str = ""):
+    """Key path and value of the first boolean where a number is expected (``None`` if none):
+    YAML reads ``false``, ``no`` and ``off`` as booleans, which would otherwise pass as 0 and 1."""
+    if isinstance(raw, dict):
+        items = raw.items()
+    elif isinstance(raw, list):
+        items = ((f"[{i}]", v) for i, v in enumerate(raw))
+    else:
+        last = re.sub(r"(\[\d+\])+$", "", path).split(".")[-1]
+        if isinstance(raw, bool) and last not in _BOOL_KEYS + _TEXT_KEYS:
+            return path, raw
+        return None
+    for k, v in items:
+        sub = f"{path}{k}" if str(k).startswith("[") else (f"{path}.{k}" if path else str(k))
+        found = _boolean_number(v, sub)
+        if found:
+            return found
+    return None
+
+
 def _key_path(loc: tuple) -> str:
     out = ""
     for part in loc:
@@ -594,6 +619,9 @@ def read_yaml(path: str | Path) -> dict:
 def config_from_dict(raw: dict, *, base_dir: str | Path = ".", source: str = "<config>") -> SweepConfig:
     """Validate a raw mapping into a :class:`SweepConfig`."""
     data = dict(raw)
+    flag = _boolean_number(data)
+    if flag:
+        raise ConfigError(f"{source}: {flag[0]}: must be a number, got the boolean {str(flag[1]).lower()}")
     bad = _non_finite(data)
     if bad:
         raise ConfigError(f"{source}: {bad[0]}: must be a finite number, got {bad[1]}")
