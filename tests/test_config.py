@@ -215,3 +215,23 @@ def test_a_boolean_where_one_is_expected_is_kept(tmp_path, base_raw):
     base_raw["hybrid"] = {"damper": {"unlimited": True}}
     base_raw["scenarios"] = {"zip": False, "vehicle.mc": [400, 500]}
     assert load_config(_write(tmp_path, base_raw)).hybrid.damper.unlimited is True
+
+
+@pytest.mark.parametrize("value", ["BC", "' '", "''", "b c"])
+def test_iso_class_must_be_one_letter_a_to_h(tmp_path, base_raw, value):
+    with pytest.raises(ConfigError, match=r"c\.yaml: road\.iso_class: must be one of A, B, C"):
+        load_config(_write(tmp_path, base_raw), [f"road.iso_class={value}"])
+
+
+def test_a_run_refused_by_its_checks_leaves_no_file_and_no_folder(tmp_path, base_raw):
+    from typer.testing import CliRunner
+
+    from suspsweep.cli import app
+
+    p = _write(tmp_path, base_raw)
+    (tmp_path / "work").mkdir()
+    for sets in (["road.iso_class=BC", "simulation.method=exact"], ["simulation.dt=0.05"]):  # config, step check
+        args = ["run", str(p), "--out", str(tmp_path / "work" / "new" / "sub" / "x.parquet")]
+        res = CliRunner().invoke(app, args + [a for s in sets for a in ("--set", s)])
+        assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
+        assert list((tmp_path / "work").iterdir()) == [], sets

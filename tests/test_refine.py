@@ -228,3 +228,24 @@ def test_three_objectives(tmp_path, exact_cfg):
     hist = res.models["type2"]
     assert len(hist) == 2 and hist[1]["hypervolume"] >= hist[0]["hypervolume"] > 0
     assert res.simulated > 0
+
+
+def test_refine_on_a_full_disk_leaves_no_part_directory(tmp_path, exact_cfg, monkeypatch):
+    import errno
+
+    from suspsweep import storage
+    from suspsweep.storage import EnvironmentFailure
+
+    src = _source(tmp_path, exact_cfg([STANDARD]))
+    real = storage.os.replace
+
+    def full(a, b):  # the disk fills before the first file of the refinement is in place
+        if ".parts" in str(b):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(a, b)
+
+    monkeypatch.setattr(storage.os, "replace", full)
+    out = tmp_path / "x.parquet"
+    with pytest.raises(EnvironmentFailure, match="no space left on device"):
+        refine(src, objectives=OBJ, levels=1, out=out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["src.parquet"]

@@ -53,3 +53,34 @@ def test_make_run_on_a_scenario_config_draws_fronts_but_no_single_carpet():
     cmds = [line for line in res.stdout.splitlines() if "bin/suspsweep" in line]
     assert any("pareto results/load_cases.parquet" in c for c in cmds)
     assert not any("plot carpet" in c or " adapt " in c or "freqresp" in c for c in cmds), cmds
+
+
+def test_report_refuses_a_nonlinear_model_before_any_figure(tmp_path):
+    import pytest
+
+    from suspsweep import load_config
+    from suspsweep.config import ConfigError
+    from suspsweep.report import build_report
+
+    cfg = load_config(ROOT / "configs/whitlock_semiactive.yaml")  # sa_force, sa_nominal: not linear
+    with pytest.raises(ConfigError, match=r"models\[\d\]\.kind: method 'exact' needs a linear model.*the report"):
+        build_report(cfg, tmp_path / "r.md", tmp_path / "figures", sensitivity=False)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_report_stopped_half_way_leaves_no_figure_behind(tmp_path, monkeypatch):
+    import pytest
+
+    from suspsweep import load_config, report
+    from suspsweep.sweep import run_sweep
+
+    cfg = load_config(ROOT / "configs/quick.yaml", ["simulation.method=exact"])
+    results = run_sweep(cfg, jobs=1)
+
+    def fail(cfg):
+        raise RuntimeError("stopped after the first figures")
+
+    monkeypatch.setattr(report, "_extended", fail)
+    with pytest.raises(RuntimeError, match="stopped"):
+        report.build_report(cfg, tmp_path / "r.md", tmp_path / "figures", sensitivity=False, results=results)
+    assert list(tmp_path.iterdir()) == []

@@ -380,7 +380,8 @@ def _check_semantics(cfg: SweepConfig) -> None:
     if isinstance(road, _StochasticRoad):
         if (road.iso_class is None) == (road.gd_n0 is None):
             raise ConfigError(f"{src}: road: give exactly one of iso_class or gd_n0")
-        if road.iso_class is not None and str(road.iso_class).strip().upper() not in ISO_CLASSES:
+        key = None if road.iso_class is None else str(road.iso_class).strip().upper()
+        if key is not None and (len(key) != 1 or key not in ISO_CLASSES):  # "BC", "" are substrings too
             raise ConfigError(f"{src}: road.iso_class: must be one of {', '.join(ISO_CLASSES)}, got {road.iso_class!r}")
     if isinstance(road, WhiteVelocityRoad) and road.waviness != 2.0:
         raise ConfigError(f"{src}: road.waviness: a white road velocity has waviness 2 by definition, got "

@@ -359,10 +359,19 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
                     raise RefineError(f"{pdir}: parts were computed from another source or other options; "
                                       "run with --force to start over")
                 shutil.rmtree(pdir)
-        pdir.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(pdir / "manifest.json", json.dumps({"fingerprint": fp, "version": __version__}))
-        res = _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, pdir, log, t0,
-                      progress)
+        from .storage import EnvironmentFailure
+
+        try:
+            pdir.mkdir(parents=True, exist_ok=True)
+            write_text_atomic(pdir / "manifest.json", json.dumps({"fingerprint": fp, "version": __version__}))
+            res = _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, pdir, log, t0,
+                          progress)
+        except BaseException as exc:
+            if not any(pdir.glob("batch-*.parquet")):  # nothing to resume: leave no part directory
+                shutil.rmtree(pdir, ignore_errors=True)
+            elif isinstance(exc, EnvironmentFailure):
+                raise EnvironmentFailure(f"{exc}; the finished batches are kept in {pdir}, rerun with --resume") from None
+            raise
         # the source's provenance (its config file, road, inputs) with this file's kind and versions
         prov = {**meta, **provenance_stamp("refined_results", cfg, with_config=False),
                 "source": meta.get("source"), "seed": meta.get("seed"),

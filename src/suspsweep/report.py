@@ -104,11 +104,30 @@ def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: i
     ``progress(message)`` is called at the start of every stage. ``results``: rows to report on
     (e.g. of ``suspsweep refine``) instead of running ``cfg``'s sweep.
     """
-    from .plots import plot_carpet, plot_fronts, plot_freqresp, road_caption
+    import tempfile
+
+    from .config import ConfigError
 
     say = progress or (lambda message: None)
-    out, figures = Path(out), Path(figures)
-    figures.mkdir(parents=True, exist_ok=True)
+    out, final = Path(out), Path(figures)
+    try:  # the grid-extension section runs the config on the exact path: refuse now, not after the figures
+        _variant(cfg, "exact")
+    except ConfigError as exc:
+        raise ConfigError(f"{exc} (the report extends the grid on the exact path)") from None
+    # figures are drawn into a staging folder and moved into `final` with the report: a report that
+    # stops half-way leaves no figure and no folder behind
+    with tempfile.TemporaryDirectory(prefix="suspsweep-report-") as staging:
+        return _build_report(cfg, out, final, Path(staging), jobs, sensitivity, closed_loop, say, second_paper,
+                             results)
+
+
+def _build_report(cfg, out, final, figures, jobs, sensitivity, closed_loop, say, second_paper, results) -> Path:
+    """:func:`build_report` with its figures drawn into ``figures`` (the staging folder) and moved into
+    ``final`` just before the report is written."""
+    import shutil
+
+    from .plots import plot_carpet, plot_fronts, plot_freqresp, road_caption
+
     if results is None:
         say(f"sweep of {Path(cfg.source).name} ({cfg.simulation.method})")
         results = run_sweep(cfg, jobs=jobs)
@@ -118,7 +137,7 @@ def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: i
     table = summary_table(fronts)
     settings = optimal_settings(fronts)
     vehicle = cfg.vehicle_obj
-    rel = lambda p: os.path.relpath(p, out.parent)
+    rel = lambda p: os.path.relpath(final / Path(p).name, out.parent)  # where the staged figure will be
 
     figs = {}
     for m in ("type1", "type2", "standard"):
@@ -218,6 +237,9 @@ def build_report(cfg: SweepConfig, out: str | Path, figures: str | Path, jobs: i
     from .sweep import fingerprint
 
     prov = {**provenance_stamp("report", cfg, with_config=False), "fingerprint": fingerprint(cfg)}
+    final.mkdir(parents=True, exist_ok=True)
+    for f in sorted(figures.iterdir()):
+        shutil.move(str(f), str(final / f.name))
     return write_text_atomic(out, f"<!-- suspsweep: {json.dumps(prov)} -->\n\n" + "\n".join(_escape_tables(L)) + "\n")
 
 

@@ -555,8 +555,17 @@ def run_sweep_detailed(cfg: SweepConfig, *, out: str | Path | None = None, jobs:
     if path is None:
         return _run(cfg, None, jobs, resume, force, progress, log, t0)
     check_output(path, force=True)  # a directory or a file in the way: before any work
-    with OutputLock(path):  # a second writer of the same output stops here
-        return _run(cfg, path, jobs, resume, force, progress, log, t0)
+    created = [d for d in path.parents if not d.exists()]  # innermost first: the folders this run makes
+    try:
+        with OutputLock(path):  # a second writer of the same output stops here
+            return _run(cfg, path, jobs, resume, force, progress, log, t0)
+    except BaseException:
+        for d in created:  # a run refused or stopped before its first chunk leaves no empty folder
+            try:
+                d.rmdir()
+            except OSError:  # not empty (kept parts) or gone
+                break
+        raise
 
 
 def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
