@@ -235,3 +235,24 @@ def test_a_run_refused_by_its_checks_leaves_no_file_and_no_folder(tmp_path, base
         res = CliRunner().invoke(app, args + [a for s in sets for a in ("--set", s)])
         assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
         assert list((tmp_path / "work").iterdir()) == [], sets
+
+
+def test_a_redfield_karnopp_road_of_too_many_slopes_is_refused_before_it_is_built(tmp_path, base_raw):
+    base_raw["road"] = {"kind": "redfield_karnopp", "iso_class": "B", "speed_kmh": 100, "step_length": 1e-9}
+    with pytest.raises(ConfigError, match=r"road\.step_length: a held slope every 1e-09 m makes 5\.\d+e\+11 slopes"):
+        load_config(_write(tmp_path, base_raw))
+
+
+@pytest.mark.parametrize("text, want", [
+    ("vehicle: {mc: !!float abc}", "YAML error: could not convert string to float: 'abc'"),
+    ("vehicle: {mc: 1" + "0" * 5000 + "}", "YAML error: Exceeds the limit (4300 digits) for integer string"),
+])
+def test_yaml_scalars_python_cannot_build_are_one_line(tmp_path, text, want):
+    p = _write(tmp_path, "road: {kind: white_velocity, iso_class: B, speed_kmh: 100}\nmodels: [{kind: standard}]\n"
+               + text + "\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(p)
+    assert want in str(err.value) and "\n" not in str(err.value) and "sys." not in str(err.value)
+    with pytest.raises(ConfigError, match=r"--set: vehicle\.mc: value .* is not valid YAML"):
+        load_config(_write(tmp_path, "road: {kind: white_velocity, iso_class: B, speed_kmh: 100}\n"
+                           "models: [{kind: standard}]\n", "ok.yaml"), ["vehicle.mc=" + text.split("mc: ")[1][:-1]])

@@ -193,7 +193,7 @@ def test_a_grid_range_can_be_a_scenario_axis(tmp_path):
     p = tmp_path / "bad.yaml"
     p.write_text(yaml.safe_dump(bad, sort_keys=False))
     res = CliRunner().invoke(app, ["validate", str(p)])
-    assert res.exit_code == 2 and "a scenario cannot set 'models' but for a grid range or bound" in res.output
+    assert res.exit_code == 2 and "a scenario cannot set 'models' but for a grid range (" in res.output
 
 
 from hypothesis import given, settings, strategies as st  # noqa: E402
@@ -222,3 +222,41 @@ def test_fingerprint_follows_the_written_order_of_the_scenario_axes(tmp_path):
     # the same scenarios under other scenario ids (and so point ids)
     assert [s.assignments["vehicle.mc"] for s in scenarios_of(a)] != [s.assignments["vehicle.mc"] for s in scenarios_of(b)]
     assert fingerprint(a) != fingerprint(b)
+
+
+@pytest.mark.parametrize("scenarios, want", [
+    ({"vehicle.mc": {"start": 400, "stop": 600, "step": 1e-9}}, "scenarios.vehicle.mc: 200,000,000,001 values, more than"),
+    ({"vehicle.mc": {"start": 400, "stop": 600, "num": 1000000}}, "scenarios: 1,000,000 scenarios, more than 10,000"),
+    ({"vehicle.mc": {"start": 400, "stop": 600, "num": 200}, "vehicle.mw": {"start": 40, "stop": 60, "num": 200},
+      "road.speed_kmh": {"start": 40, "stop": 60, "num": 200}}, "scenarios: 200 x 200 x 200 = 8,000,000 scenarios"),
+    ({"vehicle.mc": {"start": 400, "stop": 600, "num": 5000}}, "5,000 scenarios make at least 85,000 points, more "
+     "than execution.max_points = 50,000"),
+])
+def test_scenario_blocks_too_large_are_refused_from_their_sizes(tmp_path, scenarios, want, monkeypatch):
+    import suspsweep.config as config
+
+    def never(*a, **k):
+        raise AssertionError("a scenario was validated before the sizes were checked")
+
+    raw = _raw(scenarios)
+    raw["execution"]["max_points"] = 50_000 if "85,000" in want else 10_000_000
+    p = tmp_path / "big.yaml"
+    p.write_text(yaml.safe_dump(raw, sort_keys=False))
+    cfg = config.config_from_dict({**raw, "scenarios": None}, base_dir=tmp_path)  # the base validates
+    monkeypatch.setattr(config, "apply_override", never)
+    with pytest.raises(ConfigError) as err:
+        load_config(p)
+    assert want in str(err.value), str(err.value)
+    assert cfg.scenarios is None
+
+
+@pytest.mark.parametrize("key, value", [("models[0].bounds.fc", [[0.5, 2.0], [0.6, 1.8]]),
+                                        ("vehicle.mc", [[400, 500]])])
+def test_scenario_axes_with_list_values_are_refused_by_validate(tmp_path, key, value):
+    raw = _raw({key: value})
+    raw["models"] = [{"kind": "standard", "grid": {"fc": [1.0, 1.2]}, "bounds": {"fc": [0.5, 2.0]}}]
+    p = tmp_path / "lists.yaml"
+    p.write_text(yaml.safe_dump(raw, sort_keys=False))
+    res = CliRunner().invoke(app, ["validate", str(p)])
+    assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
+    assert f"scenarios.{key}: a scenario" in res.output

@@ -374,6 +374,13 @@ def _format_validation_error(err: ValidationError, source: str) -> str:
     return f"{source}: {key}: {msg}, got {e.get('input')!r}"
 
 
+#: most samples a road may hold (steps of a run, held slopes of a Redfield-Karnopp road): checked
+#: before any array is built, far above any real study
+MAX_ROAD_SAMPLES = 2e8
+#: most scenarios a config may expand to: each is validated as a full config when it is loaded
+MAX_SCENARIOS = 10_000
+
+
 def _check_semantics(cfg: SweepConfig) -> None:
     src = cfg.source
     road = cfg.road
@@ -393,10 +400,20 @@ def _check_semantics(cfg: SweepConfig) -> None:
         if not path.is_file():
             raise ConfigError(f"{src}: road.file: no such file {str(path)!r}")
     sim = cfg.simulation
+    if isinstance(road, RedfieldKarnoppRoad):
+        from .roads import redfield_karnopp_step_length
+
+        length = road.step_length or redfield_karnopp_step_length(road.speed, road.f_flat)
+        slopes = road.speed * sim.duration / length
+        if not slopes <= MAX_ROAD_SAMPLES:
+            key = "step_length" if road.step_length is not None else "f_flat"
+            raise ConfigError(f"{src}: road.{key}: a held slope every {length:.3g} m makes {slopes:.3g} slopes over "
+                              f"{sim.duration:g} s at {road.speed_kmh:g} km/h, more than {MAX_ROAD_SAMPLES:.0e}; "
+                              "hold each slope longer")
     if not sim.t_settle < sim.duration:
         raise ConfigError(f"{src}: simulation.t_settle: must be < duration = {sim.duration}, got {sim.t_settle}")
-    if sim.duration / sim.dt > 2e8:
-        raise ConfigError(f"{src}: simulation.dt: {sim.duration / sim.dt:.3g} steps is more than 2e8")
+    if sim.duration / sim.dt > MAX_ROAD_SAMPLES:
+        raise ConfigError(f"{src}: simulation.dt: {sim.duration / sim.dt:.3g} steps is more than {MAX_ROAD_SAMPLES:.0e}")
     samples = (sim.duration - sim.t_settle) / sim.dt
     if sim.method == "rk4" and samples < 100:
         raise ConfigError(f"{src}: simulation.dt: {sim.dt:g} s leaves {samples:.3g} samples after settling "
@@ -492,8 +509,9 @@ def apply_override(raw: dict, assignment: str, source: str = "--set") -> None:
     key, text = assignment.split("=", 1)
     try:
         value = yaml.safe_load(text) if text.strip() else None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{source}: {key}: value {text!r} is not valid YAML ({exc.__class__.__name__})") from None
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: '!!float abc', an integer of 5,000 digits
+        why = exc.__class__.__name__ if isinstance(exc, yaml.YAMLError) else one_line(str(exc).split(";")[0], 80)
+        raise ConfigError(f"{source}: {key}: value {one_line(text, 60)!r} is not valid YAML ({why})") from None
     parts: list[Any] = []
     for token in key.strip().split("."):
         m = _INDEX.match(token)
@@ -579,6 +597,8 @@ def parse_yaml(text: str, where: str) -> dict:
         raise ConfigError(f"{loc}: YAML error: {one_line(exc.problem or exc.context)}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{where}: YAML error: {one_line(exc)}") from None
+    except ValueError as exc:  # a scalar Python cannot build: '!!float abc', an integer of 5,000 digits
+        raise ConfigError(f"{where}: YAML error: {one_line(str(exc).split(';')[0], 160)}") from None  # no Python hint
     except RecursionError:
         raise ConfigError(f"{where}: YAML error: nested deeper than {MAX_YAML_DEPTH} levels") from None
     if not isinstance(data, dict):
@@ -634,7 +654,7 @@ def config_from_dict(raw: dict, *, base_dir: str | Path = ".", source: str = "<c
         raise ConfigError(one_line(_format_validation_error(err, source), 300)) from None
     _check_semantics(cfg)
     if cfg.scenarios is not None:
-        scenarios = _expand_scenarios(cfg.to_dict(), cfg.base_dir, source)  # every one validated now
+        scenarios = _expand_scenarios(cfg.to_dict(), cfg.base_dir, source, cfg)  # every one validated now
         total = sum(_grid_points(s.config) for s in scenarios)
         if total > cfg.execution.max_points:
             raise ConfigError(f"{source}: scenarios: {len(scenarios)} scenarios make {total:,} points, more than "
@@ -646,22 +666,57 @@ def _grid_points(cfg: SweepConfig) -> int:
     return sum(int(np.prod([axis_size(a) for a in m.grid.values()])) if m.grid else 1 for m in cfg.models)
 
 
-def _scenario_axis(key: str, spec, where: str) -> list:
-    """One scenario axis's values: a list as written (ints as floats), or a range's values."""
+def _scenario_axis_spec(key: str, spec, where: str):
+    """One scenario axis as written: a list of scalars, or a range (not yet expanded)."""
     if isinstance(spec, list):
         if not spec:
             raise ConfigError(f"{where}.{key}: empty list")
-        return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in spec]
+        for v in spec:
+            if isinstance(v, (list, dict)):  # a scenario column holds one value per row
+                raise ConfigError(f"{where}.{key}: a scenario value must be a number or a text, got "
+                                  f"{one_line(repr(v), 60)}")
+        return spec
     if isinstance(spec, dict):
         try:
-            axis = RangeNum(**spec) if "num" in spec else RangeStep(**spec)
+            return RangeNum(**spec) if "num" in spec else RangeStep(**spec)
         except (ValidationError, TypeError):
-            raise ConfigError(f"{where}.{key}: expected a list or start/stop/step or start/stop/num, got {spec!r}") from None
-        return [float(v) for v in axis_values(axis)]
-    return [float(spec) if isinstance(spec, (int, float)) and not isinstance(spec, bool) else spec]
+            raise ConfigError(f"{where}.{key}: expected a list or start/stop/step or start/stop/num, got "
+                              f"{one_line(repr(spec), 80)}") from None
+    return [spec]
 
 
-def _expand_scenarios(raw: dict, base_dir: str, source: str) -> list:
+def _scenario_axis(key: str, spec, where: str) -> list:
+    """One scenario axis's values: a list as written (ints as floats), or a range's values."""
+    if isinstance(spec, (RangeNum, RangeStep)):
+        return [float(v) for v in axis_values(spec)]
+    return [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in spec]
+
+
+def _scenario_count(keys: list[str], specs: list, zipped: bool, cfg: SweepConfig, where: str) -> None:
+    """Refuse a scenario block too large, from the axis sizes alone (before any value is built or
+    any scenario validated): more than :data:`MAX_SCENARIOS` scenarios, or more points than
+    ``execution.max_points`` (each scenario has at least the base grid's points unless an axis
+    changes a grid, and at least one)."""
+    limit = cfg.execution.max_points
+    sizes = []
+    for k, spec in zip(keys, specs):
+        n = axis_size(spec) if isinstance(spec, (RangeNum, RangeStep)) else len(spec)
+        if n > limit:
+            raise ConfigError(f"{where}.{k}: {n:,} values, more than execution.max_points = {limit:,}")
+        if n == 0:
+            raise ConfigError(f"{where}.{k}: empty range")
+        sizes.append(n)
+    count = max(sizes) if zipped else math.prod(sizes)
+    per = 1 if any(k.startswith("models") for k in keys) else _grid_points(cfg)
+    if count > MAX_SCENARIOS:
+        product = f"{' x '.join(map(str, sizes))} = " if len(sizes) > 1 and not zipped else ""
+        raise ConfigError(f"{where}: {product}{count:,} scenarios, more than {MAX_SCENARIOS:,}")
+    if count * per > limit:
+        raise ConfigError(f"{where}: {count:,} scenarios make at least {count * per:,} points, more than "
+                          f"execution.max_points = {limit:,}")
+
+
+def _expand_scenarios(raw: dict, base_dir: str, source: str, cfg: SweepConfig | None = None) -> list:
     import copy
     import json
 
@@ -670,6 +725,9 @@ def _expand_scenarios(raw: dict, base_dir: str, source: str) -> list:
     where = f"{source}: scenarios"
     try:
         keys, specs, zipped = scenario_keys(raw["scenarios"], where)
+        specs = [_scenario_axis_spec(k, spec, where) for k, spec in zip(keys, specs)]
+        if cfg is not None:
+            _scenario_count(keys, specs, zipped, cfg, where)
         values = [_scenario_axis(k, spec, where) for k, spec in zip(keys, specs)]
         assignments = combinations(keys, values, zipped, where)
     except ScenarioError as exc:
@@ -699,7 +757,7 @@ def scenarios_of(cfg: SweepConfig) -> list:
     """
     if cfg.scenarios is None:
         return []
-    return _expand_scenarios(cfg.to_dict(), cfg.base_dir, cfg.source)
+    return _expand_scenarios(cfg.to_dict(), cfg.base_dir, cfg.source, cfg)
 
 
 def load_config(path: str | Path, overrides: list[str] | tuple[str, ...] = ()) -> SweepConfig:

@@ -25,10 +25,10 @@ import numpy as np
 from .errors import SuspsweepError
 
 #: config keys a scenario axis may not set (not physics, or the scenarios themselves); under
-#: ``models`` only a grid's range or a bound may change (``models[1].grid.Dc_low.start``), never a
-#: model's kind or a parameter's value set as a whole
+#: ``models`` only a grid's range may change (``models[1].grid.Dc_low.start``), never a model's
+#: kind, a parameter's value set as a whole or a bound (a pair: a scenario column holds one value)
 FORBIDDEN = ("scenarios", "execution", "output", "name")
-_MODEL_KEY = re.compile(r"^models(\[\d+\]|\.\d+)\.(grid\.[A-Za-z_]+\.(start|stop|step|num)|bounds\.[A-Za-z_]+)$")
+_MODEL_KEY = re.compile(r"^models(\[\d+\]|\.\d+)\.grid\.[A-Za-z_]+\.(start|stop|step|num)$")
 
 
 class ScenarioError(SuspsweepError):
@@ -60,9 +60,8 @@ def scenario_keys(block: dict, where: str) -> tuple[list[str], list[Any], bool]:
         if root in FORBIDDEN:
             raise ScenarioError(f"{where}.{key}: a scenario cannot set {root!r}")
         if root == "models" and not _MODEL_KEY.match(key):
-            raise ScenarioError(f"{where}.{key}: a scenario cannot set 'models' but for a grid range or bound "
-                                "(models[i].grid.NAME.start|stop|step|num, models[i].bounds.NAME); model parameters "
-                                "belong to the grids")
+            raise ScenarioError(f"{where}.{key}: a scenario cannot set 'models' but for a grid range "
+                                "(models[i].grid.NAME.start|stop|step|num); model parameters belong to the grids")
         keys.append(key)
         specs.append(spec)
     if not keys:
