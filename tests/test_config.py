@@ -256,3 +256,60 @@ def test_yaml_scalars_python_cannot_build_are_one_line(tmp_path, text, want):
     with pytest.raises(ConfigError, match=r"--set: vehicle\.mc: value .* is not valid YAML"):
         load_config(_write(tmp_path, "road: {kind: white_velocity, iso_class: B, speed_kmh: 100}\n"
                            "models: [{kind: standard}]\n", "ok.yaml"), ["vehicle.mc=" + text.split("mc: ")[1][:-1]])
+
+
+@pytest.mark.parametrize("text, want", [("0.8,1.2", [0.8, 1.2]), ("[0.8, 1.2]", [0.8, 1.2]), ("[0.8,1.2]", [0.8, 1.2]),
+                                        ("inf", float("inf")), (".inf", float("inf")), ("-inf", float("-inf")),
+                                        ("1e-3", 0.001), ("[1e3, .inf]", [1000.0, float("inf")]), ("B", "B"),
+                                        ("a,b", "a,b"), ("", None)])
+def test_one_override_grammar_for_lists_and_infinity(text, want):
+    from suspsweep.config import parse_numbers, parse_value
+
+    assert parse_value(text, "--set x") == want
+    if isinstance(want, (float, list)):
+        assert parse_numbers(text, "--set x") == (want if isinstance(want, list) else [want])
+
+
+def test_models_are_addressable_by_kind(tmp_path):
+    p = CONFIGS / "quick.yaml"
+    cfg = load_config(p, ["type2.grid.Dc_high=[0,0.1]", "type1.grid.fc_low=0.8,0.9"])
+    assert cfg.models[2].grid["Dc_high"] == [0.0, 0.1] and cfg.models[1].grid["fc_low"] == [0.8, 0.9]
+    with pytest.raises(ConfigError, match=r"--set: sa_force\.grid\.Ba: the config has no 'sa_force' model "
+                                          r"\(models: standard, type1, type2\)"):
+        load_config(p, ["sa_force.grid.Ba=1"])
+    with pytest.raises(ConfigError, match=r"typ2\.grid\.Dc_high: unknown key 'typ2'; did you mean 'type2'\?"):
+        load_config(p, ["typ2.grid.Dc_high=1"])
+    raw = yaml.safe_load(p.read_text())
+    raw["models"].append(dict(raw["models"][2]))
+    with pytest.raises(ConfigError, match=r"2 models are of kind 'type2' \(models\[2\], models\[3\]\); name one"):
+        load_config(_write(tmp_path, raw), ["type2.grid.Dc_high=1"])
+
+
+@pytest.mark.parametrize("axis, want", [
+    ({"start": 0.5, "stop": 1.0, "num": "1e3"}, r"grid\.fc\.num: must be a whole number of values, got '1e3' \(write 1000\)"),
+    ({"start": 0.5, "stop": 1.0}, r"grid\.fc: a range needs exactly one of step .* got neither"),
+    ({"start": 0.5, "stop": 1.0, "step": 0.1, "num": 3}, r"grid\.fc: a range needs exactly one of step .* got both"),
+    ({"start": 0.5, "stop": 1.0, "step": -0.1}, r"grid\.fc\.step: must be > 0 .*, got -0\.1"),
+    ({"start": 1.5, "stop": 1.0, "step": 0.1}, r"grid\.fc\.stop: 1 is below start 1\.5"),
+    ({"start": 0.5, "stpo": 1.0, "step": 0.1}, r"grid\.fc\.stpo: unknown key of a range; did you mean 'stop'\?"),
+    ([0.8, 1.0, 0.8], r"grid\.fc: the value 0\.8 appears 2 times"),
+    ({"start": 1.0, "stop": 1.0, "num": 3}, r"grid\.fc: the value 1 appears 3 times"),
+])
+def test_bad_ranges_and_duplicate_grid_values_name_the_key(tmp_path, base_raw, axis, want):
+    base_raw["models"][0]["grid"]["fc"] = axis
+    with pytest.raises(ConfigError, match=r"c\.yaml: models\[0\]\." + want):
+        load_config(_write(tmp_path, base_raw))
+
+
+def test_a_mistyped_model_kind_and_column_suggest_the_closest(tmp_path, base_raw):
+    import pandas as pd
+
+    from suspsweep.errors import SuspsweepError
+    from suspsweep.pareto import pareto_fronts
+
+    base_raw["models"][0]["kind"] = "standart"
+    with pytest.raises(ConfigError, match=r"models\[0\]\.kind: .*got 'standart'; did you mean 'standard'\?"):
+        load_config(_write(tmp_path, base_raw))
+    frame = pd.DataFrame({"model": ["standard"], "fdyn_rms": [1.0], "zc_iso_rms": [1.0], "status": ["ok"]})
+    with pytest.raises(SuspsweepError, match=r"no column 'fdyn_rm'; did you mean 'fdyn_rms'\?"):
+        pareto_fronts(frame, ["fdyn_rm", "zc_iso_rms"])

@@ -260,3 +260,10 @@ def test_scenario_axes_with_list_values_are_refused_by_validate(tmp_path, key, v
     res = CliRunner().invoke(app, ["validate", str(p)])
     assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1, res.output
     assert f"scenarios.{key}: a scenario" in res.output
+
+
+def test_a_product_axis_with_a_value_twice_is_refused_but_zipped_axes_may_repeat(tmp_path):
+    with pytest.raises(ConfigError, match=r"scenarios\.vehicle\.mc: the value 400\.0 appears twice"):
+        _cfg(tmp_path, _raw({"vehicle.mc": [400, 400.0]}))
+    cfg = _cfg(tmp_path, _raw({"zip": True, "vehicle.mc": [400, 400], "road.speed_kmh": [50, 60]}), "zip.yaml")
+    assert len(scenarios_of(cfg)) == 2

@@ -137,10 +137,9 @@ def _split_sets(sets: list[str]) -> tuple[list[str], dict[str, float], tuple[str
         if "." in key or "[" in key:
             overrides.append(item)
             continue
-        try:
-            values = [float(v) for v in value.split(",")]
-        except ValueError:
-            _fail(f"--set {key}: expected a number (or numbers separated by commas), got {value!r}")
+        from .config import parse_numbers  # the grammar of every --set value: 0.8, 0.8,1.2, [0.8, 1.2], inf
+
+        values = parse_numbers(value, f"--set {key}")
         if len(values) > 1:
             if sweep is not None:
                 _fail(f"--set {key}: only one parameter may take several values ({sweep[0]} does already)")
@@ -532,7 +531,9 @@ def plot_fronts_cmd(
             caption = caption or road_caption(meta)
             split = by or ("scenario_id" if "scenario_id" in df.columns else None)
             if split is not None and split not in df.columns:
-                _fail(f"{r}: no column {split!r} to split the fronts by")
+                from .errors import did_you_mean
+
+                _fail(f"{r}: no column {split!r} to split the fronts by{did_you_mean(split, df.columns)}")
             for kind, g in df.groupby("model", sort=False):
                 if model and kind not in model:
                     continue
@@ -594,7 +595,9 @@ def plot_freqresp_cmd(
             mdl, _, param = key.partition(".")
             if not param or not value:
                 _fail(f"--set {item!r}: expected MODEL.PARAM=VALUE")
-            manual.setdefault(mdl, {})[param] = float(value)
+            from .config import parse_numbers
+
+            manual.setdefault(mdl, {})[param] = parse_numbers(value, f"--set {key}")[0]
         for mdl, params in manual.items():
             if mdl not in LINEAR_KINDS:
                 _fail(f"--set {mdl}: frequency responses need a linear model ({', '.join(LINEAR_KINDS)})")

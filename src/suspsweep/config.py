@@ -239,6 +239,50 @@ class SweepConfig(_Frozen):
 
 # --- grid axes ------------------------------------------------------------------------------
 
+def check_range(spec: dict, where: str) -> None:
+    """Refuse a range written wrong with one line naming the key: unknown or missing keys, both or
+    neither of ``step`` and ``num``, a ``num`` that is not a whole number (``1e3``: YAML reads text),
+    a ``step`` that is not positive, a ``stop`` below ``start``."""
+    known = ("start", "stop", "step", "num")
+    for k in spec:
+        if k not in known:
+            close = difflib.get_close_matches(str(k), known, n=1)
+            raise ConfigError(f"{where}.{k}: unknown key of a range" + (f"; did you mean {close[0]!r}?" if close else
+                                                                         " (start, stop and step or num)"))
+    for k in ("start", "stop"):
+        if k not in spec:
+            raise ConfigError(f"{where}: a range needs start, stop and step or num; {k} is missing")
+    if ("step" in spec) == ("num" in spec):
+        raise ConfigError(f"{where}: a range needs exactly one of step (spacing) or num (number of values), got "
+                          + ("both" if "step" in spec else "neither"))
+    if "num" in spec:
+        num = spec["num"]
+        if isinstance(num, bool) or not isinstance(num, int):
+            value = _number_or_text(num)
+            hint = f" (write {int(value)})" if isinstance(value, float) and value.is_integer() and value >= 1 else ""
+            raise ConfigError(f"{where}.num: must be a whole number of values, got {one_line(repr(num), 40)}{hint}")
+        if num < 1:
+            raise ConfigError(f"{where}.num: must be at least 1, got {num}")
+        return
+    step, start, stop = (_number_or_text(spec[k]) for k in ("step", "start", "stop"))
+    if isinstance(step, (int, float)) and not isinstance(step, bool) and not step > 0:
+        raise ConfigError(f"{where}.step: must be > 0 (a range runs from start up to stop), got {step:g}")
+    numbers = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (start, stop))
+    if numbers and stop < start:
+        raise ConfigError(f"{where}.stop: {stop:g} is below start {start:g}; a range runs upward")
+
+
+def _check_raw_axes(raw: dict, source: str) -> None:
+    """:func:`check_range` on every range of the raw models' grids, before pydantic (whose error for
+    a union of a number, a list and two ranges names none of them)."""
+    models = raw.get("models")
+    for i, m in enumerate(models if isinstance(models, list) else []):
+        grid = m.get("grid") if isinstance(m, dict) else None
+        for name, axis in (grid.items() if isinstance(grid, dict) else ()):
+            if isinstance(axis, dict):
+                check_range(axis, f"{source}: models[{i}].grid.{name}")
+
+
 def axis_size(axis: AxisConfig) -> int:
     """Number of values of one grid axis, computed without building them."""
     if isinstance(axis, (int, float)):
@@ -369,7 +413,9 @@ def _format_validation_error(err: ValidationError, source: str) -> str:
     if e["type"] == "union_tag_invalid":
         return f"{source}: {key}.kind: unknown road kind {e.get('input', {}).get('kind')!r}; known: {', '.join(ROAD_KINDS)}"
     if e["type"] == "literal_error" and shown and shown[-1] == "kind":
-        return f"{source}: {key}: {e['msg'].lower()}, got {e.get('input')!r}"
+        close = difflib.get_close_matches(str(e.get("input")), MODEL_KINDS, n=1) if shown[0] == "models" else []
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        return f"{source}: {key}: {e['msg'].lower()}, got {e.get('input')!r}{hint}"
     msg = e["msg"].replace("Input should be", "must be")
     return f"{source}: {key}: {msg}, got {e.get('input')!r}"
 
@@ -442,6 +488,10 @@ def _check_semantics(cfg: SweepConfig) -> None:
             values = axis_values(axis)
             if not np.all(np.isfinite(values)) and name not in ("B_max", "F_max"):
                 raise ConfigError(f"{src}: {where}: values must be finite")
+            uniq, counts = np.unique(values, return_counts=True)
+            if uniq.size < values.size:  # the same setting twice: two points, one front entry
+                raise ConfigError(f"{src}: {where}: the value {uniq[counts > 1][0]:g} appears "
+                                  f"{counts.max()} times; a grid axis lists each value once")
             spec = PARAMS[name]
             op, bound = (">" if spec.low_open else ">="), spec.low
             bad = values[values <= bound] if spec.low_open else values[values < bound]
@@ -499,19 +549,66 @@ def _check_semantics(cfg: SweepConfig) -> None:
 
 
 _INDEX = re.compile(r"^([^\[\]]+)((?:\[\d+\])*)$")
+#: a number as people write it: YAML 1.1 reads ``1e3`` (no dot) and ``inf`` as text
+_NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^[-+]?\.?(inf|infinity|nan)$", re.IGNORECASE)
+
+
+def _number_or_text(v):
+    """``v``, or the float it spells when it is text that reads as a number (``1e3``, ``inf``, ``.inf``)."""
+    if isinstance(v, str) and _NUMBER.match(v.strip()):
+        return float(re.sub(r"\.(?=inf|nan)", "", v.strip(), flags=re.IGNORECASE))
+    return v
+
+
+def parse_value(text: str, where: str):
+    """The one grammar of every ``--set`` value: YAML (``[0.8, 1.2]``, ``{start: 0, stop: 1, num: 5}``,
+    ``.inf``), plus a bare comma list (``0.8,1.2``) and numbers YAML reads as text (``1e-3``, ``inf``).
+    ``None`` for an empty value."""
+    if not text.strip():
+        return None
+    plain = text.strip()
+    if "," in plain and plain[0] not in "[{'\"" and all(_NUMBER.match(t.strip()) for t in plain.split(",")):
+        plain = f"[{plain}]"  # a bare comma list of numbers is a list
+    try:
+        value = yaml.safe_load(plain)
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: '!!float abc', an integer of 5,000 digits
+        why = exc.__class__.__name__ if isinstance(exc, yaml.YAMLError) else one_line(str(exc).split(";")[0], 80)
+        raise ConfigError(f"{where}: value {one_line(text, 60)!r} is not valid YAML ({why})") from None
+    if isinstance(value, list):
+        return [_number_or_text(v) for v in value]
+    return _number_or_text(value)
+
+
+def parse_numbers(text: str, where: str) -> list[float]:
+    """One or more numbers in the ``--set`` grammar (``0.8``, ``0.8,1.2``, ``[0.8, 1.2]``, ``inf``)."""
+    value = parse_value(text, where)
+    values = value if isinstance(value, list) else [value]
+    if not values or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in values):
+        raise ConfigError(f"{where}: expected a number or numbers (0.8, 0.8,1.2 or [0.8, 1.2]), got {one_line(text, 60)!r}")
+    return [float(v) for v in values]
+
+
+def _model_by_kind(raw: dict, kind: str, key: str, source: str) -> int:
+    """The index of the one model of ``kind`` in a raw config (``--set type2.grid.Dc_high=...``)."""
+    models = raw.get("models") if isinstance(raw.get("models"), list) else []
+    kinds = [m.get("kind") if isinstance(m, dict) else None for m in models]
+    found = [i for i, k in enumerate(kinds) if k == kind]
+    if len(found) == 1:
+        return found[0]
+    if found:
+        raise ConfigError(f"{source}: {key}: {len(found)} models are of kind {kind!r} "
+                          f"({', '.join(f'models[{i}]' for i in found)}); name one by its index")
+    raise ConfigError(f"{source}: {key}: the config has no {kind!r} model (models: {', '.join(map(str, kinds)) or 'none'})")
 
 
 def apply_override(raw: dict, assignment: str, source: str = "--set") -> None:
-    """Apply ``KEY=VALUE`` (dotted key path, ``models[0].grid.fc`` or ``models.0.grid.fc``;
-    VALUE parsed as YAML) to the raw config mapping in place."""
+    """Apply ``KEY=VALUE`` to the raw config mapping in place. KEY is a dotted key path
+    (``models[0].grid.fc``, ``models.0.grid.fc``, or by the model's kind: ``type2.grid.Dc_high``);
+    VALUE is read by :func:`parse_value`."""
     if "=" not in assignment:
         raise ConfigError(f"{source}: expected KEY=VALUE, got {assignment!r}")
     key, text = assignment.split("=", 1)
-    try:
-        value = yaml.safe_load(text) if text.strip() else None
-    except (yaml.YAMLError, ValueError) as exc:  # ValueError: '!!float abc', an integer of 5,000 digits
-        why = exc.__class__.__name__ if isinstance(exc, yaml.YAMLError) else one_line(str(exc).split(";")[0], 80)
-        raise ConfigError(f"{source}: {key}: value {one_line(text, 60)!r} is not valid YAML ({why})") from None
+    value = parse_value(text, f"{source}: {key}")
     parts: list[Any] = []
     for token in key.strip().split("."):
         m = _INDEX.match(token)
@@ -520,6 +617,15 @@ def apply_override(raw: dict, assignment: str, source: str = "--set") -> None:
         name, idx = m.group(1), m.group(2)
         parts.append(int(name) if name.isdigit() else name)
         parts += [int(i) for i in re.findall(r"\d+", idx)]
+    head = parts[0]
+    if isinstance(head, str) and head not in SweepConfig.model_fields:
+        if head in MODEL_KINDS:
+            parts[:1] = ["models", _model_by_kind(raw, head, key, source)]
+        else:
+            close = difflib.get_close_matches(head, [f for f in SweepConfig.model_fields if f not in ("base_dir", "source")]
+                                              + list(MODEL_KINDS), n=1)
+            if close:
+                raise ConfigError(f"{source}: {key}: unknown key {head!r}; did you mean {close[0]!r}?")
     node: Any = raw
     for i, part in enumerate(parts[:-1]):
         nxt = parts[i + 1]
@@ -643,6 +749,7 @@ def config_from_dict(raw: dict, *, base_dir: str | Path = ".", source: str = "<c
     flag = _boolean_number(data)
     if flag:
         raise ConfigError(f"{source}: {flag[0]}: must be a number, got the boolean {str(flag[1]).lower()}")
+    _check_raw_axes(data, source)
     bad = _non_finite(data)
     if bad:
         raise ConfigError(f"{source}: {bad[0]}: must be a finite number, got {bad[1]}")
@@ -677,6 +784,7 @@ def _scenario_axis_spec(key: str, spec, where: str):
                                   f"{one_line(repr(v), 60)}")
         return spec
     if isinstance(spec, dict):
+        check_range(spec, f"{where}.{key}")
         try:
             return RangeNum(**spec) if "num" in spec else RangeStep(**spec)
         except (ValidationError, TypeError):
@@ -726,6 +834,12 @@ def _expand_scenarios(raw: dict, base_dir: str, source: str, cfg: SweepConfig | 
     try:
         keys, specs, zipped = scenario_keys(raw["scenarios"], where)
         specs = [_scenario_axis_spec(k, spec, where) for k, spec in zip(keys, specs)]
+        for k, spec in zip(keys, specs):  # zipped axes repeat values by design; a product's axis never needs to
+            same = [_scenario_axis(k, spec, where)] if isinstance(spec, list) else []
+            if not zipped and same and len(set(same[0])) < len(spec):
+                twice = next(v for i, v in enumerate(same[0]) if v in same[0][:i])
+                raise ConfigError(f"{where}.{k}: the value {one_line(repr(twice), 40)} appears twice; "
+                                  "each scenario once")
         if cfg is not None:
             _scenario_count(keys, specs, zipped, cfg, where)
         values = [_scenario_axis(k, spec, where) for k, spec in zip(keys, specs)]

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from .errors import SuspsweepError
+from .errors import SuspsweepError, did_you_mean
 
 DEFAULT_X = "fdyn_rms"     # safety [N]
 DEFAULT_Y = "zc_iso_rms"   # comfort [m/s^2]
@@ -90,7 +90,8 @@ def pareto_fronts(results: pd.DataFrame, objectives: list[str] | tuple[str, ...]
     by = by_columns(by)
     missing = [c for c in objectives + by if c not in results.columns]
     if missing:
-        raise SuspsweepError(f"results have no column {missing[0]!r} (columns: {', '.join(map(str, results.columns))})")
+        raise SuspsweepError(f"results have no column {missing[0]!r}{did_you_mean(missing[0], results.columns)} "
+                             f"(columns: {', '.join(map(str, results.columns))})")
     ok = results
     if "status" in ok.columns:
         ok = ok[ok["status"] == "ok"]

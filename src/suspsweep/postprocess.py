@@ -13,6 +13,7 @@ import pandas as pd
 
 from . import linear
 from .config import VehicleConfig
+from .errors import did_you_mean
 from .models import params_of_row
 from .pareto import DEFAULT_X, DEFAULT_Y, compare_to_reference, front_extremes, pareto_fronts
 from .nomenclature import units_of
@@ -34,7 +35,8 @@ def require_columns(df: pd.DataFrame, path, columns, numeric: bool = False, rows
     file, the column and the columns that are there."""
     for col in columns:
         if col not in df.columns:
-            raise StorageError(f"{path}: no column {col!r} (columns: {', '.join(map(str, df.columns))})")
+            raise StorageError(f"{path}: no column {col!r}{did_you_mean(col, df.columns)} "
+                               f"(columns: {', '.join(map(str, df.columns))})")
         if numeric:
             values = df[col] if rows is None else df.loc[rows, col]
             if not pd.api.types.is_numeric_dtype(values) or pd.api.types.is_bool_dtype(values):
@@ -200,7 +202,8 @@ def make_fronts(results: pd.DataFrame, meta: dict, source: str | Path, *, x: str
     objectives = [x, y] + [c for c in (extra or []) if c not in (x, y)]
     missing = [c for c in objectives + by_columns(by) if c not in results.columns]
     if missing:
-        raise StorageError(f"{source}: no column {missing[0]!r} (columns: {', '.join(map(str, results.columns))})")
+        raise StorageError(f"{source}: no column {missing[0]!r}{did_you_mean(missing[0], results.columns)} "
+                           f"(columns: {', '.join(map(str, results.columns))})")
     require_columns(results, source, objectives, numeric=True)
     fronts = pareto_fronts(results, objectives, by=by, feasible_only=feasible_only)
     fmeta = {**provenance_stamp("fronts"), "source": display_path(source), "objectives": objectives, "by": by,

@@ -332,7 +332,10 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
     df, meta, cfg = load_source(source_path)
     missing = [o for o in objectives if o not in df.columns]
     if missing:
-        raise RefineError(f"{source_path}: no column {missing[0]!r} to use as an objective")
+        from .errors import did_you_mean
+
+        raise RefineError(f"{source_path}: no column {missing[0]!r} to use as an objective"
+                          f"{did_you_mean(missing[0], df.columns)}")
     path = Path(out) if out is not None else None
     if path is None:
         return _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, None, log, t0,
