@@ -313,3 +313,19 @@ def test_a_mistyped_model_kind_and_column_suggest_the_closest(tmp_path, base_raw
     frame = pd.DataFrame({"model": ["standard"], "fdyn_rms": [1.0], "zc_iso_rms": [1.0], "status": ["ok"]})
     with pytest.raises(SuspsweepError, match=r"no column 'fdyn_rm'; did you mean 'fdyn_rms'\?"):
         pareto_fronts(frame, ["fdyn_rm", "zc_iso_rms"])
+
+
+def test_a_config_on_stdin_writes_its_relative_output_from_the_working_directory(tmp_path, base_raw, monkeypatch):
+    from typer.testing import CliRunner
+
+    from suspsweep.cli import app
+
+    base_raw["simulation"]["method"] = "exact"
+    base_raw["output"] = "../results/x.parquet"
+    (tmp_path / "work").mkdir()
+    monkeypatch.chdir(tmp_path / "work")
+    for extra, want in (([], tmp_path / "results" / "x.parquet"), (["--out", "../y.parquet"], tmp_path / "y.parquet")):
+        res = CliRunner().invoke(app, ["run", "-", *extra], input=yaml.safe_dump(base_raw))
+        assert res.exit_code == 0, res.output
+        assert f"-> {want} " in res.output or res.output.count(f"-> {want}\n") == 1, res.output  # absolute, before any work
+        assert want.is_file()

@@ -251,7 +251,7 @@ def run(
         # said once the sweep is set up (checked, output locked), before the first chunk
         header = (f"sweep: {size['total']} points (" + ", ".join(f"{k} {v}" for k, v in size.items() if k != "total")
                   + (f"; {n_scen} scenarios" if n_scen else "")
-                  + f"), {cfg.simulation.method}, {n_jobs} job{'s' if n_jobs != 1 else ''} -> {target}")
+                  + f"), {cfg.simulation.method}, {n_jobs} job{'s' if n_jobs != 1 else ''} -> {os.path.abspath(target)}")
         progress = Progress("sweep", quiet, header=header)
         try:
             with progress:
