@@ -28,7 +28,7 @@ RUN_FILES := $(OUT).parquet $(OUT)_fronts.parquet $(OUT)_fronts.png \
 	$(if $(REF_KINDS),$(OUT)_freqresp.png) \
 	$(CLOSED_LOOP_OUT).md $(CLOSED_LOOP_OUT).csv $(CLOSED_LOOP_OUT)_fig6.png
 
-.PHONY: run test torture lint docs bench bench-scale report clean
+.PHONY: run test torture lint docs bench bench-scale report clean FORCE
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -44,10 +44,20 @@ run: $(RUN_FILES)
 		if [ $$(stat -c %Y $$f) -ge $(RUN_START) ]; then echo "  written     $$f"; else echo "  up to date  $$f"; fi; \
 	done
 
-# --force below replaces only a file that make found older than its inputs
-$(OUT).parquet: $(CONFIG) $(SRC) $(STAMP)
+# --force below replaces only a file that make found older than its inputs, or whose stored
+# fingerprint is not the config's (a run by hand with --set or --method): the check stamp is
+# touched only then, so make rebuilds on content, not only on timestamps
+CHECK := results/.$(NAME).check
+$(OUT).parquet: $(CONFIG) $(SRC) $(STAMP) $(CHECK)
 	@mkdir -p results
 	$(BIN)/suspsweep run $(CONFIG) --out $@ --force
+
+$(CHECK): FORCE | $(STAMP)
+	@mkdir -p results
+	@$(BIN)/suspsweep info $(OUT).parquet --matches $(CONFIG) >/dev/null 2>&1 || touch $@
+	@[ -e $@ ] || touch -d @0 $@
+
+FORCE:
 
 $(OUT)_fronts.parquet $(OUT)_fronts.png &: $(OUT).parquet
 	$(BIN)/suspsweep pareto $< --out $(OUT)_fronts.parquet --plot $(OUT)_fronts.png --force

@@ -329,3 +329,34 @@ def test_a_config_on_stdin_writes_its_relative_output_from_the_working_directory
         assert res.exit_code == 0, res.output
         assert f"-> {want} " in res.output or res.output.count(f"-> {want}\n") == 1, res.output  # absolute, before any work
         assert want.is_file()
+
+
+def test_info_matches_tells_whether_a_results_file_is_what_a_config_computes(tmp_path, base_raw):
+    """The check `make run` uses to rebuild results/<name>.parquet when its content, not only its
+    timestamp, is stale: exit 0 when the stored fingerprint is the config's, 1 when not."""
+    from typer.testing import CliRunner
+
+    from suspsweep.cli import app
+
+    runner = CliRunner()
+    base_raw["simulation"]["method"] = "exact"
+    cfg = _write(tmp_path, yaml.safe_dump(base_raw, sort_keys=False))
+    results = tmp_path / "r.parquet"
+    # run by hand with another road class, as `suspsweep run ... --set road.iso_class=C` would
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(results), "--set", "road.iso_class=C", "-q"]).exit_code == 0
+    res = runner.invoke(app, ["info", str(results), "--matches", str(cfg)])
+    assert res.exit_code == 1 and "does not match" in res.output, res.output
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(results), "--force", "-q"]).exit_code == 0
+    res = runner.invoke(app, ["info", str(results), "--matches", str(cfg)])
+    assert res.exit_code == 0 and "matches" in res.output, res.output
+    base_raw["models"][0]["grid"] = dict(reversed(list(base_raw["models"][0]["grid"].items())))
+    swapped = _write(tmp_path, yaml.safe_dump(base_raw, sort_keys=False), "swapped.yaml")
+    assert runner.invoke(app, ["info", str(results), "--matches", str(swapped)]).exit_code == 1
+    assert runner.invoke(app, ["info", str(tmp_path / "none.parquet"), "--matches", str(cfg)]).exit_code == 2
+
+
+def test_make_run_rebuilds_results_whose_fingerprint_is_not_the_configs():
+    """The Makefile's results rule depends on a check stamp that `info --matches` touches only on a mismatch."""
+    text = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
+    assert "$(OUT).parquet: $(CONFIG) $(SRC) $(STAMP) $(CHECK)" in text
+    assert "info $(OUT).parquet --matches $(CONFIG) >/dev/null 2>&1 || touch $@" in text

@@ -267,3 +267,14 @@ def test_a_product_axis_with_a_value_twice_is_refused_but_zipped_axes_may_repeat
         _cfg(tmp_path, _raw({"vehicle.mc": [400, 400.0]}))
     cfg = _cfg(tmp_path, _raw({"zip": True, "vehicle.mc": [400, 400], "road.speed_kmh": [50, 60]}), "zip.yaml")
     assert len(scenarios_of(cfg)) == 2
+
+
+def test_the_fingerprint_of_a_scenario_config_is_the_one_its_run_stores(tmp_path):
+    from suspsweep.storage import read_metadata
+    from suspsweep.sweep import sweep_fingerprint
+
+    cfg = _cfg(tmp_path, _raw({"vehicle.mc": [400.0, 500.0]}, method="exact",
+                              road={"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": 7}))
+    out = tmp_path / "s.parquet"
+    run_sweep(cfg, out=out)
+    assert read_metadata(out)["fingerprint"] == sweep_fingerprint(cfg)

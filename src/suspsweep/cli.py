@@ -768,6 +768,8 @@ def info(
     file: Path = typer.Argument(..., help="A file suspsweep wrote: results, fronts, time series (Parquet), maps (JSON)."),
     as_json: bool = _flag("--json", "Print the summary and provenance as JSON."),
     config: bool = _flag("--config", "Print the YAML config that reproduces the file."),
+    matches: Optional[Path] = typer.Option(None, "--matches", help="Exit 0 if the results file is what this config "
+                                           "computes (same fingerprint: config, code, input files), 1 if not."),
 ) -> None:
     """What a file is, how many points of which model and status it holds, and where it came from."""
     import json
@@ -776,6 +778,17 @@ def info(
 
     try:
         summary = describe_file(file)
+        if matches is not None:
+            from .sweep import sweep_fingerprint
+
+            stored = summary.get("provenance", {}).get("fingerprint")
+            wanted = sweep_fingerprint(load_config(matches))
+            if stored != wanted:  # exit 1, as cmp and diff do for "they differ"; 2 stays bad input
+                typer.echo(f"{file}: does not match {matches} (stored fingerprint {stored}, the config gives "
+                           f"{wanted}): another config, code or input file", err=True)
+                raise typer.Exit(1)
+            typer.echo(f"{file}: matches {matches} (fingerprint {wanted})")
+            return
         if config:
             import yaml
 

@@ -122,6 +122,17 @@ def fingerprint(cfg: SweepConfig, digests: dict | None = None) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def sweep_fingerprint(cfg: SweepConfig) -> str:
+    """The fingerprint a run of ``cfg`` stores in its results (every scenario's input files
+    included), computed without running it: ``suspsweep info R --matches CONFIG``."""
+    from .config import scenarios_of
+
+    scen = scenarios_of(cfg)
+    if not scen:
+        return fingerprint(cfg)
+    return fingerprint(cfg, {f"scenarios[{s.index}].{k}": d for s in scen for k, d in input_digests(s.config).items()})
+
+
 def _flatten(d, prefix: str = "") -> dict:
     out = {}
     if isinstance(d, dict):
