@@ -214,7 +214,7 @@ def test_a_parquet_file_given_as_config_names_the_file(small_results):
 def test_unknown_objective_lists_the_columns(small_results):
     res = runner.invoke(app, ["pareto", str(small_results["results"]), "--x", "fdyn"])
     assert res.exit_code == 2
-    assert f"{small_results['results']}: no column 'fdyn' (columns: point_id, model," in res.output
+    assert f"{small_results['results']}: no column 'fdyn'; did you mean 'fdyn_rms'? (columns: point_id, model," in res.output
     assert "fdyn_rms" in res.output
 
 

@@ -363,7 +363,7 @@ def test_errors_found_by_run_leave_nothing_behind(tmp_path, edit, message):
         assert val.exit_code == 2 and message in val.output, val.output
     res = runner.invoke(app, ["run", str(cfg), "--out", str(out)])
     assert res.exit_code == 2 and message in res.output, res.output
-    assert not (tmp_path / "out").exists() or list((tmp_path / "out").iterdir()) == []
+    assert not (tmp_path / "out").exists()  # not even the folder the run would have made
     res = runner.invoke(app, ["run", str(cfg), "--out", str(out)])  # and the next plain run is not told of parts
     assert "interrupted run left parts" not in res.output
 
@@ -377,3 +377,72 @@ def test_determinism_survives_the_new_bookkeeping(tmp_path):
                                "--set", "execution.chunk_size=3"]).exit_code == 0
     pd.testing.assert_frame_equal(pd.read_parquet(a), pd.read_parquet(b), check_exact=True)
     assert run_sweep(load_config(cfg)).shape[0] == 10
+
+
+# --- what a resume may reuse: the order of the grid axes ----------------------------------------
+
+def test_a_kill_then_a_resume_with_the_grid_axes_swapped_is_refused(tmp_path):
+    """Same values, axes in the other order: other point ids for the same settings. The resume is
+    refused (exit 2, naming the axis order); the config that wrote the parts resumes to the same bytes."""
+    raw = sweep_raw()
+    raw["models"] = [{"kind": "standard", "grid": {"fc": {"start": 0.8, "stop": 1.5, "num": 8},
+                                                   "Dc": {"start": 0.2, "stop": 0.6, "num": 5}}}]
+    cfg = write(tmp_path, raw)
+    raw["models"][0]["grid"] = dict(reversed(list(raw["models"][0]["grid"].items())))
+    swapped = write(tmp_path, raw, "swapped.yaml")
+    out = tmp_path / "r.parquet"
+    proc = start(cfg, out)
+    wait_for_chunks(proc, out, 3)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    res = runner.invoke(app, ["run", str(swapped), "--out", str(out), "--resume", "--quiet"])
+    assert res.exit_code == 2 and "differs in axis_order.models[0]" in res.output, res.output
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--resume", "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert out.read_bytes() == reference(tmp_path, cfg)
+
+
+# --- memory and time bombs: refused up front, within a memory limit --------------------------------
+
+BOMBS = {
+    "redfield_karnopp step_length 1e-9": ("road", {"kind": "redfield_karnopp", "iso_class": "B", "speed_kmh": 100,
+                                                   "step_length": 1e-9}),
+    "scenario step 1e-9": ("scenarios", {"vehicle.mc": {"start": 400, "stop": 600, "step": 1e-9}}),
+    "scenario num 1e6": ("scenarios", {"vehicle.mc": {"start": 400, "stop": 600, "num": 1000000}}),
+    "200^3 scenarios": ("scenarios", {k: {"start": 1.0, "stop": 2.0, "num": 200}
+                                      for k in ("vehicle.mc", "vehicle.mw", "road.speed_kmh")}),
+    "list-valued scenario axis": ("scenarios", {"models[0].bounds.Ba_ratio": [[0.0, 4.0], [0.5, 3.0]]}),
+}
+
+
+def _bomb(tmp_path, name):
+    raw = sweep_raw(n=4, duration=5)
+    key, value = BOMBS[name]
+    raw[key] = value
+    return write(tmp_path, raw)
+
+
+def _refused_within_limits(args):
+    import resource
+
+    def limit():  # 1 GiB of address space: a bomb that allocates first dies here instead
+        resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30))
+
+    res = subprocess.run(args, capture_output=True, text=True, timeout=60, preexec_fn=limit)
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1 and lines[0].startswith("suspsweep: error: "), res.stderr
+    return lines[0]
+
+
+def test_a_scenario_bomb_is_refused_by_validate_within_a_memory_limit(tmp_path):
+    assert "more than 10,000" in _refused_within_limits([SUSPSWEEP, "validate", str(_bomb(tmp_path, "200^3 scenarios"))])
+
+
+@pytest.mark.torture
+@pytest.mark.parametrize("name", list(BOMBS))
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_memory_and_time_bombs_are_refused_up_front(tmp_path, name, command):
+    cfg = _bomb(tmp_path, name)
+    extra = ["--out", str(tmp_path / "out" / "r.parquet")] if command == "run" else []
+    _refused_within_limits([SUSPSWEEP, command, str(cfg), *extra])
+    assert not (tmp_path / "out").exists()
