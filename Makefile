@@ -4,8 +4,8 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 CONFIG ?= configs/paper_fig4.yaml
-# numba's on-disk cache lives beside the sources; keep it out of the way of parallel test workers
-export NUMBA_CACHE_DIR ?= $(CURDIR)/.venv/numba-cache
+# numba's cache: the package picks one folder whatever starts it (NUMBA_CACHE_DIR, else
+# ~/.cache/suspsweep/numba; docs/sweep.md), so make and a direct `suspsweep` share the compiled kernels
 
 REPORT ?= docs/reproduction.md
 REPORT_CONFIG ?= configs/paper_fig4.yaml

@@ -1,4 +1,5 @@
 """The command line: output, files written, exit codes."""
+import os
 import re
 import signal
 import subprocess
@@ -386,3 +387,35 @@ def test_config_from_closed_standard_input_is_a_one_line_error():
     res = subprocess.run(["sh", "-c", 'exec "$0" "$@" <&-', SUSPSWEEP, "validate", "-"], capture_output=True, text=True)
     assert res.returncode == 2, res.stderr
     assert res.stderr == "suspsweep: error: -: no standard input to read the config from\n"
+
+
+def test_progress_eta_leaves_out_the_time_before_the_first_chunk(monkeypatch, capsys):
+    import suspsweep.cli as cli
+
+    clock = iter([0.0, 120.0, 121.0])  # 2 minutes of compiling, then 10 points a second
+    monkeypatch.setattr(cli.time, "monotonic", lambda: next(clock))
+    progress = cli.Progress("sweep", every=0.0)
+    progress(0, 100)
+    progress(10, 100)
+    progress(20, 100)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[-1] == "sweep: 20/100 (20%), ETA 8 s"
+    assert "ETA" not in lines[1]  # one chunk gives no rate yet
+
+
+def test_run_says_it_compiles_the_kernels_with_a_cold_cache(tmp_path):
+    """Stopped as soon as it has said so: the compile itself (minutes) is not waited for."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cold-cache")}
+    lines = []
+    with subprocess.Popen([SUSPSWEEP, "run", "configs/quick.yaml", "--jobs", "1", "--out", str(tmp_path / "q.parquet")],
+                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
+                          cwd=Path(__file__).resolve().parents[1]) as proc:
+        try:
+            for line in proc.stderr:
+                lines.append(line)
+                if "compiling" in line:
+                    break
+        finally:
+            proc.kill()
+    assert any(line.startswith("suspsweep: compiling kernels (once, about ") for line in lines), lines
+    assert str(tmp_path / "cold-cache") in lines[-1]

@@ -14,6 +14,12 @@ from __future__ import annotations
 # would cost every command, ``--help`` included, about 0.05 s
 __version__ = "0.1.0"
 
+# one numba cache whatever starts the tool (make, the CLI, a notebook, a worker), set before any
+# kernel module imports numba (docs/sweep.md)
+from .jitcache import use_cache_dir as _use_cache_dir  # noqa: E402
+
+_use_cache_dir()
+
 # Nothing heavy is imported here: ``suspsweep --help`` and ``suspsweep validate`` must start fast,
 # so the entry points load their modules (numba, scipy, pandas) on first use (PEP 562).
 _LAZY = {"iso2631": ("iso2631", None), "linear": ("linear", None), "models": ("models", None),

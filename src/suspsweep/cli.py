@@ -79,6 +79,18 @@ def _say(message: str, quiet: bool = False) -> None:
         typer.echo(message, err=True)
 
 
+def _compile_notice(kernels, quiet: bool = False) -> None:
+    """Say beforehand that numba will compile (minutes, once per installation and source change)
+    when its cache lacks one of ``kernels`` (:data:`suspsweep.jitcache.KERNELS`)."""
+    if quiet or not kernels:
+        return
+    from .jitcache import compile_notice
+
+    notice = compile_notice(kernels)
+    if notice:
+        typer.echo(f"suspsweep: {notice}", err=True)
+
+
 class Progress:
     """Progress of a long step on stderr: a rich bar on a terminal, a plain line every few seconds
     otherwise, nothing with ``quiet``."""
@@ -89,7 +101,7 @@ class Progress:
         self.done = 0
         self.total = 0
         self._last = 0.0
-        self._t0 = time.monotonic()
+        self._since: tuple[float, int] | None = None  # (time, points done) at the first finished chunk
 
     def __enter__(self):
         if not self.quiet and sys.stderr is not None and sys.stderr.isatty():  # None: started without one
@@ -118,10 +130,14 @@ class Progress:
             self.bar.update(self.task, completed=done, total=total)
             return
         now = time.monotonic()
+        if self._since is None and not first:
+            # the rate counts from the first finished chunk: the time before it (numba compiling
+            # or loading the kernels, workers starting) would make the ETA minutes too long
+            self._since = (now, done)
         if first or done >= total or now - self._last >= self.every:
             self._last = now
-            elapsed = now - self._t0
-            rate = done / elapsed if elapsed > 0 and done else 0.0
+            t_from, done_from = self._since or (now, done)
+            rate = (done - done_from) / (now - t_from) if now > t_from and done > done_from else 0.0
             eta = f", ETA {(total - done) / rate:.0f} s" if rate and done < total else ""
             typer.echo(f"{self.label}: {done}/{total} ({done / max(total, 1):.0%}){eta}", err=True)
 
@@ -188,6 +204,7 @@ def simulate(
         from .simulate import build_road
 
         road = build_road(cfg)
+        _compile_notice(["point" if out is not None or plot is not None else "lanes"])
         runs = [({}, None)] if several is None else [({several[0]: v}, f"{several[0]}={v:g}") for v in several[1]]
         results = [(simulate_one(cfg, kind, {**params, **extra}, record=out is not None or plot is not None, road=road),
                     label) for extra, label in runs]
@@ -254,6 +271,7 @@ def run(
                   + (f"; {n_scen} scenarios" if n_scen else "")
                   + f"), {cfg.simulation.method}, {n_jobs} job{'s' if n_jobs != 1 else ''} -> {target}")
         progress = Progress("sweep", quiet, header=header)
+        _compile_notice(["lanes"] if cfg.simulation.method == "rk4" else [], quiet)
         try:
             with progress:
                 res = run_sweep_detailed(cfg, out=target, jobs=jobs, resume=resume, force=force, progress=progress,
@@ -680,6 +698,7 @@ def report(
             from .postprocess import load_results
 
             given = load_results(results)[0]
+        _compile_notice(["lanes"] + (["closed_loop"] if cl_cfg else []) + (["point"] if sp_cfg else []), quiet)
         t0 = time.monotonic()
         path = build_report(cfg, out, figures or out.parent / "figures", jobs=jobs, sensitivity=not no_sensitivity,
                             closed_loop=cl_cfg, second_paper=sp_cfg, results=given,
@@ -751,6 +770,7 @@ def compare_cmd(
             _fail(f"{config}: compare.output: no output prefix; give --out or set compare.output")
         check_outputs(output_paths(prefix).values(), force)
         progress = Progress("closed loop", quiet)
+        _compile_notice(["closed_loop"] + (["lanes"] if cfg.hybrid.adaptation.method == "rk4" else []), quiet)
         with progress:
             long, runs = compare(cfg, progress=progress, log=lambda m: _say(f"compare: {m}", quiet))
     except BAD_INPUT as exc:
