@@ -104,7 +104,7 @@ def test_cli_adapt_writes_json_csv_png_and_roundtrips(fronts_file, tmp_path):
     maps = AdaptationMaps.load(js)
     d = json.loads(js.read_text())
     assert d["provenance"]["results"].endswith("sweep.parquet") and d["provenance"]["version"]
-    tab = pd.read_csv(csv, comment="#")
+    tab = pd.read_csv(csv)
     assert list(tab.columns[:4]) == ["q", "qfdyn_fc_low", "qfdyn_Dc_low", "qfdyn_Dc_high"]
     np.testing.assert_allclose(tab["qfdyn_Dc_low"], maps.qfdyn(tab["q"].to_numpy())["Dc_low"], rtol=1e-12)
     assert png.stat().st_size > 15_000

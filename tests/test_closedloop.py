@@ -1,5 +1,6 @@
 """Closed-loop hybrid suspension: band clipping, actuator bandwidth, zero control, ideal tracking,
 and `suspsweep compare` on a short road."""
+import json
 from pathlib import Path
 import math
 
@@ -135,7 +136,7 @@ def test_compare_cli_on_a_short_road(tmp_path):
     assert res.exit_code == 0, res.output
     for text in ("v_veh = 50 km/h", "| rms zc''_iso (m/s²) |", "benefit vs passive", "inside band", "type2", "sa_force"):
         assert text in res.output
-    long = pd.read_csv(prefix.with_name("t1.csv"), comment="#")
+    long = pd.read_csv(prefix.with_name("t1.csv"))
     assert set(long["controller"]) == {"passive", "standard", "type1", "type2", "sa_force"}
     assert (long["status"] == "ok").all()
     text = prefix.with_name("t1.md").read_text()
@@ -145,7 +146,9 @@ def test_compare_cli_on_a_short_road(tmp_path):
     row = next(r for r in md.tables_of(text)[0] if r[0].startswith("max"))
     assert row[0] == "max \\|zc''\\| (m/s²)" and len(row) == 6 and row[4] != "-"
     assert text.startswith("<!-- suspsweep: ") and '"kind": "closed_loop_table"' in text.splitlines()[0]
-    assert prefix.with_name("t1.csv").read_text().startswith("# suspsweep: ")
+    assert prefix.with_name("t1.csv").read_text().startswith("speed_kmh,controller,")  # plain CSV
+    side = json.loads(prefix.with_name("t1.csv.json").read_text())
+    assert side["provenance"]["kind"] == "closed_loop_table" and side["columns"]["inside_band"]["unit"] == "-"
     assert prefix.with_name("t1_fig6.png").stat().st_size > 20_000
     res = runner.invoke(app, ["compare", CFG, "--out", str(prefix), "--set", "simulation.duration=10"])
     assert res.exit_code == 2 and "output exists; use --force" in res.output

@@ -52,3 +52,32 @@ def test_arrow_table_keeps_text_as_it_is():
 def test_arrow_table_refuses_a_column_it_cannot_type():
     with pytest.raises(TypeError, match="mixed types"):
         arrow_table({"x": np.array([1.0, "a", None], dtype=object)})
+
+
+def test_csv_is_plain_with_provenance_and_units_in_a_sidecar(tmp_path):
+    import csv
+    import hashlib
+    import json
+
+    import pandas as pd
+
+    from suspsweep.storage import read_csv_provenance, sidecar_path, write_csv_atomic
+
+    df = pd.DataFrame({"speed_kmh": [50.0, 75.0], "controller": ["passive", "type2"], "inside_band": [0.5, 0.83],
+                       "qfdyn_fc_low": [0.8, 1.0], "mine": [1, 2]})
+    path = write_csv_atomic(df, tmp_path / "t.csv", {"kind": "closed_loop_table", "version": "x"})
+    pd.testing.assert_frame_equal(pd.read_csv(path), df)  # no comment= needed
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == list(df.columns) and len(rows) == 3
+    side = json.loads(sidecar_path(path).read_text())
+    assert sidecar_path(path).name == "t.csv.json"
+    assert side["file"] == "t.csv" and side["sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert side["columns"]["speed_kmh"]["unit"] == "km/h"
+    assert side["columns"]["inside_band"]["unit"] == "-" and "fraction" in side["columns"]["inside_band"]["meaning"]
+    assert side["columns"]["qfdyn_fc_low"]["unit"] == "Hz" and side["columns"]["mine"]["unit"] is None
+    assert read_csv_provenance(path) == {"kind": "closed_loop_table", "version": "x"}
+    # a file of an older version (provenance as a first comment line) still reads
+    old = tmp_path / "old.csv"
+    old.write_text('# suspsweep: {"kind": "maps_table"}\nq,x\n0,1\n')
+    assert read_csv_provenance(old) == {"kind": "maps_table"}

@@ -238,7 +238,8 @@ def provenance(cfg: SweepConfig) -> dict:
 
 def write_outputs(cfg: SweepConfig, long: pd.DataFrame, runs: list[ClosedLoopResult], prefix) -> dict:
     """``PREFIX.md`` (Table 1 per speed), ``PREFIX.csv`` (long table) and ``PREFIX_fig6.png``, each
-    written atomically; the Markdown and CSV files start with a provenance comment line."""
+    written atomically; the Markdown file starts with a provenance comment line, the plain CSV
+    file has it in its sidecar ``PREFIX.csv.json`` (with each column's unit)."""
     import json
 
     from .plots import plot_damper_forces

@@ -34,6 +34,13 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "level": ("", "refined results: 0 for the source grid (and its extensions), l for points added at refinement level l"),
     "front_index": ("", "position along the Pareto front, 0 at the comfort end"),
     "q": ("-", "normalised position along the front (0 comfort, 2 safety)"),
+    # closed loop (`compare`: PREFIX.csv, one row per speed and controller)
+    "speed_kmh": ("km/h", "closed loop: vehicle speed"),
+    "controller": ("", "closed loop: controller (a model kind)"),
+    "inside_band": ("-", "closed loop: fraction (0-1) of the time the desired damper force lies inside the damper's "
+                    "band; the Table 1 Markdown shows it x100, in %"),
+    "qfdyn_mean": ("-", "closed loop: mean qfdyn scheduling variable (0 comfort, 2 safety)"),
+    "qsusp_mean": ("-", "closed loop: mean qsusp scheduling variable (0 comfort, 2 safety)"),
     # time series
     "t": ("s", "time"),
     "zc_acc": ("m/s^2", "chassis acceleration"),

@@ -125,15 +125,22 @@ def describe_file(path: str | Path) -> dict:
         if not isinstance(d, dict) or "qfdyn" not in d:
             raise StorageError(f"{path}: not a suspsweep maps file")
         return {"kind": "maps", "model": d.get("kind", d.get("model")), "provenance": d.get("provenance", {})}
-    if path.suffix.lower() in (".csv", ".md"):
+    if path.suffix.lower() == ".csv":
+        from .storage import read_csv_provenance
+
+        prov = read_csv_provenance(path)
+        if not prov:
+            raise StorageError(f"{path}: no suspsweep provenance (no sidecar {path.name}.json)")
+        return {"kind": prov.get("kind", "table"), "provenance": prov}
+    if path.suffix.lower() == ".md":
         first = path.read_text(encoding="utf-8", errors="replace").split("\n", 1)[0]
-        for tag in ("# suspsweep: ", "<!-- suspsweep: "):
-            if first.startswith(tag):
-                try:
-                    prov = json.loads(first[len(tag):].removesuffix(" -->"))
-                except ValueError:
-                    break
+        tag = "<!-- suspsweep: "  # an HTML comment: Markdown renderers hide it
+        if first.startswith(tag):
+            try:
+                prov = json.loads(first[len(tag):].removesuffix(" -->"))
                 return {"kind": prov.get("kind", "table"), "provenance": prov}
+            except ValueError:
+                pass
         raise StorageError(f"{path}: no suspsweep provenance line")
     df, meta = _read_parquet(path, "suspsweep")
     if "t" in df.columns and "zc_acc" in df.columns:

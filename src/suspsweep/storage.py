@@ -329,11 +329,67 @@ def save_figure_atomic(fig, path: str | Path, **kwargs) -> Path:
     return _atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, **kwargs))
 
 
+def sidecar_path(path: str | Path) -> Path:
+    """The provenance sidecar of a CSV file: ``<file>.json`` beside it (``table1.csv.json``)."""
+    path = Path(path)
+    return path.with_name(path.name + ".json")
+
+
+def csv_columns(columns) -> dict[str, dict]:
+    """Column -> ``{"unit", "meaning"}`` of a CSV file's columns (:mod:`suspsweep.nomenclature`;
+    the maps table's ``qfdyn_<param>`` / ``qsusp_<param>`` take the parameter's unit). A column
+    suspsweep does not know gets ``None``s."""
+    from .nomenclature import COLUMNS
+
+    out = {}
+    for c in map(str, columns):
+        if c in COLUMNS:
+            unit, meaning = COLUMNS[c]
+        elif c.split("_", 1)[0] in ("qfdyn", "qsusp") and c.split("_", 1)[-1] in COLUMNS:
+            unit = COLUMNS[c.split("_", 1)[1]][0]
+            meaning = f"{c.split('_', 1)[1]} as scheduled by the {c.split('_', 1)[0]} map at q"
+        else:
+            unit = meaning = None
+        out[c] = {"unit": unit, "meaning": meaning}
+    return out
+
+
 def write_csv_atomic(df: pd.DataFrame, path: str | Path, provenance: dict | None = None) -> Path:
-    """A CSV file whose first line is ``# suspsweep: {json provenance}`` (``pandas.read_csv(...,
-    comment="#")`` skips it)."""
-    head = "" if provenance is None else "# suspsweep: " + json.dumps(provenance, default=_json_default) + "\n"
-    return write_text_atomic(path, head + df.to_csv(index=False))
+    """A plain CSV file (a header line of column names, then the rows: what ``pandas.read_csv``,
+    ``polars.read_csv``, the ``csv`` module and spreadsheets expect), and with ``provenance`` its
+    sidecar :func:`sidecar_path`: ``{"file", "sha256", "columns": {name: {"unit", "meaning"}},
+    "provenance"}``. The sidecar is written first: a CSV file is never there without it."""
+    path = Path(path)
+    text = df.to_csv(index=False)
+    if provenance is not None:
+        side = {"file": path.name, "sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(),
+                "columns": csv_columns(df.columns), "provenance": provenance}
+        write_text_atomic(sidecar_path(path), json.dumps(side, indent=2, default=_json_default) + "\n")
+    return write_text_atomic(path, text)
+
+
+def read_csv_provenance(path: str | Path) -> dict:
+    """The provenance of a CSV file suspsweep wrote: from its sidecar (:func:`write_csv_atomic`),
+    or from the ``# suspsweep: {json}`` first line that older versions wrote; {} when neither."""
+    path = Path(path)
+    side = sidecar_path(path)
+    if side.is_file():
+        try:
+            doc = json.loads(side.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise StorageError(f"{side}: damaged provenance sidecar of {path.name} ({exc.__class__.__name__})") from None
+        prov = doc.get("provenance") if isinstance(doc, dict) else None
+        if not isinstance(prov, dict):
+            raise StorageError(f"{side}: not a suspsweep provenance sidecar (no 'provenance' object)")
+        return prov
+    with open(path, encoding="utf-8", errors="replace") as fh:
+        first = fh.readline()
+    if first.startswith("# suspsweep: "):
+        try:
+            return json.loads(first[len("# suspsweep: "):])
+        except ValueError:
+            return {}
+    return {}
 
 
 def read_metadata(path: str | Path) -> dict:
