@@ -18,3 +18,12 @@ def test_every_results_column_has_a_unit():
         assert col in nomenclature.COLUMNS or col in PARAMS, col
     for name, p in PARAMS.items():
         assert p.unit, name
+
+
+def test_units_of_gives_scenario_columns_their_config_keys_unit():
+    got = nomenclature.units_of(["vehicle.mc", "road.speed_kmh", "road.iso_class", "models[1].grid.Dc_low.start",
+                                 "models[0].bounds.fc", "models[0].grid.fc.num", "simulation.dt", "hybrid.actuator.stroke",
+                                 "not.a_key", "fdyn_rms"])
+    assert got == {"vehicle.mc": "kg", "road.speed_kmh": "km/h", "road.iso_class": "", "models[1].grid.Dc_low.start": "-",
+                   "models[0].bounds.fc": "Hz", "models[0].grid.fc.num": "", "simulation.dt": "s",
+                   "hybrid.actuator.stroke": "m", "fdyn_rms": "N"}

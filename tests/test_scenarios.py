@@ -212,3 +212,24 @@ def test_regret_is_zero_on_the_front_and_positive_off_it(points):
     regret = y / attainment(x[m], y[m], x) - 1.0
     assert np.all(regret >= -1e-15)
     np.testing.assert_allclose(regret[m], 0.0, atol=1e-15)
+
+
+def test_scenario_columns_carry_their_config_keys_units_in_the_parquet_schema(tmp_path):
+    import pyarrow.parquet as pq
+
+    from suspsweep.storage import read_units
+
+    raw = _raw({"vehicle.mc": [400, 600], "road.speed_kmh": [50, 100], "road.iso_class": ["B", "C"],
+                "models[0].grid.fc.start": [0.9]}, method="exact",
+               road={"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": 7})
+    raw["models"][0]["grid"]["fc"] = {"start": 0.9, "stop": 1.5, "step": 0.3}
+    out = tmp_path / "r.parquet"
+    run_sweep(_cfg(tmp_path, raw), out=out)
+    units = read_units(out)
+    assert units["vehicle.mc"] == "kg" and units["road.speed_kmh"] == "km/h"
+    assert units["road.iso_class"] == "" and units["models[0].grid.fc.start"] == "Hz"
+    assert units["fdyn_rms"] == "N" and units["scenario_id"] == ""
+    assert pq.read_schema(out).field("vehicle.mc").metadata == {b"unit": b"kg"}
+    # the dotted names as docs/outputs.md quotes them for pandas' query
+    df = pd.read_parquet(out)
+    assert set(df.query("`vehicle.mc` == 400 and `road.iso_class` == 'C'")["scenario_id"]) == {1, 3}

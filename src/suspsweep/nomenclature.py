@@ -5,6 +5,9 @@ itself in any Arrow reader; ``docs/nomenclature.md`` lists the same table with d
 """
 from __future__ import annotations
 
+import functools
+import re
+
 from .models import PARAMS
 
 #: column -> (unit, description); "-" is dimensionless, "" a label or flag
@@ -63,8 +66,55 @@ COLUMNS.update({name: (p.unit, p.description) for name, p in PARAMS.items()})
 
 
 def units_of(columns) -> dict[str, str]:
-    """Column -> unit for the known columns among ``columns``."""
-    return {c: COLUMNS[c][0] for c in columns if c in COLUMNS}
+    """Column -> unit for the known columns among ``columns``: the named ones, and a scenario
+    sweep's columns named by their dotted config key (``vehicle.mc`` -> ``kg``, :func:`config_key_unit`)."""
+    out = {}
+    for c in columns:
+        unit = COLUMNS[c][0] if c in COLUMNS else config_key_unit(c) if "." in c else None
+        if unit is not None:
+            out[c] = unit
+    return out
+
+
+_GRID_KEY = re.compile(r"^models(?:\[\d+\]|\.\d+)\.(?:grid\.(\w+)\.(start|stop|step|num)|bounds\.(\w+))$")
+
+
+def config_key_unit(key: str) -> str | None:
+    """The unit of a dotted config key, as its description gives it in brackets (``vehicle.mc`` ->
+    ``kg``, ``road.speed_kmh`` -> ``km/h``; ``""`` for text, flags and counts); a grid range's or
+    bound's key takes its parameter's unit (``models[1].grid.Dc_low.start`` -> ``-``). None for a
+    key the config does not have."""
+    m = _GRID_KEY.match(key)
+    if m:
+        name = m.group(1) or m.group(3)
+        return "" if m.group(2) == "num" else PARAMS[name].unit if name in PARAMS else None
+    return _config_units().get(key)
+
+
+@functools.lru_cache(maxsize=1)
+def _config_units() -> dict[str, str]:
+    from .config import SweepConfig
+
+    return dict(_units_of_fields(SweepConfig))
+
+
+def _units_of_fields(model, prefix: str = ""):
+    """(dotted key, unit) of every leaf field of a config model: the description's ``[unit]`` for
+    numbers, ``""`` for the rest; every kind of a union (the road kinds) contributes its fields."""
+    from pydantic import BaseModel
+
+    for name, field in model.model_fields.items():
+        key = f"{prefix}{name}"
+        ann = field.annotation
+        args = (ann,) + tuple(getattr(ann, "__args__", ()))
+        subs = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+        if subs:
+            if name != "models":
+                for sub in subs:
+                    yield from _units_of_fields(sub, f"{key}.")
+            continue
+        unit = re.search(r"\[([^\]]+)\]", field.description or "")
+        yield key, unit.group(1) if unit and any(a in (int, float) for a in args) else ""
 
 
 def _config_rows(model, prefix: str = ""):
@@ -100,7 +150,8 @@ def markdown() -> str:
     lines = ["# Nomenclature: names and units", "",
              "Generated from the code (`make docs` writes it); `test_nomenclature_page_is_current` checks",
              "that it is current. SI units throughout; `-` is dimensionless. Units of results columns are also",
-             "stored in each Parquet field's metadata (key `unit`).", "", "## Results columns", ""]
+             "stored in each Parquet field's metadata (key `unit`); a scenario sweep's columns named by a config key",
+             "(`vehicle.mc`) carry that key's unit (`kg`).", "", "## Results columns", ""]
     lines.append(md.table(["column", "unit", "meaning"], [[f"`{c}`", u or "", d] for c, (u, d) in COLUMNS.items()
                                                          if c not in PARAMS], ["l", "l", "l"]))
     lines += ["", "## Model parameters (grid axes and results columns)", ""]
