@@ -419,3 +419,18 @@ def test_run_says_it_compiles_the_kernels_with_a_cold_cache(tmp_path):
             proc.kill()
     assert any(line.startswith("suspsweep: compiling kernels (once, about ") for line in lines), lines
     assert str(tmp_path / "cold-cache") in lines[-1]
+
+
+def test_readme_starts_with_make_run_and_make_test_and_its_examples_write_new_files():
+    """The Use lines run in order after `make run`: none names a file that `make run` or an
+    earlier line wrote (they would fail with "output exists")."""
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    first = re.search(r"```sh\n(.*?)```", text, re.S).group(1)
+    assert [line.split("#")[0].strip() for line in first.splitlines()] == ["make run", "make test"]
+    use = text[text.index("## Use"):]
+    lines = " ".join(re.findall(r"```sh\n(.*?)```", use, re.S)).replace("\\\n", " ")
+    written = re.findall(r"--(?:out|plot|table) (\S+)", lines)
+    assert len(written) == len(set(written)), written
+    assert not [w for w in written if w.startswith(("results/paper_fig4", "results/table1."))]
+    assert "other.parquet" not in text and 'AdaptationMaps.load("results/maps_type2.json")' in text
+    assert "--out results/maps_type2.json" in lines

@@ -58,6 +58,7 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "zw": ("m", "wheel position"),
     "vw": ("m/s", "wheel velocity"),
     "zg": ("m", "road height"),
+    "run": ("", "time series of several runs (simulate --set PARAM=a,b,...): the run's label, PARAM=VALUE"),
 }
 
 
