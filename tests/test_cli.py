@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+import typer
 import yaml
 from typer.testing import CliRunner
 
@@ -434,3 +435,60 @@ def test_readme_starts_with_make_run_and_make_test_and_its_examples_write_new_fi
     assert not [w for w in written if w.startswith(("results/paper_fig4", "results/table1."))]
     assert "other.parquet" not in text and 'AdaptationMaps.load("results/maps_type2.json")' in text
     assert "--out results/maps_type2.json" in lines
+
+
+def _command_paths(group, prefix=""):
+    for name, cmd in group.commands.items():
+        yield from _command_paths(cmd, f"{prefix}{name} ") if hasattr(cmd, "commands") else [prefix + name]
+
+
+COMMANDS = sorted(_command_paths(typer.main.get_command(app)))
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_every_command_help_lists_quiet_and_debug_and_shows_an_example(command):
+    out = runner.invoke(app, command.split() + ["--help"], env={"COLUMNS": "200"}).output
+    assert "--quiet" in out and "--debug" in out, out
+    assert re.search(rf"Example: suspsweep {command} \S", out), out
+    assert "<bool>" not in out and "<list[" not in out, out
+
+
+def test_root_help_shows_no_bool_metavar():
+    out = runner.invoke(app, ["--help"], env={"COLUMNS": "200"}).output
+    assert "--quiet" in out and "--debug" in out and "<bool>" not in out
+
+
+def test_quiet_and_debug_are_taken_before_or_after_the_command(cfg_file, tmp_path):
+    for args in (["validate", str(cfg_file), "--quiet", "--debug"], ["--quiet", "--debug", "validate", str(cfg_file)],
+                 ["plot", "timeseries", "--help", "--quiet"]):
+        res = runner.invoke(app, args)
+        assert res.exit_code == 0, (args, res.output)
+    # --quiet before the command silences the progress of a command that has its own --quiet
+    res = subprocess.run([SUSPSWEEP, "--quiet", "run", str(cfg_file), "--method", "exact", "--out", str(tmp_path / "r.parquet")],
+                         capture_output=True, text=True)
+    assert res.returncode == 0 and res.stderr == "" and "results:" in res.stdout, res.stderr
+    res = subprocess.run([SUSPSWEEP, "run", str(cfg_file), "--method", "exact", "--out", str(tmp_path / "s.parquet")],
+                         capture_output=True, text=True)
+    assert res.returncode == 0 and "sweep: 4 points" in res.stderr, res.stderr
+
+
+@pytest.mark.parametrize("command", ["simulate", "pareto", "adapt"])
+def test_json_prints_the_table_as_one_document_on_stdout_and_the_text_on_stderr(small_results, command, tmp_path):
+    import json
+
+    args = {"simulate": ["simulate", str(small_results["cfg"]), "--model", "type2", "--out", str(tmp_path / "t.parquet")],
+            "pareto": ["pareto", str(small_results["results"])],
+            "adapt": ["adapt", str(small_results["fronts"]), "--model", "type2", "--table", str(tmp_path / "m.csv")]}[command]
+    res = subprocess.run([SUSPSWEEP, *args, "--json"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(res.stdout)
+    if command == "simulate":
+        assert doc["runs"][0]["metrics"]["status"] == "ok" and doc["runs"][0]["metrics"]["zc_rms"] is None  # NaN: null
+        assert "time series:" in res.stderr and "fdyn_rms" in res.stderr
+    elif command == "pareto":
+        assert {f["group"] for f in doc["fronts"]} == {"standard", "type2"} and "hypervolume" in res.stderr
+        assert set(doc["fronts"][0]["comfort_optimal"]) >= {"fc", "Dc", "fdyn_rms", "zc_iso_rms"}
+        plain = subprocess.run([SUSPSWEEP, *args], capture_output=True, text=True)
+        assert "front points of" in plain.stdout and "{" not in plain.stdout  # no JSON without --json
+    else:
+        assert doc["model"] == "type2" and len(doc["table"]) == 9 and "table:" in res.stderr

@@ -48,10 +48,19 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
+#: the common options of every command (given before or after the command name)
+COMMON = {"quiet": False, "debug": False, "json": False}
+QUIET_HELP = "No progress output or notices on stderr (results and errors still print)."
+DEBUG_HELP = "Show the full traceback of an internal error."
+
+
 @app.callback()
 def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, metavar="",
-                                       help="Print the version and exit.")) -> None:
+                                       help="Print the version and exit."),
+          quiet: bool = typer.Option(False, "--quiet", "-q", metavar="", help=QUIET_HELP),
+          debug: bool = typer.Option(False, "--debug", metavar="", help=DEBUG_HELP)) -> None:
     """Conflict diagrams for passive, frequency-selective and semi-active quarter cars."""
+    COMMON.update(quiet=quiet, debug=debug, json=False)  # every invocation anew (tests run many in one process)
 
 
 BAD_INPUT = (SuspsweepError,)  # exit 2; anything else is an internal error (exit 1)
@@ -66,7 +75,7 @@ def _force():
 
 
 def _quiet():
-    return _flag("--quiet", "No progress output.", "-q")
+    return _flag("--quiet", QUIET_HELP, "-q")
 
 
 def _fail(message: str, code: int = 2) -> None:
@@ -82,7 +91,7 @@ def _say(message: str, quiet: bool = False) -> None:
 def _compile_notice(kernels, quiet: bool = False) -> None:
     """Say beforehand that numba will compile (minutes, once per installation and source change)
     when its cache lacks one of ``kernels`` (:data:`suspsweep.jitcache.KERNELS`)."""
-    if quiet or not kernels:
+    if quiet or COMMON["quiet"] or not kernels:
         return
     from .jitcache import compile_notice
 
@@ -184,6 +193,26 @@ def _written(paths: dict) -> None:
         typer.echo(f"{what}: {p}")
 
 
+def _echo_json(doc) -> None:
+    """Under ``--json``: the table a command prints, as one JSON document on stdout (NaN as
+    null), while the command's text goes to stderr; nothing otherwise."""
+    import json
+
+    if COMMON["json"] is False:
+        return
+
+    def plain(v):
+        if isinstance(v, dict):
+            return {str(k): plain(w) for k, w in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [plain(w) for w in v]
+        if hasattr(v, "item"):  # numpy scalars
+            v = v.item()
+        return None if isinstance(v, float) and not math.isfinite(v) else v
+
+    COMMON["json"].write(json.dumps(plain(doc), indent=2, default=str) + "\n")
+
+
 @app.command()
 def simulate(
     config: Path = typer.Argument(..., help="YAML config (vehicle, road, simulation); - reads standard input."),
@@ -211,6 +240,8 @@ def simulate(
     except BAD_INPUT as exc:
         _fail(str(exc))
     where = f"{kind} on {cfg.road.kind} road, {cfg.simulation.duration:g} s (after {cfg.simulation.t_settle:g} s settling)"
+    _echo_json({"model": kind, "road": cfg.road.kind, "duration_s": cfg.simulation.duration,
+                "runs": [{"run": label or "", "params": r.params, "metrics": r.metrics} for r, label in results]})
     for result, label in results:
         _print_metrics(f"{where}{', ' + label if label else ''}:", result.metrics, result.params)
     if out is not None:
@@ -356,6 +387,7 @@ def pareto(
     """Pareto fronts per model; prints comfort- and safety-optimal points and gains vs standard."""
     from .postprocess import format_summary, load_results, make_fronts, optimal_settings, summary_table, write_fronts
 
+    from .models import params_of_row
     from .pareto import by_columns, front_extremes
 
     try:
@@ -386,6 +418,11 @@ def pareto(
 
     objectives = [x, y] + [c for c in objective if c not in (x, y)]
     ref, hvs = front_hypervolumes(fronts, objectives, by)
+    _echo_json({"points": len(df), "reference": dict(zip(objectives, ref)), "fronts": [
+        {"group": _group_label(by_cols)(k), "points": len(g), "hypervolume": hvs.get(k),
+         **{f"{end}_optimal": {**params_of_row(r), x: r[x], y: r[y]} for end, r in zip(("comfort", "safety"),
+                                                                              front_extremes(g, x, y))}}
+        for k, g in groups]})
     typer.echo(f"hypervolume (reference {', '.join(f'{o}={r:.4g}' for o, r in zip(objectives, ref))}): "
                + ", ".join(f"{k} {v:.6g}" for k, v in hvs.items()))
     if out is not None:
@@ -469,6 +506,8 @@ def robust(
     labels = {int(e["scenario_id"]): ", ".join(f"{k}={v}" for k, v in e.get("assignments", {}).items())
               for e in meta.get("scenarios", [])}
     params = [c for c in table.columns if not c.startswith("regret_") and c not in ("worst_regret", "worst_scenario")]
+    _echo_json({"model": kind, "scenarios": labels, "most_robust": table.head(top).to_dict("records"),
+                "own_optima": own.to_dict("records")})
     typer.echo(f"{kind}: {len(table)} settings in {len(labels) or df['scenario_id'].nunique()} scenarios; "
                f"most robust (worst comfort regret at equal {x}):")
     for _, r in table.head(top).iterrows():
@@ -732,6 +771,8 @@ def adapt(
         _fail(str(exc))
     typer.echo(f"{kind}: comfort-optimal (q=0) {maps.comfort}, safety-optimal (q=2) {maps.safety}")
     tab = maps.table(9)
+    _echo_json({"model": kind, "comfort": maps.comfort, "safety": maps.safety, "table": tab.to_dict("records"),
+                "method": method, "max": {k: losses[k].max() for k in ("front_distance", "comfort_loss", "safety_loss")}})
     typer.echo(tab.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
     typer.echo(f"schedule vs front (re-simulated by {method} at 11 q): distance to the front max "
                f"{losses['front_distance'].max():.2%}; comfort loss at equal fdyn_rms max {losses['comfort_loss'].max():+.2%}; "
@@ -775,6 +816,7 @@ def compare_cmd(
             long, runs = compare(cfg, progress=progress, log=lambda m: _say(f"compare: {m}", quiet))
     except BAD_INPUT as exc:
         _fail(str(exc))
+    _echo_json({"rows": long.to_dict("records")})
     for v in sorted(long["speed_kmh"].unique()):
         typer.echo(format_markdown(table1(long, v), f"v_veh = {v:g} km/h"))
     _written(write_outputs(cfg, long, runs, prefix))
@@ -828,6 +870,127 @@ def info(
         sim = cfg["simulation"]
         typer.echo(f"  simulation: {sim.get('method')}, dt {sim.get('dt')} s, {sim.get('duration')} s "
                    f"(t_settle {sim.get('t_settle')} s)")
+
+
+#: one example per command, shown at the end of its --help
+EXAMPLES = {
+    "simulate": "suspsweep simulate configs/quick.yaml --model type2 --set fc_low=0.8 --out results/ts.parquet --plot results/ts.png",
+    "run": "suspsweep run configs/quick.yaml --jobs 2 --out results/quick.parquet",
+    "validate": "suspsweep validate configs/paper_fig4.yaml --set simulation.dt=0.0005",
+    "pareto": "suspsweep pareto results/paper_fig4.parquet --out results/fronts.parquet --plot results/fronts.png",
+    "refine": "suspsweep refine results/paper_fig4.parquet --out results/refined.parquet --levels 2",
+    "robust": "suspsweep robust results/load_cases.parquet --model type2 --plot results/robust.png",
+    "report": "suspsweep report configs/paper_fig4.yaml --out docs/reproduction.md --force",
+    "adapt": "suspsweep adapt results/fronts.parquet --model type2 --out results/maps_type2.json --table results/maps_type2.csv",
+    "compare": "suspsweep compare configs/table1_country_road.yaml --out results/table1_again",
+    "info": "suspsweep info results/paper_fig4.parquet --config | suspsweep run - --out results/again.parquet",
+    "plot carpet": "suspsweep plot carpet results/paper_fig4.parquet --model type1 --out results/carpet_type1.png",
+    "plot fronts": "suspsweep plot fronts results/paper_fig4.parquet results/refined.parquet --model type2 --out results/f.png",
+    "plot freqresp": "suspsweep plot freqresp configs/paper_fig4.yaml --results results/paper_fig4.parquet --out results/fr.png",
+    "plot timeseries": "suspsweep plot timeseries results/ts.parquet --window 5 --out results/ts_last5.png",
+}
+#: what a repeatable option or a list argument takes, instead of typer's <list[str]>
+METAVARS = {"--set": "KEY=VALUE", "--objective": "COLUMN", "--model": "MODEL"}
+
+
+class _Command(typer.core.TyperCommand):
+    """Every command's help: flags without a type (no ``<bool>``), a repeatable option or a list
+    argument by what it takes (``KEY=VALUE ...``), and the example of :data:`EXAMPLES`."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        for p in self.params:
+            _plain_metavar(p)
+
+    def get_help_option(self, ctx):
+        option = super().get_help_option(ctx)
+        if option is not None:
+            option.metavar = ""
+        return option
+
+
+class _Group(typer.core.TyperGroup):
+    """``suspsweep --help`` and ``suspsweep plot --help`` with flags shown without a type."""
+
+    def format_help(self, ctx, formatter):
+        for p in self.params:
+            _plain_metavar(p)
+        option = self.get_help_option(ctx)
+        if option is not None:
+            option.metavar = ""
+        return super().format_help(ctx, formatter)
+
+
+def _plain_metavar(p) -> None:
+    if getattr(p, "is_flag", False):
+        p.metavar = ""
+    elif getattr(p, "multiple", False):
+        p.metavar = METAVARS.get(p.opts[0], p.name.upper()) + " ..."
+    elif getattr(p, "nargs", 1) != 1:  # a list argument: its name is the metavar already
+        p.display_type_rich = lambda ctx: "FILE ..."
+
+
+#: commands that print a table and take ``--json`` from here (``info`` has its own)
+JSON_COMMANDS = ("simulate", "pareto", "robust", "adapt", "compare")
+
+
+def _with_common_options(callback, takes_quiet: bool, takes_json: bool = False):
+    """``callback`` with ``--debug`` and, unless it has its own, ``--quiet`` added to its signature
+    (typer reads ``__signature__``); either may also come before the command name."""
+    import functools
+    import inspect
+
+    sig = inspect.signature(callback)
+    extra = [inspect.Parameter("debug", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
+                               default=typer.Option(False, "--debug", metavar="", help=DEBUG_HELP))]
+    if not takes_quiet:
+        extra.append(inspect.Parameter("quiet", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
+                                       default=typer.Option(False, "--quiet", "-q", metavar="", help=QUIET_HELP)))
+    if takes_json:
+        extra.append(inspect.Parameter("json_", inspect.Parameter.KEYWORD_ONLY, annotation=bool,
+                                       default=typer.Option(False, "--json", metavar="", help=(
+                                           "Print the table as one JSON document on stdout (the text goes to stderr)."))))
+
+    @functools.wraps(callback)
+    def command(*args, **kwargs):
+        as_json = kwargs.pop("json_", False)
+        debug = kwargs.pop("debug", False)
+        COMMON["debug"] = COMMON["debug"] or debug
+        if takes_quiet:
+            kwargs["quiet"] = kwargs["quiet"] or COMMON["quiet"]
+        else:
+            quiet = kwargs.pop("quiet", False)
+            COMMON["quiet"] = COMMON["quiet"] or quiet
+        if not as_json:
+            return callback(*args, **kwargs)
+        import contextlib
+
+        COMMON["json"] = sys.stdout  # the JSON document's stream; the usual text goes to stderr
+        try:
+            with contextlib.redirect_stdout(sys.stderr):
+                return callback(*args, **kwargs)
+        finally:
+            COMMON["json"] = False
+
+    command.__signature__ = sig.replace(parameters=[*sig.parameters.values(), *extra])
+    return command
+
+
+def _add_common_options() -> None:
+    import inspect
+
+    for group, prefix in ((app, ""), (plot_app, "plot ")):
+        group.info.cls = _Group
+        for info in group.registered_commands:
+            name = prefix + (info.name or info.callback.__name__.replace("_", "-"))
+            info.callback = _with_common_options(info.callback, "quiet" in inspect.signature(info.callback).parameters,
+                                                 name in JSON_COMMANDS)
+            info.cls = _Command
+            if name in EXAMPLES:  # a command without one fails test_every_command_help_..., not the import
+                info.epilog = f"Example: {EXAMPLES[name]}"
+
+
+_add_common_options()
 
 
 class Terminated(KeyboardInterrupt):
