@@ -101,13 +101,39 @@ def test_rk4_step_limit_is_where_the_kernel_diverges(lanes):
         assert row[kernel.M_STATUS] == expect, (factor, dt)
 
 
-def test_dt_outside_stability_region_is_refused():
+def test_dt_beyond_the_accuracy_limit_is_refused():
+    """Beyond RK4's stability region and, below it, beyond the step that keeps every mode within
+    1 % of its exact rms (0.00606 s for the passive car's wheel hop, stable to 0.0475 s)."""
     v = Vehicle()
-    with pytest.raises(StepSizeError, match=r"simulation.dt = 0.05 s .* wheel-hop mode .* dt <= 0.0475"):
+    with pytest.raises(StepSizeError, match=r"simulation.dt = 0.05 s .* wheel-hop mode .* is unstable .* dt <= 0.00606 s"):
         check_step(v, "standard", {}, 0.05)
+    with pytest.raises(StepSizeError, match=r"simulation.dt = 0.02 s .* wheel-hop mode \(9.89 Hz, damping 0.17\) is far "
+                                            r"outside RK4's accurate range .* \(\|lambda\| dt = 1.24\); use dt <= 0.00606 s"):
+        check_step(v, "standard", {}, 0.02)
+    with pytest.raises(StepSizeError, match=r"wheel-hop mode \(9.89 Hz, damping 0.17\) gets ~1.[0-9] % rms error"):
+        check_step(v, "standard", {}, 0.0075)
+    check_step(v, "standard", {}, 0.006)
     with pytest.raises(StepSizeError, match=r"type2 .* mode .* dt <= "):
         check_step(v, "type2", {"fc_low": 1.6, "Dc_low": 0.7, "Dc_high": 0.7}, 0.06)
     check_step(v, "type2", {"fc_low": 1.6, "Dc_low": 0.7, "Dc_high": 0.7}, 0.001)
+
+
+def test_rk4_run_at_the_accuracy_limit_matches_lyapunov():
+    """A stiff tire (cw = 2e6, wheel hop at 27 Hz) run at the largest step the check accepts:
+    every rms of 2000 s of white road velocity lies within 1 % (RK4_RMS_TOL) plus 4 standard
+    errors of the run length of the exact Lyapunov value, and within 4 standard errors of what
+    the RK4 recursion converges to (linear.rk4_stationary_rms, the validation's reference)."""
+    v = Vehicle(cw=2e6)
+    dt = 0.999 * min(linear.accurate_dt(complex(e)) for e in linear.eigenvalues(v, "passive"))
+    assert check_step(v, "passive", {}, dt)
+    road = roads.white_velocity(int(2000 / dt), dt, 50.0, roads.iso8608_gd("B"), seed=11)
+    got = run_points(v, road, 5.0, [("passive", {})])[0]
+    exact = linear.stationary_rms(v, "passive", {}, road.info["q"])
+    converged = linear.rk4_stationary_rms(v, "passive", {}, road.info["q"], dt)
+    spread = linear.rms_relative_std(v, "passive", {}, road.info["q"], road.duration - 5.0)
+    for key in RMS_KEYS:
+        assert got[key] == pytest.approx(exact[key], rel=linear.RK4_RMS_TOL + 4 * spread[key]), key
+        assert got[key] == pytest.approx(converged[key], rel=4 * spread[key]), key
 
 
 def test_unstable_linear_model_is_not_simulated():
@@ -152,9 +178,10 @@ def test_kernel_is_deterministic():
 
 def test_resistance_law_step_check_uses_the_clipped_coefficient():
     """sa_resistance with a finite B_max never realises the skyhook system Bp + Ba: its force is
-    b*vcw with b clipped to [B_min, B_max]. A Ba whose skyhook system needs dt < 1 ms is accepted
-    at 1 ms and 2 ms with B_max = 10 Bp, and the kernel stays bounded there; without B_max it is
-    refused."""
+    b*vcw with b clipped to [B_min, B_max]. A Ba whose skyhook system needs dt < 1 ms for mere
+    stability is accepted at 1 ms and 2 ms with B_max = 3 Bp, and the kernel stays bounded there;
+    without B_max it is refused, and so is B_max = 10 Bp at 1 ms (its overdamped wheel mode
+    at 67 Hz needs dt <= 0.42 ms for 1 % accuracy)."""
     from suspsweep.vehicle import whitlock_vehicle
     from suspsweep.models import LinearGains
 
@@ -162,7 +189,7 @@ def test_resistance_law_step_check_uses_the_clipped_coefficient():
     ba = 640 * v.d_phys
     sky = linear.step_limit_of(linear.state_space_from_gains(v, LinearGains(v.c_phys, v.d_phys, 0, ba, 0, 0, False)))
     assert sky.dt_max < 1e-3
-    params = {"Ba": ba, "B_max": 10 * v.d_phys}
+    params = {"Ba": ba, "B_max": 3 * v.d_phys}
     road = roads.redfield_karnopp(int(20 / 2e-3), 2e-3, 17.78, roads.iso8608_gd("C"), 1, None, 30.0)
     for dt in (1e-3, 2e-3):
         assert check_step(v, "sa_resistance", params, dt)
@@ -170,6 +197,8 @@ def test_resistance_law_step_check_uses_the_clipped_coefficient():
     assert got["status"] == "ok" and got["zcw_rms"] < 0.05
     with pytest.raises(StepSizeError):
         check_step(v, "sa_resistance", {"Ba": ba}, 1e-3)
+    with pytest.raises(StepSizeError, match=r"67.2 Hz.* use dt <= 0.000417 s"):
+        check_step(v, "sa_resistance", {"Ba": ba, "B_max": 10 * v.d_phys}, 1e-3)
 
 
 @pytest.mark.parametrize("road, positions", [

@@ -1,5 +1,5 @@
 """Linear analysis: published eigenvalues, the defining properties of the reference models,
-frequency responses against simulated sine responses, RK4 stability limits."""
+frequency responses against simulated sine responses, RK4 stability and accuracy limits."""
 import math
 
 import numpy as np
@@ -143,6 +143,104 @@ def test_rk4_disk_radius_lies_inside_the_stability_region():
     boundary = [linear.rk4_max_dt(complex(np.cos(a), np.sin(a))) for a in angles]
     assert linear.RK4_DISK_RADIUS <= min(boundary)
     assert min(boundary) - linear.RK4_DISK_RADIUS < 1e-3  # and is not needlessly small
+
+
+def test_oscillator_rms_error_grows_with_the_step_up_to_y_max():
+    """The bisection of linear.accurate_dt needs an error that grows with w dt up to Y_MAX (beyond
+    it single outputs' errors can cancel by accident, so Y_MAX is refused outright)."""
+    zeta = np.r_[np.geomspace(1e-9, 1e-2, 40, endpoint=False), np.linspace(0.01, 1.0, 100)]
+    y = np.linspace(0.0, linear.Y_MAX, 301)
+    err = linear.oscillator_rms_error(zeta[None, :], y[:, None])
+    assert np.all(np.diff(err, axis=0) >= -1e-9)
+    assert np.all(err[-1] > linear.RK4_RMS_TOL)  # every limit lies below Y_MAX
+    assert np.isinf(linear.oscillator_rms_error(0.5, 1.01 * linear.Y_MAX))
+    # small steps: second order, at least the held noise's sinc^2 roll-off, (w dt)^2/24 in rms
+    assert 0.02 ** 2 / 24 <= linear.oscillator_rms_error(0.2, 0.02) <= 0.02 ** 2 / 12
+
+
+def test_accuracy_screen_lies_inside_the_tolerance():
+    """Modes with |lambda| dt <= SCREEN_Y and damping >= SCREEN_ZETA are passed without a closer
+    look: their bound (oscillator plus Wk biquads, at any dt) must lie well inside RK4_RMS_TOL."""
+    zeta = np.r_[np.geomspace(linear.SCREEN_ZETA, 1e-2, 30), np.linspace(0.01, 1.0, 100)]
+    y = np.linspace(0.0, linear.SCREEN_Y, 41)
+    assert linear.oscillator_rms_error(zeta[None, :], y[:, None]).max() < 0.0025
+    for dt in (1e-4, 1e-3, 1e-2):
+        f = np.linspace(0.0, linear.SCREEN_Y / (2 * math.pi * dt), 200)
+        assert linear.wk_gain_error(f, dt).max() < 0.0025
+
+
+def test_wk_gain_error_is_the_biquads_own():
+    from suspsweep import iso2631
+
+    dt, f = 2e-3, np.array([1.0, 10.0, 27.0, 100.0])
+    z = np.exp(2j * math.pi * f * dt)
+    h = np.ones(f.shape, dtype=complex)
+    for row in iso2631.digital_sos(dt):
+        h = h * np.polyval(row[:3], z) / np.polyval(row[3:], z)
+    np.testing.assert_allclose(linear.wk_gain_error(f, dt), np.abs(np.abs(h) / iso2631.weighting_gain(f) - 1),
+                               rtol=1e-6, atol=1e-12)
+
+
+ACCURACY_POINTS = [
+    ({}, "standard", {"fc": 1.2, "Dc": 0.3}),
+    ({}, "type1", {"fc_low": 1.6, "Dc_low": 0.7, "Dc_high": 0.0}),
+    ({}, "type2", {"fc_low": 0.8, "Dc_low": 0.18, "Dc_high": 0.0}),
+    ({}, "standard", {"fc": 1.2, "Dc": 0.01}),
+    ({}, "skyhook_active", {"Ba_ratio": 4.0}),
+    ({"cw": 2e6}, "passive", {}),
+    ({"cw": 2e6, "dw": 300.0}, "type2", {"fc_low": 1.6, "Dc_low": 0.18, "Dc_high": 0.7}),
+]
+
+
+@pytest.mark.parametrize("car, kind, params", ACCURACY_POINTS)
+def test_rk4_at_the_accuracy_limit_is_within_one_percent_of_lyapunov(car, kind, params):
+    """At the largest step the check accepts, every rms an RK4 run converges to (the kernel's
+    recursion solved by the discrete Lyapunov equation, no run-length scatter) lies within
+    RK4_RMS_TOL of the exact Lyapunov value; 1 % beyond that step the check refuses."""
+    from suspsweep import roads
+    from suspsweep.vehicle import Vehicle
+
+    v = Vehicle(**car)
+    q = roads.white_velocity_intensity(roads.iso8608_gd("B"), 50.0)
+    dt_ok = min(linear.accurate_dt(complex(e)) for e in linear.eigenvalues(v, kind, params))
+    assert linear.check_point(v, kind, params, 0.999 * dt_ok) == (True, None)
+    stable, limit = linear.check_point(v, kind, params, 1.01 * dt_ok)
+    assert stable and limit is not None and limit.dt_ok == pytest.approx(dt_ok)
+    exact = linear.stationary_rms(v, kind, params, q)
+    rk4 = linear.rk4_stationary_rms(v, kind, params, q, 0.999 * dt_ok)
+    for key in linear.RMS_KEYS:
+        assert abs(rk4[key] / exact[key] - 1) <= linear.RK4_RMS_TOL, (key, rk4[key], exact[key])
+
+
+def test_step_check_refuses_the_stable_but_inaccurate_stiff_tire():
+    """cw = 2e6: at the stability limit and just below it RK4 is stable but its rms values are
+    several times the exact ones; the check refuses both in one line naming the mode."""
+    from suspsweep import roads
+    from suspsweep.vehicle import Vehicle
+
+    v = Vehicle(cw=2e6)
+    dt_stable = linear.step_limit(v, "passive").dt_max
+    q = roads.white_velocity_intensity(roads.iso8608_gd("B"), 50.0)
+    rk4 = linear.rk4_stationary_rms(v, "passive", {}, q, 0.999 * dt_stable)
+    assert rk4["zc_iso_rms"] > 2 * linear.stationary_rms(v, "passive", {}, q)["zc_iso_rms"]
+    for dt in (dt_stable, 0.999 * dt_stable):
+        stable, limit = linear.check_point(v, "passive", {}, dt)
+        text = limit.describe()
+        assert stable and limit.mode == "wheel-hop" and "\n" not in text
+        assert "27 Hz" in text and "use dt <= 0.00165 s" in text and "within 1 % of exact" in text
+
+
+def test_shipped_rk4_configs_pass_the_step_check_at_their_dt():
+    from pathlib import Path
+
+    from suspsweep import load_config
+    from suspsweep.points import preflight
+
+    configs = Path(__file__).resolve().parents[1] / "configs"
+    for path in sorted(configs.glob("*.yaml")):
+        cfg = load_config(path)
+        if cfg.simulation.method == "rk4":
+            assert preflight(cfg).stable.all(), path.name
 
 
 def test_undamped_points_are_classified_alike_whatever_the_rounding(make_config):

@@ -568,20 +568,179 @@ def bounding_eigenvalues(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], 
     return np.concatenate(ev, axis=1), linear_model
 
 
+# --- RK4 accuracy ------------------------------------------------------------------------------
+# Stability is not enough: at 0.999 of the stability limit RK4 is stable and its rms values are
+# several times the exact ones. The step check bounds the error of every mode instead
+# (docs/model.md section 6): a mode of eigenvalue lambda is taken as a damped oscillator with
+# natural frequency |lambda| and damping ratio -Re(lambda)/|lambda| (a real eigenvalue: the
+# critically damped oscillator with that double root), driven by white noise held over each step
+# as the kernel's white road velocity is; RK4's stationary rms of its position and velocity, with
+# the noise entering either equation, is compared with the exact one. The Wk-weighted acceleration
+# adds the bilinear biquads' gain error at the mode's frequency.
+
+#: the accuracy the step check guarantees: every mode's rms within this fraction of exact
+RK4_RMS_TOL = 0.01
+#: modes with ``|lambda| dt <= SCREEN_Y`` and damping ratio ``>= SCREEN_ZETA`` are within 0.5 % of
+#: exact (``test_accuracy_screen_lies_inside_the_tolerance``): no closer look needed
+SCREEN_Y, SCREEN_ZETA = 0.1, 1e-4
+#: ``|lambda| dt`` up to which :func:`oscillator_rms_error` grows with the step (tested)
+Y_MAX = 1.0
+
+
+def oscillator_rms_error(zeta, y) -> np.ndarray:
+    """Largest relative error of RK4's stationary rms on a white-noise-driven damped oscillator.
+
+    ``x'' + 2 zeta w x' + w^2 x = noise`` (and the noise in ``x'`` instead), unit ``w``, step
+    ``y = w dt``, the noise held over each step with variance ``q/dt``; the stationary covariance
+    of the RK4 recursion ``x_k+1 = R(yA) x_k + dt S(yA) b u_k`` (discrete Lyapunov equation) against
+    the exact ``A P + P A^T + q b b^T = 0``, worst of the rms of ``x`` and ``x'``. ``inf`` where
+    RK4 is unstable, for ``y > Y_MAX`` and for ``zeta = 0`` (no stationary rms). Arrays that
+    broadcast, ``zeta`` in [0, 1].
+    """
+    zeta, y = np.broadcast_arrays(np.asarray(zeta, dtype=float), np.asarray(y, dtype=float))
+    shape = zeta.shape
+    zeta_all, y_all = zeta.ravel(), y.ravel()
+    out = np.where(y_all == 0, 0.0, math.inf)
+    # beyond Y_MAX the errors of single outputs can cancel by accident (0.07 % at y = 2, zeta
+    # 0.5): no bound there, and every limit lies below it anyway
+    use = (y_all > 0) & (y_all <= Y_MAX) & (zeta_all > 0)
+    zeta, y = zeta_all[use], y_all[use]
+    k = zeta.size
+    A = np.zeros((k, 2, 2))
+    A[:, 0, 1], A[:, 1, 0], A[:, 1, 1] = 1.0, -1.0, -2.0 * zeta
+    eye2, eye4 = np.eye(2), np.eye(4)
+    Z = y[:, None, None] * A
+    Z2 = Z @ Z
+    Z3 = Z2 @ Z
+    R = eye2 + Z + Z2 / 2 + Z3 / 6 + Z3 @ Z / 24
+    S = eye2 + Z / 2 + Z2 / 6 + Z3 / 24
+    kron = lambda X, Y: np.einsum("nij,nkl->nikjl", X, Y).reshape(k, 4, 4)
+    eye_k = np.broadcast_to(eye2, (k, 2, 2))
+    lyap = kron(eye_k, A) + kron(A, eye_k)
+    stein = eye4 - kron(R, R)
+    worst = np.zeros(k)
+    h = y
+    with np.errstate(all="ignore"):
+        for b in (np.array([0.0, 1.0]), np.array([1.0, 0.0])):
+            P = np.linalg.solve(lyap, np.broadcast_to(-np.outer(b, b).ravel(), (k, 4))[..., None])[..., 0]
+            G = np.einsum("nij,j->ni", S, b) * y[:, None]
+            Pd = np.linalg.solve(stein, (np.einsum("ni,nj->nij", G, G).reshape(k, 4) / h[:, None])[..., None])[..., 0]
+            for i in (0, 3):
+                worst = np.maximum(worst, np.abs(np.sqrt(np.abs(Pd[:, i] / P[:, i])) - 1.0))
+    unstable = np.max(np.abs(np.linalg.eigvals(R)), axis=1) >= 1.0
+    worst[unstable | ~np.isfinite(worst)] = math.inf
+    out[use] = worst
+    return out.reshape(shape)
+
+
+def wk_gain_error(f_hz, dt: float) -> np.ndarray:
+    """Relative gain error of the kernel's digital Wk biquads (bilinear transform at step ``dt``
+    [s]) against the analogue weighting at ``f_hz`` [Hz]: the bilinear transform's response at
+    ``f`` is the analogue one at ``tan(pi f dt)/(pi dt)``. ``inf`` at or beyond Nyquist; 0 where
+    the weighting is 0 (``f = 0``)."""
+    f = np.asarray(f_hz, dtype=float)
+    if dt <= 0:
+        return np.zeros(f.shape)
+    below = f < 0.5 / dt
+    warped = np.tan(math.pi * np.where(below, f, 0.0) * dt) / (math.pi * dt)
+    gain = iso2631.weighting_gain(f)
+    with np.errstate(all="ignore"):
+        err = np.where(gain > 0, np.abs(iso2631.weighting_gain(warped) / gain - 1.0), 0.0)
+    return np.where(below, err, math.inf)
+
+
+def mode_rms_error(ev, dt: float) -> np.ndarray:
+    """Bound of the relative rms error RK4 at step ``dt`` [s] gives a mode of eigenvalue ``ev``
+    [1/s] (array): :func:`oscillator_rms_error` plus :func:`wk_gain_error` at ``|ev|/(2 pi)``.
+    A mode that does not decay (an undamped mode of a switching law's bounding system) has no
+    stationary rms: only RK4's stability counts (0 inside :data:`RK4_DISK_RADIUS`, else inf)."""
+    ev = np.asarray(ev, dtype=complex)
+    w = np.abs(ev)
+    y = w * dt
+    decaying = ev.real < -STABILITY_RTOL * w
+    out = np.where(y <= RK4_DISK_RADIUS, 0.0, math.inf)
+    if decaying.any():
+        zeta = np.clip(-ev.real[decaying] / w[decaying], 0.0, 1.0)
+        out[decaying] = (oscillator_rms_error(zeta, y[decaying])
+                         + wk_gain_error(w[decaying] / (2 * math.pi), dt))
+    return out
+
+
+def accurate_dt(ev: complex) -> float:
+    """Largest step [s] at which :func:`mode_rms_error` of ``ev`` [1/s] stays within
+    :data:`RK4_RMS_TOL` (bisection; the error grows with ``dt`` up to ``|ev| dt = 1``, tested)."""
+    w = abs(ev)
+    if w == 0:
+        return math.inf
+    decaying = ev.real < -STABILITY_RTOL * w
+    if not decaying:
+        return RK4_DISK_RADIUS / w
+    lo, hi = 0.0, 1.0 / w
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if mode_rms_error(np.array([ev]), mid)[0] > RK4_RMS_TOL:
+            hi = mid
+        else:
+            lo = mid
+    return lo
+
+
+@dataclass(frozen=True)
+class StepError:
+    """The mode of a point that RK4 at step ``dt`` integrates least accurately."""
+
+    dt: float
+    eigenvalue: complex
+    mode: str
+    error: float      # bound of the relative rms error at dt (inf: RK4 unstable)
+    dt_ok: float      # the largest step within RK4_RMS_TOL for this mode [s]
+
+    def describe(self) -> str:
+        f, zeta = modal_frequency_damping(self.eigenvalue)
+        z = self.dt * self.eigenvalue
+        if math.isfinite(self.error):
+            what = f"gets ~{100 * self.error:.2g} % rms error from RK4 at this step"
+        elif _rk4_amplification(z) > 1.0 + 1e-12:
+            what = "is unstable with RK4 at this step"
+        else:
+            what = f"is far outside RK4's accurate range at this step (|lambda| dt = {abs(z):.3g})"
+        return (f"{self.mode} mode ({f:.3g} Hz, damping {zeta:.3g}) {what}; use dt <= {self.dt_ok:.3g} s "
+                f"(rms within {100 * RK4_RMS_TOL:g} % of exact, docs/model.md section 6)")
+
+
+def _step_error_of(ss: StateSpace, dt: float) -> StepError | None:
+    ev, vecs = np.linalg.eig(ss.A)
+    err = mode_rms_error(ev, dt)
+    i = int(np.argmax(err))
+    if not err[i] > RK4_RMS_TOL:
+        return None
+    return StepError(dt, complex(ev[i]), _mode_name(ss, vecs[:, i]), float(err[i]), accurate_dt(complex(ev[i])))
+
+
 def check_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, dt: float
-                  ) -> tuple[np.ndarray, int | None, StepLimit | None]:
+                  ) -> tuple[np.ndarray, int | None, StepError | None]:
     """:func:`check_point` for ``n`` points of one kind at once.
 
     Returns ``(stable, first, limit)``: ``stable`` bool[n]; ``first`` the index of the first point
-    whose ``dt`` [s] lies outside RK4's stability region (None when there is none) and ``limit``
-    its :class:`StepLimit`. Eigenvalues are computed for the whole batch; the exact RK4 boundary
-    is looked at only for the few points outside :data:`RK4_DISK_RADIUS`.
+    whose ``dt`` [s] RK4 integrates less accurately than :data:`RK4_RMS_TOL` (None when there is
+    none) and ``limit`` its :class:`StepError`. Eigenvalues are computed for the whole batch; the
+    error bound is evaluated only for the modes outside :data:`SCREEN_Y`, :data:`SCREEN_ZETA`.
     """
     ev, linear_model = bounding_eigenvalues(vehicle, kind, p, n)
     decaying = np.all(ev.real < -STABILITY_RTOL * np.abs(ev), axis=1)
     stable = ~linear_model | decaying
-    near = np.nonzero(stable & (np.max(np.abs(ev), axis=1) * dt > RK4_DISK_RADIUS))[0]
-    for i in near:
+    w = np.abs(ev)
+    y = w * dt
+    mode_decays = ev.real < -STABILITY_RTOL * w
+    with np.errstate(invalid="ignore", divide="ignore"):
+        screened = np.where(mode_decays, (y <= SCREEN_Y) & (-ev.real >= SCREEN_ZETA * w), y <= RK4_DISK_RADIUS)
+    look = stable[:, None] & ~screened
+    bad = np.zeros(n, dtype=bool)
+    if look.any():
+        err = np.zeros(ev.shape)
+        err[look] = mode_rms_error(ev[look], dt)
+        bad = np.any(err > RK4_RMS_TOL, axis=1)
+    for i in np.nonzero(bad)[0]:
         params = {k: float(v[i]) for k, v in p.items()}
         _, limit = check_point(vehicle, kind, params, dt)
         if limit is not None:
@@ -589,23 +748,57 @@ def check_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int,
     return stable, None, None
 
 
-def check_point(vehicle: Vehicle, kind: str, params: dict | None, dt: float) -> tuple[bool, StepLimit | None]:
+def check_point(vehicle: Vehicle, kind: str, params: dict | None, dt: float) -> tuple[bool, StepError | None]:
     """``(stable, limit)`` for one point at step ``dt`` [s].
 
     ``stable`` is False for a linear model with an eigenvalue in the closed right half plane.
-    ``limit`` is None when RK4 is stable at ``dt`` (decided cheaply by :data:`RK4_DISK_RADIUS`
-    for almost every point), else the violated :class:`StepLimit`.
+    ``limit`` is None when RK4 at ``dt`` keeps every mode of the point (of each bounding system,
+    for a switching law) within :data:`RK4_RMS_TOL` of its exact rms (:func:`mode_rms_error`),
+    else the :class:`StepError` of the worst mode.
     """
     systems = bounding_systems(vehicle, kind, params)
     linear_model = kind in LINEAR_KINDS and len(systems) == 1
     worst = None
     for ss in systems:
-        ev = np.linalg.eigvals(ss.A)
-        if linear_model and not eigenvalues_stable(ev):
+        if linear_model and not is_stable(ss):
             return False, None
-        if np.max(np.abs(ev)) * dt <= RK4_DISK_RADIUS:
-            continue
-        lim = step_limit_of(ss)
-        if dt > lim.dt_max and (worst is None or lim.dt_max < worst.dt_max):
+        lim = _step_error_of(ss, dt)
+        if lim is not None and (worst is None or lim.error > worst.error):
             worst = lim
     return True, worst
+
+
+def rk4_stationary_rms(vehicle: Vehicle, kind: str, params: dict | None, q: float, dt: float) -> dict[str, float]:
+    """The rms values an RK4 run at step ``dt`` [s] on a white road velocity of intensity ``q``
+    [m^2/s] converges to over an infinitely long record (:data:`RMS_KEYS`): the kernel's
+    recursion for a linear model, ``x_k+1 = R(dt A) x_k + dt S(dt A) B u_k`` with ``u_k`` held
+    over the step (variance ``q/dt``), outputs sampled at ``t_k`` and ``zc''`` through the digital
+    Wk biquads (:func:`suspsweep.iso2631.digital_sos`), solved by the discrete Lyapunov equation.
+    What :func:`stationary_rms` is to the exact path, without the run length's scatter: the
+    reference that validates the step check (``RK4_RMS_TOL``)."""
+    from scipy import linalg
+
+    ss = state_space(vehicle, kind, params)
+    n = ss.A.shape[0]
+    Z = dt * ss.A
+    Z2 = Z @ Z
+    Z3 = Z2 @ Z
+    eye = np.eye(n)
+    R = eye + Z + Z2 / 2 + Z3 / 6 + Z3 @ Z / 24
+    G = dt * (eye + Z / 2 + Z2 / 6 + Z3 / 24) @ ss.B[:, 0]
+    Aw, Bw, Cw, Dw = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.ones((1, 1))
+    for row in iso2631.digital_sos(dt):  # the biquads in series, as iso2631.analog_state_space
+        a2, b2, c2, d2 = iso2631.section_state_space(row[:3], row[3:])
+        k1, k2 = Aw.shape[0], a2.shape[0]
+        Aw = np.block([[Aw, np.zeros((k1, k2))], [b2 @ Cw, a2]])
+        Bw, Cw, Dw = np.vstack([Bw, b2 @ Dw]), np.hstack([d2 @ Cw, c2]), d2 @ Dw
+    m = Aw.shape[0]
+    c_acc = ss.C[0]
+    F = np.block([[R, np.zeros((n, m))], [Bw @ c_acc[None, :], Aw]])
+    g = np.concatenate([G, np.zeros(m)])
+    P = linalg.solve_discrete_lyapunov(F, np.outer(g, g) * q / dt)
+    vel = np.zeros((3, n))
+    vel[0, 1], vel[1, 3], vel[2, 1], vel[2, 3] = 1.0, 1.0, 1.0, -1.0
+    pad = lambda r: np.concatenate([r, np.zeros(m)])
+    rows = [pad(c_acc), np.concatenate([Dw[0, 0] * c_acc, Cw[0]]), pad(ss.C[1]), pad(ss.C[2])] + [pad(r) for r in vel]
+    return {k: float(math.sqrt(max(r @ P @ r, 0.0))) for k, r in zip(RMS_KEYS, rows)}

@@ -31,7 +31,8 @@ POSITION_METRICS = ("zc_rms", "zw_rms")
 
 
 class StepSizeError(SuspsweepError):
-    """``dt`` lies outside RK4's stability region for a point's stiffest mode."""
+    """``dt`` is too large for RK4 to keep a point's modes within
+    :data:`suspsweep.linear.RK4_RMS_TOL` of their exact rms (or outside its stability region)."""
 
 
 def build_road(cfg: SweepConfig) -> roads.Road:
@@ -58,13 +59,14 @@ def build_road(cfg: SweepConfig) -> roads.Road:
         raise ConfigError(f"{cfg.source}: road: {exc}") from None
 
 
-def _step_error(vehicle: Vehicle, kind: str, params: dict, dt: float, limit: linear.StepLimit) -> StepSizeError:
+def _step_error(vehicle: Vehicle, kind: str, params: dict, dt: float, limit: linear.StepError) -> StepSizeError:
     shown = ", ".join(f"{k}={v:g}" for k, v in resolve_params(vehicle, kind, params).items())
     return StepSizeError(f"simulation.dt = {dt:g} s is too large for {kind} ({shown}): the {limit.describe()}")
 
 
 def check_step(vehicle: Vehicle, kind: str, params: dict, dt: float) -> bool:
-    """Refuse a ``dt`` [s] outside RK4's stability region for the point's stiffest mode.
+    """Refuse a ``dt`` [s] at which RK4 would miss a mode's exact rms by more than
+    :data:`suspsweep.linear.RK4_RMS_TOL` (:func:`suspsweep.linear.check_point`).
 
     Returns whether the point is stable (an unstable linear model is not simulated at all).
     """
@@ -108,7 +110,7 @@ def _linear_stable(vehicle: Vehicle, kind: str, params: dict) -> bool:
 def check_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, dt: float) -> np.ndarray:
     """Stability (bool[n]) of ``n`` points of one kind (resolved columns ``p``,
     :func:`suspsweep.models.resolve_columns`); raises :class:`StepSizeError` for the first point
-    whose ``dt`` [s] lies outside RK4's stability region."""
+    whose ``dt`` [s] is too large for RK4's accuracy (:func:`check_step`)."""
     stable, first, limit = linear.check_columns(vehicle, kind, p, n, dt)
     if first is not None:
         raise _step_error(vehicle, kind, {k: float(v[first]) for k, v in p.items()}, dt, limit)
@@ -206,7 +208,7 @@ def _rows_of(columns: dict[str, np.ndarray], i: int) -> dict:
 
 def check_points(vehicle: Vehicle, points: list[tuple[str, dict]], dt: float) -> np.ndarray:
     """Stability of every point (bool array); raises :class:`StepSizeError` for the first point
-    whose ``dt`` [s] lies outside RK4's stability region."""
+    whose ``dt`` [s] is too large for RK4's accuracy (:func:`check_step`)."""
     stable = np.ones(len(points), dtype=bool)
     for kind, idx, p in _by_kind(vehicle, points):
         stable[idx] = check_columns(vehicle, kind, p, len(idx), dt)
@@ -299,7 +301,7 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
     ModelError
         An unknown kind or a parameter it does not take.
     StepSizeError
-        ``simulation.dt`` outside RK4's stability region for this point.
+        ``simulation.dt`` too large for RK4's accuracy on this point (:func:`check_step`).
 
     Examples
     --------
