@@ -136,6 +136,27 @@ def test_rk4_run_at_the_accuracy_limit_matches_lyapunov():
         assert got[key] == pytest.approx(converged[key], rel=4 * spread[key]), key
 
 
+@pytest.mark.parametrize("kind", ["sa_force", "sa_nominal", "sa_resistance", "skyhook_active"])
+def test_undamped_semi_active_car_is_unstable_as_the_passive_one(kind, make_config):
+    """Ba_ratio = 0, Bp = 0 on a car with Dc_phys = 0 and an undamped tire: every bounding system
+    of the switching law is the undamped spring, so the point is `unstable` (not simulated) on the
+    sweep path, in validate's preflight and in a recorded `simulate`, as the passive car is. One
+    damped bounding system (Ba > 0) leaves the verdict to the kernel."""
+    from suspsweep.points import preflight
+
+    v = Vehicle(Dc_phys=0.0, dw=0.0)
+    road = roads.white_velocity(2000, 1e-3, 50.0, 64e-6, seed=1)
+    undamped = {"Ba_ratio": 0.0, "Bp": 0.0}
+    got = run_points(v, road, 0.5, [("passive", {}), (kind, undamped), (kind, {"Ba": 3000.0, "Bp": 0.0})])
+    assert [g["status"] for g in got] == ["unstable", "unstable", "ok"]
+    assert math.isnan(got[1]["zc_iso_rms"]) and not got[1]["safety_ok"]
+    cfg = make_config(vehicle={"Dc_phys": 0.0, "dw": 0.0}, simulation={"dt": 1e-3, "duration": 3, "t_settle": 1},
+                      models=[{"kind": kind, "grid": {"Ba_ratio": [0.0, 1.0], "Bp": [0.0, 500.0]}}])
+    assert preflight(cfg).stable.tolist() == [False, True, False, True]  # Ba = Ba_ratio Bp = 0 at Bp = 0
+    res = simulate_one(cfg, kind, undamped, record=True)
+    assert res.metrics["status"] == "unstable" and res.timeseries is None
+
+
 def test_unstable_linear_model_is_not_simulated():
     v = Vehicle()
     road = roads.white_velocity(1000, 1e-3, 50.0, 64e-6, seed=1)

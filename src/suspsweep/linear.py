@@ -717,6 +717,19 @@ def _step_error_of(ss: StateSpace, dt: float) -> StepError | None:
     return StepError(dt, complex(ev[i]), _mode_name(ss, vecs[:, i]), float(err[i]), accurate_dt(complex(ev[i])))
 
 
+def bounding_systems_stable(ev: np.ndarray, linear_model: np.ndarray) -> np.ndarray:
+    """Stability (bool[n]) from :func:`bounding_eigenvalues`: a linear model when every mode
+    decays; a switching law when at least one of its bounding systems decays in every mode. A
+    switching law's force lies between its bounding systems'; when none of them damps every mode
+    (in practice: no damping anywhere, ``Bp = Ba = 0`` on an undamped tire, where the law is the
+    undamped spring), it has no stationary state, as the same passive car has none."""
+    n = ev.shape[0]
+    m = 4 if ev.shape[1] > 5 else ev.shape[1]  # a switching law's three 4-state systems, or one system
+    decays = (ev.real < -STABILITY_RTOL * np.abs(ev)).reshape(n, -1, m)
+    per_system = np.all(decays, axis=2)
+    return np.where(linear_model, np.all(per_system, axis=1), np.any(per_system, axis=1))
+
+
 def check_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, dt: float
                   ) -> tuple[np.ndarray, int | None, StepError | None]:
     """:func:`check_point` for ``n`` points of one kind at once.
@@ -727,8 +740,7 @@ def check_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int,
     error bound is evaluated only for the modes outside :data:`SCREEN_Y`, :data:`SCREEN_ZETA`.
     """
     ev, linear_model = bounding_eigenvalues(vehicle, kind, p, n)
-    decaying = np.all(ev.real < -STABILITY_RTOL * np.abs(ev), axis=1)
-    stable = ~linear_model | decaying
+    stable = bounding_systems_stable(ev, linear_model)
     w = np.abs(ev)
     y = w * dt
     mode_decays = ev.real < -STABILITY_RTOL * w
@@ -751,17 +763,18 @@ def check_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int,
 def check_point(vehicle: Vehicle, kind: str, params: dict | None, dt: float) -> tuple[bool, StepError | None]:
     """``(stable, limit)`` for one point at step ``dt`` [s].
 
-    ``stable`` is False for a linear model with an eigenvalue in the closed right half plane.
+    ``stable`` is False for a linear model with an eigenvalue in the closed right half plane, and
+    for a switching law none of whose bounding systems decays (:func:`bounding_systems_stable`).
     ``limit`` is None when RK4 at ``dt`` keeps every mode of the point (of each bounding system,
     for a switching law) within :data:`RK4_RMS_TOL` of its exact rms (:func:`mode_rms_error`),
     else the :class:`StepError` of the worst mode.
     """
     systems = bounding_systems(vehicle, kind, params)
     linear_model = kind in LINEAR_KINDS and len(systems) == 1
+    if not (all if linear_model else any)(is_stable(ss) for ss in systems):
+        return False, None  # bounding_systems_stable
     worst = None
     for ss in systems:
-        if linear_model and not is_stable(ss):
-            return False, None
         lim = _step_error_of(ss, dt)
         if lim is not None and (worst is None or lim.error > worst.error):
             worst = lim
