@@ -218,6 +218,24 @@ def test_unknown_objective_lists_the_columns(small_results):
     assert "fdyn_rms" in res.output
 
 
+def test_pareto_says_how_many_unsettled_points_it_left_out(tmp_path, base_raw):
+    """Dc = 1e-3 on a 10 s run has not settled (status `unsettled`, metrics kept); `run` counts
+    it, and `pareto` builds its fronts from the settled points and says how many it left out."""
+    base_raw["simulation"] = {"dt": 0.001, "duration": 10, "t_settle": 2}
+    base_raw["models"] = [{"kind": "standard", "grid": {"fc": [1.0, 1.2], "Dc": [0.001, 0.3, 0.5]}}]
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(base_raw))
+    out = tmp_path / "r.parquet"
+    res = runner.invoke(app, ["run", str(p), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    df = pd.read_parquet(out)
+    assert (df["status"] == "unsettled").tolist() == [d == 0.001 for d in df["Dc"]]
+    assert df.loc[df["status"] == "unsettled", "zc_iso_rms"].notna().all()
+    res = runner.invoke(app, ["pareto", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "2 unsettled points left out" in res.output
+
+
 def test_unreachable_dask_scheduler_names_the_key(tmp_path, base_raw):
     pytest.importorskip("dask.distributed")
     base_raw["execution"] = {"backend": "dask", "scheduler": "tcp://127.0.0.1:9", "jobs": 2, "chunk_size": 1}

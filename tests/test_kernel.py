@@ -157,6 +157,51 @@ def test_undamped_semi_active_car_is_unstable_as_the_passive_one(kind, make_conf
     assert res.metrics["status"] == "unstable" and res.timeseries is None
 
 
+def test_lightly_damped_points_are_unsettled_where_rk4_misses_the_exact_rms():
+    """Dc <= 1e-3 (or the tire's damping only) on 100 s of road after 5 s: the slowest mode decays
+    in 165-1660 s, so the run starts too near rest and its rms values are 0.2-0.9x the exact ones.
+    Such points are `unsettled` (their metrics kept); a damped point on the same road is `ok` and
+    within the run length's scatter of exact."""
+    road = roads.white_velocity(int(105 / 1e-3), 1e-3, 50.0, roads.iso8608_gd("B"), seed=3)
+    points = [(Vehicle(), "standard", {"fc": 1.2, "Dc": 1e-4}), (Vehicle(), "standard", {"fc": 1.2, "Dc": 1e-3}),
+              (Vehicle(dw=300.0), "standard", {"fc": 1.2, "Dc": 0.0}),
+              (Vehicle(), "type2", {"fc_low": 1.2, "Dc_low": 1e-4, "Dc_high": 0.0}),
+              (Vehicle(), "standard", {"fc": 1.2, "Dc": 0.3})]
+    for v, kind, params in points:
+        got = run_points(v, road, 5.0, [(kind, params)])[0]
+        exact = linear.stationary_rms(v, kind, params, road.info["q"])
+        ratios = [got[k] / exact[k] for k in RMS_KEYS]
+        if params.get("Dc", params.get("Dc_low")) == 0.3:
+            spread = linear.rms_relative_std(v, kind, params, road.info["q"], 100.0)
+            assert got["status"] == "ok"
+            assert all(abs(r - 1) < 4 * spread[k] + 0.01 for r, k in zip(ratios, RMS_KEYS)), ratios
+        else:
+            assert got["status"] == "unsettled", (kind, params)
+            assert np.isfinite(got["zc_iso_rms"]) and min(ratios) < 0.9, (kind, params, ratios)
+    assert simulate_one_status(Vehicle(), "standard", {"fc": 1.2, "Dc": 1e-4}) == "unsettled"
+
+
+def simulate_one_status(vehicle, kind, params):
+    """The status of a recorded `simulate` (the scalar kernel's path) of a 20 s white road."""
+    from suspsweep.config import config_from_dict
+
+    cfg = config_from_dict({"name": "t", "vehicle": {"dw": vehicle.dw},
+                            "road": {"kind": "white_velocity", "iso_class": "B", "speed_kmh": 180, "seed": 1},
+                            "simulation": {"dt": 1e-3, "duration": 20, "t_settle": 2}, "models": [{"kind": kind}]},
+                           source="t.yaml")
+    return simulate_one(cfg, kind, params, record=True).metrics["status"]
+
+
+def test_start_bias_is_the_mean_of_the_growing_variance():
+    """linear.start_bias against the mean of 1 - exp(-2 t/tau) over the measured window, and the
+    limits: 0 for a fast mode, 1 for one that does not decay."""
+    t = np.linspace(2.0, 22.0, 200001)
+    for tau in (0.5, 3.0, 40.0):
+        mean = np.trapezoid(1 - np.exp(-2 * t / tau), t) / 20.0
+        assert linear.start_bias(tau, 2.0, 22.0) == pytest.approx(1 - mean, rel=1e-6, abs=1e-12)
+    assert linear.start_bias(math.inf, 2.0, 22.0) == 1.0 and linear.start_bias(0.01, 2.0, 22.0) < 1e-100
+
+
 def test_unstable_linear_model_is_not_simulated():
     v = Vehicle()
     road = roads.white_velocity(1000, 1e-3, 50.0, 64e-6, seed=1)

@@ -352,6 +352,10 @@ def pareto(
         _fail(f"{results}: no {'feasible ' if feasible_only else ''}ok points to build a front from")
     groups = fronts.groupby(by_cols if len(by_cols) > 1 else by_cols[0], sort=False)
     typer.echo(f"{len(fronts)} front points of {len(df)} ({', '.join(f'{_group_label(by_cols)(k)}: {len(g)}' for k, g in groups)})")
+    unsettled = int((df["status"] == "unsettled").sum()) if "status" in df.columns else 0
+    if unsettled:
+        typer.echo(f"{unsettled} unsettled points left out: their slowest mode had not settled in the run "
+                   "(docs/model.md section 3); a longer run or more damping")
     if by_cols == ["model"]:
         typer.echo(format_summary(summary_table(fronts, x, y), optimal_settings(fronts, x, y), x, y))
     else:

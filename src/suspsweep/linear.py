@@ -730,6 +730,44 @@ def bounding_systems_stable(ev: np.ndarray, linear_model: np.ndarray) -> np.ndar
     return np.where(linear_model, np.all(per_system, axis=1), np.any(per_system, axis=1))
 
 
+#: a run has settled when starting from rest takes at most this off the slowest mode's expected
+#: mean square (10 %: 5 % off its rms); the shipped configs' worst point is at 0.1 %, the lightly
+#: damped points the issue found at 40-99 %
+SETTLE_TOL = 0.1
+
+
+def decay_times(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int) -> np.ndarray:
+    """Decay time ``1/|Re lambda|`` [s] of the slowest mode of ``n`` points of one kind (resolved
+    columns ``p``); a switching law's from its most damped bounding system (the law is taken to
+    settle no faster than that); inf for a mode that does not decay."""
+    ev, linear_model = bounding_eigenvalues(vehicle, kind, p, n)
+    m = 4 if ev.shape[1] > 5 else ev.shape[1]
+    rate = np.maximum(-ev.real, 0.0).reshape(n, -1, m).min(axis=2)     # slowest mode per system
+    rate = np.where(linear_model, rate.min(axis=1), rate.max(axis=1))
+    with np.errstate(divide="ignore"):
+        return 1.0 / rate
+
+
+def start_bias(tau, t_settle: float, duration: float) -> np.ndarray:
+    """Relative shortfall of a mean square over ``[t_settle, duration]`` [s] of a white-noise-driven
+    mode with decay time ``tau`` [s] started from rest: its variance grows as
+    ``1 - exp(-2 t/tau)``, so the average falls short by
+    ``tau/(2 W) (exp(-2 t_settle/tau) - exp(-2 duration/tau))``, ``W = duration - t_settle``
+    (-> 1 as ``tau`` -> inf)."""
+    tau = np.asarray(tau, dtype=float)
+    window = max(duration - t_settle, 1e-300)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        bias = tau / (2 * window) * (np.exp(-2 * t_settle / tau) - np.exp(-2 * duration / tau))
+    return np.where(np.isfinite(tau), bias, 1.0)
+
+
+def settled_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, t_settle: float,
+                    duration: float) -> np.ndarray:
+    """Whether each of ``n`` points has settled in an RK4 run of ``duration`` [s] measured after
+    ``t_settle`` [s]: :func:`start_bias` of its slowest mode within :data:`SETTLE_TOL`."""
+    return start_bias(decay_times(vehicle, kind, p, n), t_settle, duration) <= SETTLE_TOL
+
+
 def check_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, dt: float
                   ) -> tuple[np.ndarray, int | None, StepError | None]:
     """:func:`check_point` for ``n`` points of one kind at once.

@@ -29,7 +29,7 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "fa_max": ("N", "largest |actuator damper force|"),
     "safety_ok": ("", "fdyn_rms <= static tire load / 3"),
     "travel_ok": ("", "deflection inside the travel limits"),
-    "status": ("", "ok, unstable or diverged"),
+    "status": ("", "ok, unstable, diverged or unsettled"),
     "scenario_id": ("", "scenario sweeps: index of the scenario (the scenario's keys follow as columns named by their dotted key)"),
     "level": ("", "refined results: 0 for the source grid (and its extensions), l for points added at refinement level l"),
     "front_index": ("", "position along the Pareto front, 0 at the comfort end"),

@@ -162,7 +162,21 @@ def simulate_columns(vehicle: Vehicle, road: roads.Road, t_settle: float, kind: 
     # the linear laws share one force form, hence one lane kernel
     kernel.simulate_lanes(LAW_STANDARD if law < LAW_FIRST_DAMPER else law, coefs, vehicle_vector(vehicle),
                           road.stages, dt, int(round(t_settle / dt)), sos, rows)
-    return metric_columns(vehicle, rows, road.stationary_height)
+    return mark_unsettled(metric_columns(vehicle, rows, road.stationary_height), vehicle, kind, p, n, road, t_settle)
+
+
+def mark_unsettled(columns: dict[str, np.ndarray], vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int,
+                   road: roads.Road, t_settle: float) -> dict[str, np.ndarray]:
+    """``columns`` with the ``ok`` points whose slowest mode has not settled in the run
+    (:func:`suspsweep.linear.settled_columns`: the start from rest takes more than 10 % off its
+    expected mean square) given the status ``unsettled``; their metrics are kept as computed."""
+    status = columns["status"]
+    ok = status == "ok"
+    if ok.any():
+        unsettled = ok & ~linear.settled_columns(vehicle, kind, p, n, t_settle, road.duration)
+        if unsettled.any():
+            columns["status"] = np.where(unsettled, "unsettled", status).astype(object)
+    return columns
 
 
 def exact_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, q: float,
@@ -335,7 +349,13 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
     ts = pd.DataFrame(rec, columns=list(layout.REC_CHANNELS))
     if not road.stationary_height:  # positions on a random-walk road: the road's own wander
         ts["zg"] = np.nan
-    return PointResult(kind, params, _finish(vehicle, row, road.stationary_height), ts)
+    metrics = _finish(vehicle, row, road.stationary_height)
+    if metrics["status"] == "ok":
+        given = {k: np.array([v]) for k, v in params.items()}
+        status = mark_unsettled({"status": np.array(["ok"], dtype=object)}, vehicle, kind, given, 1, road,
+                                cfg.simulation.t_settle)["status"][0]
+        metrics["status"] = str(status)
+    return PointResult(kind, params, metrics, ts)
 
 
 def stacked_timeseries(results) -> pd.DataFrame:
