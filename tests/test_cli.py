@@ -62,6 +62,19 @@ def test_simulate_bad_input_exit_2(cfg_file, args, message):
     assert "Traceback" not in res.output
 
 
+@pytest.mark.parametrize("outputs", [[], ["--out", "ts.parquet"], ["--out", "ts.parquet", "--plot", "ts.png"]])
+def test_simulate_of_an_unstable_setting_exits_2_in_one_line(cfg_file, tmp_path, outputs):
+    """Dc = 0 on an undamped tire has no stationary response: one line naming the setting, exit 2,
+    no file, with or without --out (it was exit 0 with NaN metrics, and an AttributeError with
+    --out)."""
+    args = [a if not a.startswith("ts.") else str(tmp_path / a) for a in outputs]
+    res = runner.invoke(app, ["simulate", str(cfg_file), "--model", "standard", "--set", "Dc=0"] + args)
+    assert res.exit_code == 2, res.output
+    assert res.output.count("\n") == 1 and "Traceback" not in res.output
+    assert "standard (fc=1.1, Dc=0) is unstable: a mode does not decay" in res.output
+    assert not list(tmp_path.glob("ts*"))
+
+
 def test_missing_config_exit_2(tmp_path):
     res = runner.invoke(app, ["simulate", str(tmp_path / "nope.yaml")])
     assert res.exit_code == 2 and "no such config file" in res.output

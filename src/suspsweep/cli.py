@@ -193,9 +193,17 @@ def simulate(
                     label) for extra, label in runs]
     except BAD_INPUT as exc:
         _fail(str(exc))
+    for result, _ in results:  # no stationary response to simulate: a bad setting, nothing written
+        if result.metrics["status"] == "unstable":
+            shown = ", ".join(f"{k}={v:g}" for k, v in result.params.items())
+            _fail(f"{config}: {kind} ({shown}) is unstable: a mode does not decay (docs/model.md section 3), "
+                  "so there is nothing to simulate")
     where = f"{kind} on {cfg.road.kind} road, {cfg.simulation.duration:g} s (after {cfg.simulation.t_settle:g} s settling)"
     for result, label in results:
         _print_metrics(f"{where}{', ' + label if label else ''}:", result.metrics, result.params)
+        if result.metrics["status"] == "unsettled":
+            _say(f"note: {label or kind} has not settled in the run (status unsettled, docs/model.md section 3): "
+                 "its rms values fall short of the stationary ones")
     if out is not None:
         from .simulate import write_timeseries
 
