@@ -283,6 +283,23 @@ def test_positions_only_where_the_road_height_is_stationary(road, positions, mak
         assert np.isfinite(m["zc_rms"]) == positions and np.isfinite(m["zw_rms"]) == positions
 
 
+@pytest.mark.parametrize("road", [{"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": 1},
+                                  {"kind": "redfield_karnopp", "iso_class": "C", "speed_kmh": 64, "seed": 1}])
+def test_time_series_road_height_is_finite_and_the_positions_sit_on_it(road, make_config):
+    """The time series of a random-walk road carry the high-passed road height
+    (roads.displayed_height), not NaN, and the body and wheel positions above it: zc - zw = zcw,
+    and zw - zg is the wheel's deflection from the road, the same as on the unshifted record."""
+    from suspsweep.simulate import build_road
+
+    cfg = make_config(road=road, simulation={"dt": 0.001, "duration": 20, "t_settle": 5})
+    ts = simulate_one(cfg, "standard", {}, record=True).timeseries
+    shown = roads.displayed_height(build_road(cfg))
+    np.testing.assert_array_equal(ts["zg"].to_numpy(), shown)
+    assert np.isfinite(ts[["zc", "zw", "zg"]].to_numpy()).all()
+    np.testing.assert_allclose(ts["zc"] - ts["zw"], ts["zcw"], atol=1e-12)
+    np.testing.assert_allclose(-cfg.vehicle_obj.cw * (ts["zw"] - ts["zg"]), ts["fdyn"], rtol=1e-9, atol=1e-6)
+
+
 DAMPER_POINTS = [
     ("skyhook_active", {"Ba_ratio": 1.5}), ("sa_nominal", {"Ba_ratio": 2.0}), ("sa_force", {"Ba_ratio": 3.0}),
     ("sa_force", {"Ba_ratio": 1.0, "F_max": 700.0}), ("sa_resistance", {"Ba_ratio": 2.0, "B_min": 300.0, "B_max": 5000.0}),

@@ -129,3 +129,41 @@ def test_default_waviness_keeps_the_white_slope_road():
     a = roads.redfield_karnopp(5000, DT, 17.78, GD, seed=3)
     b = roads.redfield_karnopp(5000, DT, 17.78, GD, seed=3, waviness=2.0)
     np.testing.assert_array_equal(a.stages, b.stages)
+
+
+def _undo_high_pass(x, dt, f_hp=roads.HEIGHT_HIGH_PASS_HZ):
+    """The height increments behind a displayed height (the high-pass recursion solved for them)."""
+    a = 2 * math.pi * f_hp
+    r = math.exp(-a * dt)
+    return (x[1:] - r * x[:-1]) * a * dt / (1 - r)
+
+
+def test_white_velocity_height_is_the_high_passed_integral_of_its_velocity():
+    """On a white road velocity the displayed height is finite everywhere (it was all NaN), its
+    increments are the road's own held velocity times dt, and its rms stays at sqrt(q/(2a)) (the
+    first-order high-pass of a random walk) instead of growing with the record."""
+    road = roads.white_velocity(int(1200 / DT), DT, SPEED, GD, seed=5)
+    zg = roads.displayed_height(road)
+    assert zg.shape == (road.n_steps,) and np.isfinite(zg).all() and zg[0] == 0.0
+    np.testing.assert_allclose(_undo_high_pass(zg, DT) / DT, road.stages[:-1, 0], rtol=1e-6, atol=1e-9)
+    a = 2 * math.pi * roads.HEIGHT_HIGH_PASS_HZ
+    expected = math.sqrt(road.info["q"] / (2 * a))
+    halves = np.array_split(zg[int(100 / DT):], 2)
+    for half in halves:  # 550 s each, about 170 decay times of the high-pass: a few % scatter
+        assert np.sqrt(np.mean(half ** 2)) == pytest.approx(expected, rel=0.15)
+
+
+def test_random_slope_height_is_the_high_passed_height_of_its_slopes():
+    """On the random-slope road the displayed height's increments are the road's own height
+    increments; in every step that holds one slope they are speed x slope x dt, the road's own
+    velocity. Stationary roads show their height unchanged."""
+    road = roads.redfield_karnopp(int(200 / DT), DT, 17.78, GD, 1, None, 30.0)
+    zg = roads.displayed_height(road)
+    assert np.isfinite(zg).all()
+    rise = _undo_high_pass(zg, DT)
+    np.testing.assert_allclose(rise, np.diff(road.heights), rtol=1e-6, atol=1e-12)
+    one_slope = road.stages[:-1, 0] == road.stages[:-1, 2]
+    assert one_slope.mean() > 0.9
+    np.testing.assert_allclose(rise[one_slope] / DT, road.stages[:-1, 0][one_slope], rtol=1e-6, atol=1e-9)
+    sine = roads.sine(1000, DT, 0.01, 1.0)
+    np.testing.assert_array_equal(roads.displayed_height(sine), sine.heights)

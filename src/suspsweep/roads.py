@@ -63,6 +63,32 @@ class Road:
         return self.n_steps * self.dt
 
 
+#: cut-off [Hz] of the first-order high-pass that keeps a time series' road height from
+#: wandering away on the roads whose height is a random walk (docs/model.md section 3)
+HEIGHT_HIGH_PASS_HZ = 0.05
+
+
+def displayed_height(road: Road, f_hp: float = HEIGHT_HIGH_PASS_HZ) -> np.ndarray:
+    """The road height ``zg(t_k)`` [m] a time series shows. A road with a stationary height gives
+    its own; on the white road velocity and the random-slope road the height is a random walk, so
+    it is high-passed (first order, ``f_hp`` [Hz]): ``x' = zg' - 2 pi f_hp x`` from ``x = 0``,
+    stepped exactly for a velocity held over each step,
+    ``x_k+1 = r x_k + (1 - r)/(a dt) (zg_k+1 - zg_k)``, ``r = exp(-a dt)``, ``a = 2 pi f_hp``, with
+    the height's increment ``dt u_k`` (white velocity) or from its height channel (random slopes).
+    Its rms is then stationary, ``sqrt(q/(2a))`` on a white road velocity of intensity ``q``."""
+    if road.stationary_height:
+        return road.heights.copy()
+    from scipy.signal import lfilter
+
+    dt = road.dt
+    rise = road.stages[:-1, 0] * dt if road.kind == "white_velocity" else np.diff(road.heights)
+    a = 2.0 * math.pi * f_hp
+    r = math.exp(-a * dt)
+    out = np.zeros(road.n_steps)
+    out[1:] = lfilter([(1.0 - r) / (a * dt)], [1.0, -r], rise)
+    return out
+
+
 def iso8608_gd(iso_class: str) -> float:
     """``Gd(n0)`` [m^3] of an ISO 8608 class ``"A"`` .. ``"H"`` (geometric mean of the class)."""
     key = str(iso_class).strip().upper()

@@ -301,7 +301,10 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
         Model parameters; left out ones take the passive values.
     record : bool
         Keep the time series: ``t`` [s], ``zc_acc`` [m/s^2], ``zc_iso`` [m/s^2], ``fdyn`` [N],
-        ``zcw`` [m], ``vcw`` [m/s], ``fcw`` [N], ``p_act`` [W].
+        ``zcw`` [m], ``vcw`` [m/s], ``fcw`` [N], ``p_act`` [W], ``zc``, ``vc``, ``zw``, ``vw``,
+        ``zg`` [m, m/s]; on a road whose height is a random walk ``zg`` is high-passed
+        (:func:`suspsweep.roads.displayed_height`) and ``zc``, ``zw`` are heights above the same
+        reference.
     road : Road, optional
         A road already built from ``cfg`` (saves building it again).
 
@@ -347,8 +350,12 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
     veh = vehicle_vector(vehicle)
     kernel.simulate_point(law, coef, veh, road.stages, dt, n_settle, iso2631.digital_sos(dt), row, rec)
     ts = pd.DataFrame(rec, columns=list(layout.REC_CHANNELS))
-    if not road.stationary_height:  # positions on a random-walk road: the road's own wander
-        ts["zg"] = np.nan
+    if not road.stationary_height:  # a random-walk height: shown high-passed, the positions above it
+        shown = roads.displayed_height(road)
+        shift = shown - road.heights
+        ts["zc"] += shift
+        ts["zw"] += shift
+        ts["zg"] = shown
     metrics = _finish(vehicle, row, road.stationary_height)
     if metrics["status"] == "ok":
         given = {k: np.array([v]) for k, v in params.items()}
