@@ -145,9 +145,9 @@ def test_undamped_semi_active_car_is_unstable_as_the_passive_one(kind, make_conf
     from suspsweep.points import preflight
 
     v = Vehicle(Dc_phys=0.0, dw=0.0)
-    road = roads.white_velocity(2000, 1e-3, 50.0, 64e-6, seed=1)
+    road = roads.white_velocity(60000, 1e-3, 50.0, 64e-6, seed=1)  # Ba = 3000 alone settles in 3.8 s
     undamped = {"Ba_ratio": 0.0, "Bp": 0.0}
-    got = run_points(v, road, 0.5, [("passive", {}), (kind, undamped), (kind, {"Ba": 3000.0, "Bp": 0.0})])
+    got = run_points(v, road, 5.0, [("passive", {}), (kind, undamped), (kind, {"Ba": 3000.0, "Bp": 0.0})])
     assert [g["status"] for g in got] == ["unstable", "unstable", "ok"]
     assert math.isnan(got[1]["zc_iso_rms"]) and not got[1]["safety_ok"]
     cfg = make_config(vehicle={"Dc_phys": 0.0, "dw": 0.0}, simulation={"dt": 1e-3, "duration": 3, "t_settle": 1},
@@ -204,8 +204,8 @@ def test_start_bias_is_the_mean_of_the_growing_variance():
 
 def test_unstable_linear_model_is_not_simulated():
     v = Vehicle()
-    road = roads.white_velocity(1000, 1e-3, 50.0, 64e-6, seed=1)
-    res = run_points(v, road, 0.1, [("standard", {"fc": 1.0, "Dc": -0.2}), ("standard", {"fc": 1.0, "Dc": 0.2})])
+    road = roads.white_velocity(10000, 1e-3, 50.0, 64e-6, seed=1)  # long enough to settle (Dc = 0.2: 1 s)
+    res = run_points(v, road, 2.0, [("standard", {"fc": 1.0, "Dc": -0.2}), ("standard", {"fc": 1.0, "Dc": 0.2})])
     assert res[0]["status"] == "unstable" and math.isnan(res[0]["fdyn_rms"]) and not res[0]["safety_ok"]
     assert res[1]["status"] == "ok"
 

@@ -210,8 +210,9 @@ def test_several_runs_overlaid_like_fig_s4(tmp_path, figures):
     assert runner.invoke(app, ["plot", "timeseries", str(ts), "--out", str(png)]).exit_code == 0
     fig = figures[-1]
     labels = [line.get_label() for line in fig.axes[0].get_lines()]
-    assert labels == ["Ba_ratio=0", "Ba_ratio=1", "Ba_ratio=2"]
-    assert "body position about its mean (cm)" == fig.axes[0].get_ylabel()  # random-slope road: no stationary height
+    # random-slope road: its height high-passed (roads.displayed_height), the positions above it
+    assert labels == ["Ba_ratio=0", "Ba_ratio=1", "Ba_ratio=2", "road height"]
+    assert "body position (cm)" == fig.axes[0].get_ylabel()
     one = tmp_path / "one.parquet"
     assert runner.invoke(app, ["simulate", str(CONFIGS / "whitlock_semiactive.yaml"), "--model", "sa_force",
                                "--set", "simulation.duration=14", "--set", "simulation.t_settle=2",
@@ -219,4 +220,4 @@ def test_several_runs_overlaid_like_fig_s4(tmp_path, figures):
     res = runner.invoke(app, ["plot", "timeseries", str(one), str(ts), "--out", str(tmp_path / "two.png"),
                               "--window", "5"])
     assert res.exit_code == 0, res.output
-    assert len(figures[-1].axes[0].get_lines()) == 4
+    assert len(figures[-1].axes[0].get_lines()) == 5  # four runs and the road
