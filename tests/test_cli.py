@@ -64,6 +64,19 @@ def test_simulate_bad_input_exit_2(cfg_file, args, message):
     assert "Traceback" not in res.output
 
 
+@pytest.mark.parametrize("outputs", [[], ["--out", "ts.parquet"], ["--out", "ts.parquet", "--plot", "ts.png"]])
+def test_simulate_of_an_unstable_setting_exits_2_in_one_line(cfg_file, tmp_path, outputs):
+    """Dc = 0 on an undamped tire has no stationary response: one line naming the setting, exit 2,
+    no file, with or without --out (it was exit 0 with NaN metrics, and an AttributeError with
+    --out)."""
+    args = [a if not a.startswith("ts.") else str(tmp_path / a) for a in outputs]
+    res = runner.invoke(app, ["simulate", str(cfg_file), "--model", "standard", "--set", "Dc=0"] + args)
+    assert res.exit_code == 2, res.output
+    assert res.output.count("\n") == 1 and "Traceback" not in res.output
+    assert "standard (fc=1.1, Dc=0) is unstable: a mode does not decay" in res.output
+    assert not list(tmp_path.glob("ts*"))
+
+
 def test_missing_config_exit_2(tmp_path):
     res = runner.invoke(app, ["simulate", str(tmp_path / "nope.yaml")])
     assert res.exit_code == 2 and "no such config file" in res.output
@@ -218,6 +231,24 @@ def test_unknown_objective_lists_the_columns(small_results):
     assert res.exit_code == 2
     assert f"{small_results['results']}: no column 'fdyn'; did you mean 'fdyn_rms'? (columns: point_id, model," in res.output
     assert "fdyn_rms" in res.output
+
+
+def test_pareto_says_how_many_unsettled_points_it_left_out(tmp_path, base_raw):
+    """Dc = 1e-3 on a 10 s run has not settled (status `unsettled`, metrics kept); `run` counts
+    it, and `pareto` builds its fronts from the settled points and says how many it left out."""
+    base_raw["simulation"] = {"dt": 0.001, "duration": 10, "t_settle": 2}
+    base_raw["models"] = [{"kind": "standard", "grid": {"fc": [1.0, 1.2], "Dc": [0.001, 0.3, 0.5]}}]
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(base_raw))
+    out = tmp_path / "r.parquet"
+    res = runner.invoke(app, ["run", str(p), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    df = pd.read_parquet(out)
+    assert (df["status"] == "unsettled").tolist() == [d == 0.001 for d in df["Dc"]]
+    assert df.loc[df["status"] == "unsettled", "zc_iso_rms"].notna().all()
+    res = runner.invoke(app, ["pareto", str(out)])
+    assert res.exit_code == 0, res.output
+    assert "2 unsettled points left out" in res.output
 
 
 def test_unreachable_dask_scheduler_names_the_key(tmp_path, base_raw):

@@ -101,19 +101,111 @@ def test_rk4_step_limit_is_where_the_kernel_diverges(lanes):
         assert row[kernel.M_STATUS] == expect, (factor, dt)
 
 
-def test_dt_outside_stability_region_is_refused():
+def test_dt_beyond_the_accuracy_limit_is_refused():
+    """Beyond RK4's stability region and, below it, beyond the step that keeps every mode within
+    1 % of its exact rms (0.00606 s for the passive car's wheel hop, stable to 0.0475 s)."""
     v = Vehicle()
-    with pytest.raises(StepSizeError, match=r"simulation.dt = 0.05 s .* wheel-hop mode .* dt <= 0.0475"):
+    with pytest.raises(StepSizeError, match=r"simulation.dt = 0.05 s .* wheel-hop mode .* is unstable .* dt <= 0.00606 s"):
         check_step(v, "standard", {}, 0.05)
+    with pytest.raises(StepSizeError, match=r"simulation.dt = 0.02 s .* wheel-hop mode \(9.89 Hz, damping 0.17\) is far "
+                                            r"outside RK4's accurate range .* \(\|lambda\| dt = 1.24\); use dt <= 0.00606 s"):
+        check_step(v, "standard", {}, 0.02)
+    with pytest.raises(StepSizeError, match=r"wheel-hop mode \(9.89 Hz, damping 0.17\) gets ~1.[0-9] % rms error"):
+        check_step(v, "standard", {}, 0.0075)
+    check_step(v, "standard", {}, 0.006)
     with pytest.raises(StepSizeError, match=r"type2 .* mode .* dt <= "):
         check_step(v, "type2", {"fc_low": 1.6, "Dc_low": 0.7, "Dc_high": 0.7}, 0.06)
     check_step(v, "type2", {"fc_low": 1.6, "Dc_low": 0.7, "Dc_high": 0.7}, 0.001)
 
 
+def test_rk4_run_at_the_accuracy_limit_matches_lyapunov():
+    """A stiff tire (cw = 2e6, wheel hop at 27 Hz) run at the largest step the check accepts:
+    every rms of 2000 s of white road velocity lies within 1 % (RK4_RMS_TOL) plus 4 standard
+    errors of the run length of the exact Lyapunov value, and within 4 standard errors of what
+    the RK4 recursion converges to (linear.rk4_stationary_rms, the validation's reference)."""
+    v = Vehicle(cw=2e6)
+    dt = 0.999 * min(linear.accurate_dt(complex(e)) for e in linear.eigenvalues(v, "passive"))
+    assert check_step(v, "passive", {}, dt)
+    road = roads.white_velocity(int(2000 / dt), dt, 50.0, roads.iso8608_gd("B"), seed=11)
+    got = run_points(v, road, 5.0, [("passive", {})])[0]
+    exact = linear.stationary_rms(v, "passive", {}, road.info["q"])
+    converged = linear.rk4_stationary_rms(v, "passive", {}, road.info["q"], dt)
+    spread = linear.rms_relative_std(v, "passive", {}, road.info["q"], road.duration - 5.0)
+    for key in RMS_KEYS:
+        assert got[key] == pytest.approx(exact[key], rel=linear.RK4_RMS_TOL + 4 * spread[key]), key
+        assert got[key] == pytest.approx(converged[key], rel=4 * spread[key]), key
+
+
+@pytest.mark.parametrize("kind", ["sa_force", "sa_nominal", "sa_resistance", "skyhook_active"])
+def test_undamped_semi_active_car_is_unstable_as_the_passive_one(kind, make_config):
+    """Ba_ratio = 0, Bp = 0 on a car with Dc_phys = 0 and an undamped tire: every bounding system
+    of the switching law is the undamped spring, so the point is `unstable` (not simulated) on the
+    sweep path, in validate's preflight and in a recorded `simulate`, as the passive car is. One
+    damped bounding system (Ba > 0) leaves the verdict to the kernel."""
+    from suspsweep.points import preflight
+
+    v = Vehicle(Dc_phys=0.0, dw=0.0)
+    road = roads.white_velocity(60000, 1e-3, 50.0, 64e-6, seed=1)  # Ba = 3000 alone settles in 3.8 s
+    undamped = {"Ba_ratio": 0.0, "Bp": 0.0}
+    got = run_points(v, road, 5.0, [("passive", {}), (kind, undamped), (kind, {"Ba": 3000.0, "Bp": 0.0})])
+    assert [g["status"] for g in got] == ["unstable", "unstable", "ok"]
+    assert math.isnan(got[1]["zc_iso_rms"]) and not got[1]["safety_ok"]
+    cfg = make_config(vehicle={"Dc_phys": 0.0, "dw": 0.0}, simulation={"dt": 1e-3, "duration": 3, "t_settle": 1},
+                      models=[{"kind": kind, "grid": {"Ba_ratio": [0.0, 1.0], "Bp": [0.0, 500.0]}}])
+    assert preflight(cfg).stable.tolist() == [False, True, False, True]  # Ba = Ba_ratio Bp = 0 at Bp = 0
+    res = simulate_one(cfg, kind, undamped, record=True)
+    assert res.metrics["status"] == "unstable" and res.timeseries is None
+
+
+def test_lightly_damped_points_are_unsettled_where_rk4_misses_the_exact_rms():
+    """Dc <= 1e-3 (or the tire's damping only) on 100 s of road after 5 s: the slowest mode decays
+    in 165-1660 s, so the run starts too near rest and its rms values are 0.2-0.9x the exact ones.
+    Such points are `unsettled` (their metrics kept); a damped point on the same road is `ok` and
+    within the run length's scatter of exact."""
+    road = roads.white_velocity(int(105 / 1e-3), 1e-3, 50.0, roads.iso8608_gd("B"), seed=3)
+    points = [(Vehicle(), "standard", {"fc": 1.2, "Dc": 1e-4}), (Vehicle(), "standard", {"fc": 1.2, "Dc": 1e-3}),
+              (Vehicle(dw=300.0), "standard", {"fc": 1.2, "Dc": 0.0}),
+              (Vehicle(), "type2", {"fc_low": 1.2, "Dc_low": 1e-4, "Dc_high": 0.0}),
+              (Vehicle(), "standard", {"fc": 1.2, "Dc": 0.3})]
+    for v, kind, params in points:
+        got = run_points(v, road, 5.0, [(kind, params)])[0]
+        exact = linear.stationary_rms(v, kind, params, road.info["q"])
+        ratios = [got[k] / exact[k] for k in RMS_KEYS]
+        if params.get("Dc", params.get("Dc_low")) == 0.3:
+            spread = linear.rms_relative_std(v, kind, params, road.info["q"], 100.0)
+            assert got["status"] == "ok"
+            assert all(abs(r - 1) < 4 * spread[k] + 0.01 for r, k in zip(ratios, RMS_KEYS)), ratios
+        else:
+            assert got["status"] == "unsettled", (kind, params)
+            assert np.isfinite(got["zc_iso_rms"]) and min(ratios) < 0.9, (kind, params, ratios)
+    assert simulate_one_status(Vehicle(), "standard", {"fc": 1.2, "Dc": 1e-4}) == "unsettled"
+
+
+def simulate_one_status(vehicle, kind, params):
+    """The status of a recorded `simulate` (the scalar kernel's path) of a 20 s white road."""
+    from suspsweep.config import config_from_dict
+
+    cfg = config_from_dict({"name": "t", "vehicle": {"dw": vehicle.dw},
+                            "road": {"kind": "white_velocity", "iso_class": "B", "speed_kmh": 180, "seed": 1},
+                            "simulation": {"dt": 1e-3, "duration": 20, "t_settle": 2}, "models": [{"kind": kind}]},
+                           source="t.yaml")
+    return simulate_one(cfg, kind, params, record=True).metrics["status"]
+
+
+def test_start_bias_is_the_mean_of_the_growing_variance():
+    """linear.start_bias against the mean of 1 - exp(-2 t/tau) over the measured window, and the
+    limits: 0 for a fast mode, 1 for one that does not decay."""
+    t = np.linspace(2.0, 22.0, 200001)
+    for tau in (0.5, 3.0, 40.0):
+        mean = np.trapezoid(1 - np.exp(-2 * t / tau), t) / 20.0
+        assert linear.start_bias(tau, 2.0, 22.0) == pytest.approx(1 - mean, rel=1e-6, abs=1e-12)
+    assert linear.start_bias(math.inf, 2.0, 22.0) == 1.0 and linear.start_bias(0.01, 2.0, 22.0) < 1e-100
+
+
 def test_unstable_linear_model_is_not_simulated():
     v = Vehicle()
-    road = roads.white_velocity(1000, 1e-3, 50.0, 64e-6, seed=1)
-    res = run_points(v, road, 0.1, [("standard", {"fc": 1.0, "Dc": -0.2}), ("standard", {"fc": 1.0, "Dc": 0.2})])
+    road = roads.white_velocity(10000, 1e-3, 50.0, 64e-6, seed=1)  # long enough to settle (Dc = 0.2: 1 s)
+    res = run_points(v, road, 2.0, [("standard", {"fc": 1.0, "Dc": -0.2}), ("standard", {"fc": 1.0, "Dc": 0.2})])
     assert res[0]["status"] == "unstable" and math.isnan(res[0]["fdyn_rms"]) and not res[0]["safety_ok"]
     assert res[1]["status"] == "ok"
 
@@ -152,9 +244,10 @@ def test_kernel_is_deterministic():
 
 def test_resistance_law_step_check_uses_the_clipped_coefficient():
     """sa_resistance with a finite B_max never realises the skyhook system Bp + Ba: its force is
-    b*vcw with b clipped to [B_min, B_max]. A Ba whose skyhook system needs dt < 1 ms is accepted
-    at 1 ms and 2 ms with B_max = 10 Bp, and the kernel stays bounded there; without B_max it is
-    refused."""
+    b*vcw with b clipped to [B_min, B_max]. A Ba whose skyhook system needs dt < 1 ms for mere
+    stability is accepted at 1 ms and 2 ms with B_max = 3 Bp, and the kernel stays bounded there;
+    without B_max it is refused, and so is B_max = 10 Bp at 1 ms (its overdamped wheel mode
+    at 67 Hz needs dt <= 0.42 ms for 1 % accuracy)."""
     from suspsweep.vehicle import whitlock_vehicle
     from suspsweep.models import LinearGains
 
@@ -162,7 +255,7 @@ def test_resistance_law_step_check_uses_the_clipped_coefficient():
     ba = 640 * v.d_phys
     sky = linear.step_limit_of(linear.state_space_from_gains(v, LinearGains(v.c_phys, v.d_phys, 0, ba, 0, 0, False)))
     assert sky.dt_max < 1e-3
-    params = {"Ba": ba, "B_max": 10 * v.d_phys}
+    params = {"Ba": ba, "B_max": 3 * v.d_phys}
     road = roads.redfield_karnopp(int(20 / 2e-3), 2e-3, 17.78, roads.iso8608_gd("C"), 1, None, 30.0)
     for dt in (1e-3, 2e-3):
         assert check_step(v, "sa_resistance", params, dt)
@@ -170,6 +263,8 @@ def test_resistance_law_step_check_uses_the_clipped_coefficient():
     assert got["status"] == "ok" and got["zcw_rms"] < 0.05
     with pytest.raises(StepSizeError):
         check_step(v, "sa_resistance", {"Ba": ba}, 1e-3)
+    with pytest.raises(StepSizeError, match=r"67.2 Hz.* use dt <= 0.000417 s"):
+        check_step(v, "sa_resistance", {"Ba": ba, "B_max": 10 * v.d_phys}, 1e-3)
 
 
 @pytest.mark.parametrize("road, positions", [
@@ -186,6 +281,23 @@ def test_positions_only_where_the_road_height_is_stationary(road, positions, mak
         m = simulate_one(cfg, kind, {}).metrics
         assert all(np.isfinite(m[k]) and m[k] > 0 for k in ("vc_rms", "vw_rms", "vcw_rms"))
         assert np.isfinite(m["zc_rms"]) == positions and np.isfinite(m["zw_rms"]) == positions
+
+
+@pytest.mark.parametrize("road", [{"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": 1},
+                                  {"kind": "redfield_karnopp", "iso_class": "C", "speed_kmh": 64, "seed": 1}])
+def test_time_series_road_height_is_finite_and_the_positions_sit_on_it(road, make_config):
+    """The time series of a random-walk road carry the high-passed road height
+    (roads.displayed_height), not NaN, and the body and wheel positions above it: zc - zw = zcw,
+    and zw - zg is the wheel's deflection from the road, the same as on the unshifted record."""
+    from suspsweep.simulate import build_road
+
+    cfg = make_config(road=road, simulation={"dt": 0.001, "duration": 20, "t_settle": 5})
+    ts = simulate_one(cfg, "standard", {}, record=True).timeseries
+    shown = roads.displayed_height(build_road(cfg))
+    np.testing.assert_array_equal(ts["zg"].to_numpy(), shown)
+    assert np.isfinite(ts[["zc", "zw", "zg"]].to_numpy()).all()
+    np.testing.assert_allclose(ts["zc"] - ts["zw"], ts["zcw"], atol=1e-12)
+    np.testing.assert_allclose(-cfg.vehicle_obj.cw * (ts["zw"] - ts["zg"]), ts["fdyn"], rtol=1e-9, atol=1e-6)
 
 
 DAMPER_POINTS = [

@@ -238,11 +238,19 @@ def simulate(
                     label) for extra, label in runs]
     except BAD_INPUT as exc:
         _fail(str(exc))
+    for result, _ in results:  # no stationary response to simulate: a bad setting, nothing written
+        if result.metrics["status"] == "unstable":
+            shown = ", ".join(f"{k}={v:g}" for k, v in result.params.items())
+            _fail(f"{config}: {kind} ({shown}) is unstable: a mode does not decay (docs/model.md section 3), "
+                  "so there is nothing to simulate")
     where = f"{kind} on {cfg.road.kind} road, {cfg.simulation.duration:g} s (after {cfg.simulation.t_settle:g} s settling)"
     _echo_json({"model": kind, "road": cfg.road.kind, "duration_s": cfg.simulation.duration,
                 "runs": [{"run": label or "", "params": r.params, "metrics": r.metrics} for r, label in results]})
     for result, label in results:
         _print_metrics(f"{where}{', ' + label if label else ''}:", result.metrics, result.params)
+        if result.metrics["status"] == "unsettled":
+            _say(f"note: {label or kind} has not settled in the run (status unsettled, docs/model.md section 3): "
+                 "its rms values fall short of the stationary ones")
     if out is not None:
         from .simulate import write_timeseries
 
@@ -401,6 +409,10 @@ def pareto(
         _fail(f"{results}: no {'feasible ' if feasible_only else ''}ok points to build a front from")
     groups = fronts.groupby(by_cols if len(by_cols) > 1 else by_cols[0], sort=False)
     typer.echo(f"{len(fronts)} front points of {len(df)} ({', '.join(f'{_group_label(by_cols)(k)}: {len(g)}' for k, g in groups)})")
+    unsettled = int((df["status"] == "unsettled").sum()) if "status" in df.columns else 0
+    if unsettled:
+        typer.echo(f"{unsettled} unsettled points left out: their slowest mode had not settled in the run "
+                   "(docs/model.md section 3); a longer run or more damping")
     if by_cols == ["model"]:
         typer.echo(format_summary(summary_table(fronts, x, y), optimal_settings(fronts, x, y), x, y))
     else:

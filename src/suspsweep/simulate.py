@@ -31,7 +31,8 @@ POSITION_METRICS = ("zc_rms", "zw_rms")
 
 
 class StepSizeError(SuspsweepError):
-    """``dt`` lies outside RK4's stability region for a point's stiffest mode."""
+    """``dt`` is too large for RK4 to keep a point's modes within
+    :data:`suspsweep.linear.RK4_RMS_TOL` of their exact rms (or outside its stability region)."""
 
 
 def build_road(cfg: SweepConfig) -> roads.Road:
@@ -58,13 +59,14 @@ def build_road(cfg: SweepConfig) -> roads.Road:
         raise ConfigError(f"{cfg.source}: road: {exc}") from None
 
 
-def _step_error(vehicle: Vehicle, kind: str, params: dict, dt: float, limit: linear.StepLimit) -> StepSizeError:
+def _step_error(vehicle: Vehicle, kind: str, params: dict, dt: float, limit: linear.StepError) -> StepSizeError:
     shown = ", ".join(f"{k}={v:g}" for k, v in resolve_params(vehicle, kind, params).items())
     return StepSizeError(f"simulation.dt = {dt:g} s is too large for {kind} ({shown}): the {limit.describe()}")
 
 
 def check_step(vehicle: Vehicle, kind: str, params: dict, dt: float) -> bool:
-    """Refuse a ``dt`` [s] outside RK4's stability region for the point's stiffest mode.
+    """Refuse a ``dt`` [s] at which RK4 would miss a mode's exact rms by more than
+    :data:`suspsweep.linear.RK4_RMS_TOL` (:func:`suspsweep.linear.check_point`).
 
     Returns whether the point is stable (an unstable linear model is not simulated at all).
     """
@@ -108,7 +110,7 @@ def _linear_stable(vehicle: Vehicle, kind: str, params: dict) -> bool:
 def check_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, dt: float) -> np.ndarray:
     """Stability (bool[n]) of ``n`` points of one kind (resolved columns ``p``,
     :func:`suspsweep.models.resolve_columns`); raises :class:`StepSizeError` for the first point
-    whose ``dt`` [s] lies outside RK4's stability region."""
+    whose ``dt`` [s] is too large for RK4's accuracy (:func:`check_step`)."""
     stable, first, limit = linear.check_columns(vehicle, kind, p, n, dt)
     if first is not None:
         raise _step_error(vehicle, kind, {k: float(v[first]) for k, v in p.items()}, dt, limit)
@@ -160,7 +162,21 @@ def simulate_columns(vehicle: Vehicle, road: roads.Road, t_settle: float, kind: 
     # the linear laws share one force form, hence one lane kernel
     kernel.simulate_lanes(LAW_STANDARD if law < LAW_FIRST_DAMPER else law, coefs, vehicle_vector(vehicle),
                           road.stages, dt, int(round(t_settle / dt)), sos, rows)
-    return metric_columns(vehicle, rows, road.stationary_height)
+    return mark_unsettled(metric_columns(vehicle, rows, road.stationary_height), vehicle, kind, p, n, road, t_settle)
+
+
+def mark_unsettled(columns: dict[str, np.ndarray], vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int,
+                   road: roads.Road, t_settle: float) -> dict[str, np.ndarray]:
+    """``columns`` with the ``ok`` points whose slowest mode has not settled in the run
+    (:func:`suspsweep.linear.settled_columns`: the start from rest takes more than 10 % off its
+    expected mean square) given the status ``unsettled``; their metrics are kept as computed."""
+    status = columns["status"]
+    ok = status == "ok"
+    if ok.any():
+        unsettled = ok & ~linear.settled_columns(vehicle, kind, p, n, t_settle, road.duration)
+        if unsettled.any():
+            columns["status"] = np.where(unsettled, "unsettled", status).astype(object)
+    return columns
 
 
 def exact_columns(vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int, q: float,
@@ -206,7 +222,7 @@ def _rows_of(columns: dict[str, np.ndarray], i: int) -> dict:
 
 def check_points(vehicle: Vehicle, points: list[tuple[str, dict]], dt: float) -> np.ndarray:
     """Stability of every point (bool array); raises :class:`StepSizeError` for the first point
-    whose ``dt`` [s] lies outside RK4's stability region."""
+    whose ``dt`` [s] is too large for RK4's accuracy (:func:`check_step`)."""
     stable = np.ones(len(points), dtype=bool)
     for kind, idx, p in _by_kind(vehicle, points):
         stable[idx] = check_columns(vehicle, kind, p, len(idx), dt)
@@ -285,7 +301,10 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
         Model parameters; left out ones take the passive values.
     record : bool
         Keep the time series: ``t`` [s], ``zc_acc`` [m/s^2], ``zc_iso`` [m/s^2], ``fdyn`` [N],
-        ``zcw`` [m], ``vcw`` [m/s], ``fcw`` [N], ``p_act`` [W].
+        ``zcw`` [m], ``vcw`` [m/s], ``fcw`` [N], ``p_act`` [W], ``zc``, ``vc``, ``zw``, ``vw``,
+        ``zg`` [m, m/s]; on a road whose height is a random walk ``zg`` is high-passed
+        (:func:`suspsweep.roads.displayed_height`) and ``zc``, ``zw`` are heights above the same
+        reference.
     road : Road, optional
         A road already built from ``cfg`` (saves building it again).
 
@@ -299,7 +318,7 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
     ModelError
         An unknown kind or a parameter it does not take.
     StepSizeError
-        ``simulation.dt`` outside RK4's stability region for this point.
+        ``simulation.dt`` too large for RK4's accuracy on this point (:func:`check_step`).
 
     Examples
     --------
@@ -331,9 +350,19 @@ def simulate_one(cfg: SweepConfig, kind: str, params: dict | None = None, *, rec
     veh = vehicle_vector(vehicle)
     kernel.simulate_point(law, coef, veh, road.stages, dt, n_settle, iso2631.digital_sos(dt), row, rec)
     ts = pd.DataFrame(rec, columns=list(layout.REC_CHANNELS))
-    if not road.stationary_height:  # positions on a random-walk road: the road's own wander
-        ts["zg"] = np.nan
-    return PointResult(kind, params, _finish(vehicle, row, road.stationary_height), ts)
+    if not road.stationary_height:  # a random-walk height: shown high-passed, the positions above it
+        shown = roads.displayed_height(road)
+        shift = shown - road.heights
+        ts["zc"] += shift
+        ts["zw"] += shift
+        ts["zg"] = shown
+    metrics = _finish(vehicle, row, road.stationary_height)
+    if metrics["status"] == "ok":
+        given = {k: np.array([v]) for k, v in params.items()}
+        status = mark_unsettled({"status": np.array(["ok"], dtype=object)}, vehicle, kind, given, 1, road,
+                                cfg.simulation.t_settle)["status"][0]
+        metrics["status"] = str(status)
+    return PointResult(kind, params, metrics, ts)
 
 
 def stacked_timeseries(results) -> pd.DataFrame:
