@@ -220,3 +220,101 @@ def test_several_runs_overlaid_like_fig_s4(tmp_path, figures):
                               "--window", "5"])
     assert res.exit_code == 0, res.output
     assert len(figures[-1].axes[0].get_lines()) == 4
+
+
+# Every shipped config, shrunk to seconds (short runs, the exact path where the config allows it,
+# coarse grids, fewer scenarios); a config added to configs/ must be added here.
+SHRUNK = {
+    "quick.yaml": ["simulation.duration=4", "simulation.t_settle=1"],
+    "paper_fig4.yaml": ["simulation.method=exact", "models[0].grid={fc: [0.8, 1.2, 1.6], Dc: [0.2, 0.45, 0.7]}",
+                        "models[1].grid={fc_low: [0.8, 1.2], Dc_low: [0.2, 0.7], Dc_high: [0.0, 0.35]}",
+                        "models[2].grid={fc_low: [0.8, 1.2], Dc_low: [0.2, 0.7], Dc_high: [0.0, 0.35]}"],
+    "load_cases.yaml": ["models[0].grid={fc: [0.8, 1.2, 1.6], Dc: [0.2, 0.45, 0.7]}",
+                        "models[1].grid={fc_low: [0.8, 1.2], Dc_low: [0.2, 0.7], Dc_high: [0.0, 0.35]}",
+                        "scenarios={vehicle.mc: [400, 600], road.speed_kmh: [50, 180], road.iso_class: [B, C]}"],
+    "table1_country_road.yaml": ["simulation.duration=4", "simulation.t_settle=1"],
+    "whitlock_semiactive.yaml": ["simulation.duration=4", "simulation.t_settle=1"]
+                                + [f"models[{i}].grid.Ba_ratio=[0, 1, 4]" for i in range(3)],
+}
+
+
+def test_every_shipped_config_has_a_shrunk_run():
+    assert sorted(SHRUNK) == sorted(p.name for p in CONFIGS.glob("*.yaml"))
+
+
+@pytest.fixture(scope="session")
+def shipped_runs(tmp_path_factory):
+    """``run(config name) -> (results, fronts)`` of its shrunk sweep, each run once per session
+    (on first use, so that a test of one config runs one sweep)."""
+    d = tmp_path_factory.mktemp("shipped")
+    runs = {}
+
+    def run(name):
+        if name not in runs:
+            results, fronts = d / f"{Path(name).stem}.parquet", d / f"{Path(name).stem}_fronts.parquet"
+            res = runner.invoke(app, ["run", str(CONFIGS / name), "--out", str(results), "-q"]
+                                + [a for s in SHRUNK[name] for a in ("--set", s)])
+            assert res.exit_code == 0, res.output
+            res = runner.invoke(app, ["pareto", str(results), "--out", str(fronts)])
+            assert res.exit_code == 0, res.output
+            runs[name] = (results, fronts)
+        return runs[name]
+    return run
+
+
+def _draws_or_refuses(args, out):
+    """Run a plot command: it draws ``out`` (exit 0), or refuses in one line (exit 2) and writes
+    nothing; anything else (an internal error, a traceback, a half answer) fails."""
+    res = runner.invoke(app, [str(a) for a in args])
+    if res.exit_code == 0:
+        assert out.is_file() and out.stat().st_size > 10_000, res.output
+        return "drew"
+    assert res.exit_code == 2, f"{' '.join(map(str, args))}: exit {res.exit_code}: {res.output} {res.exception!r}"
+    assert res.stderr.count("\n") == 1 and res.stderr.startswith("suspsweep: error: "), res.stderr
+    assert not out.exists()
+    return res.stderr.strip()
+
+
+@pytest.mark.parametrize("name", sorted(SHRUNK))
+def test_every_plot_draws_or_refuses_in_one_line_on_every_shipped_config(shipped_runs, tmp_path, name):
+    from suspsweep.models import REFERENCE_MODELS, SCHEDULED
+
+    results, fronts = shipped_runs(name)
+    df = pd.read_parquet(results)
+    present = list(dict.fromkeys(df["model"]))
+    scenario = ["--scenario", "0"] if "scenario_id" in df.columns else []
+    outcome = {}
+
+    def attempt(what, args, out):
+        outcome[what] = _draws_or_refuses(args + ["--out", out] if "--plot" not in args else args, out)
+
+    for kind in REFERENCE_MODELS:
+        if kind != "passive":
+            attempt(f"carpet {kind}", ["plot", "carpet", results, "--model", kind, *scenario], tmp_path / f"c_{kind}.png")
+    attempt("fronts", ["plot", "fronts", results], tmp_path / "fronts.png")
+    attempt("pareto --plot", ["pareto", results, "--plot", tmp_path / "pareto.png"], tmp_path / "pareto.png")
+    attempt("freqresp", ["plot", "freqresp", CONFIGS / name, *scenario], tmp_path / "freqresp.png")
+    attempt("freqresp --results", ["plot", "freqresp", CONFIGS / name, "--results", results, *scenario],
+            tmp_path / "freqresp_r.png")
+    for kind in SCHEDULED:
+        attempt(f"adapt {kind}", ["adapt", fronts, "--model", kind, "--plot", tmp_path / f"maps_{kind}.png", *scenario],
+                tmp_path / f"maps_{kind}.png")
+    ts = tmp_path / "ts.parquet"
+    res = runner.invoke(app, ["simulate", str(CONFIGS / name), "--model", present[-1], "--out", str(ts)]
+                        + [a for s in ("simulation.method=rk4", "simulation.duration=3", "simulation.t_settle=1")
+                           for a in ("--set", s)])
+    assert res.exit_code == 0, res.output
+    attempt("timeseries", ["plot", "timeseries", ts], tmp_path / "ts.png")
+    # what must draw wherever it applies, and the refusals that must name the reason
+    for what in ("fronts", "pareto --plot", "timeseries"):
+        assert outcome[what] == "drew", (what, outcome[what])
+    for kind in REFERENCE_MODELS:
+        if kind == "passive":
+            continue
+        if kind in present:
+            assert outcome[f"carpet {kind}"] == "drew", (kind, outcome[f"carpet {kind}"])
+        else:
+            assert f"no {kind} points in this file" in outcome[f"carpet {kind}"]
+    for kind in SCHEDULED:
+        if kind not in present:
+            assert f"'{kind}' is not in the results" in outcome[f"adapt {kind}"]

@@ -499,6 +499,9 @@ def plot_carpet_cmd(
     try:
         check_output(target, force)
         df, meta = select_scenario(*load_results(results), scenario, results)
+        if not (df["model"] == kind).any():
+            raise SuspsweepError(f"{results}: no {kind} points in this file (models: "
+                                 f"{', '.join(map(str, df['model'].unique())) or 'none'})")
         require_columns(df, results, ["fc", "Dc"] if kind == "standard" else ["fc_low", "Dc_low", "Dc_high"],
                         numeric=True, rows=df["model"] == kind)
         front = pareto_fronts(df[df["model"] == kind])

@@ -263,16 +263,22 @@ def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict
     # line styles tell them apart
     repeated = len(set(models)) < len(models)
     palette = plt.get_cmap("tab20" if len(models) > 20 else "tab10")
+    thin = dots = False
     for i, (label, fr) in enumerate(fronts.items()):
         model = models[i]
         color, ls = style(model, i)
         if repeated:
             case = models[:i].count(model)
             color = palette(case % palette.N)
-        if results is not None and label in results:
-            pts = results[label]
-            pts = pts[pts["status"] == "ok"]
-            freq = REGISTRY[model].lines[0] if model in REGISTRY and REGISTRY[model].lines else "fc"
+        # laws without a natural frequency (semi-active, passive) have no constant-frequency lines
+        freq = REGISTRY[model].lines[0] if model in REGISTRY and REGISTRY[model].lines else None
+        pts = results[label] if results is not None and label in results else None
+        pts = pts[pts["status"] == "ok"] if pts is not None else None
+        if pts is not None and (freq is None or freq not in pts):  # every swept point as a dot instead
+            ax.plot(pts[x], pts[y], ".", color=color, ms=3, alpha=0.5)
+            dots = dots or not pts.empty
+        elif pts is not None:
+            thin = thin or not pts.empty
             for f, g in pts.groupby(freq):
                 sub = g[front_mask_2d(g[x].to_numpy(), g[y].to_numpy())].sort_values(x)
                 ax.plot(sub[x], sub[y], color=color, lw=0.5, alpha=0.6)
@@ -292,7 +298,8 @@ def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict
         fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=6.5, frameon=False)
     else:
         ax.legend(loc="upper right")
-    default = "Pareto-optimal fronts" + (" (thin lines: constant natural frequency)" if results else "")
+    keys = (["thin lines: constant natural frequency"] if thin else []) + (["dots: every swept point"] if dots else [])
+    default = "Pareto-optimal fronts" + (f" ({'; '.join(keys)})" if keys else "")
     ax.set_title((title or default)
                  + (f"\n{caption}" if caption else ""), fontsize=10)
     return _save(fig, path, rect=rect)
