@@ -318,3 +318,42 @@ def test_every_plot_draws_or_refuses_in_one_line_on_every_shipped_config(shipped
     for kind in SCHEDULED:
         if kind not in present:
             assert f"'{kind}' is not in the results" in outcome[f"adapt {kind}"]
+
+
+def test_plot_fronts_by_keeps_one_front_per_scenario_unless_pooled(shipped_runs, tmp_path, figures):
+    """`--by vehicle.mc` colours and names the fronts by body mass; every scenario keeps its own
+    front (unrelated speeds and road classes are not merged) unless `--pool` asks for it."""
+    import numpy as np
+
+    from suspsweep.pareto import pareto_fronts
+
+    results, _ = shipped_runs("load_cases.yaml")
+    df = pd.read_parquet(results)
+    df = df[df["model"] == "type2"]
+    n_scen = df["scenario_id"].nunique()
+    res = runner.invoke(app, ["plot", "fronts", str(results), "--by", "vehicle.mc", "--model", "type2",
+                              "--out", str(tmp_path / "by.png")])
+    assert res.exit_code == 0, res.output
+    ax = figures[-1].axes[0]
+    drawn = sorted(tuple(np.round(line.get_xdata(), 9)) for line in ax.get_lines())
+    own = sorted(tuple(np.round(pareto_fronts(g, by=None).sort_values("fdyn_rms")["fdyn_rms"].to_numpy(), 9))
+                 for _, g in df.groupby("scenario_id"))
+    assert drawn == own  # one front per scenario, each that scenario's own
+    colours = {}
+    for line in ax.get_lines():  # one colour per body mass, shared by its scenarios
+        mc = df[df["fdyn_rms"].isin(line.get_xdata())]["vehicle.mc"].unique()
+        assert len(mc) == 1
+        colours.setdefault(float(mc[0]), set()).add(line.get_color() if isinstance(line.get_color(), str)
+                                                    else tuple(line.get_color()))
+    assert all(len(c) == 1 for c in colours.values()) and len({next(iter(c)) for c in colours.values()}) == len(colours)
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    per_mass = n_scen // df["vehicle.mc"].nunique()
+    assert legend == [f"type2, vehicle.mc = {mc:g} ({per_mass} scenarios)" for mc in sorted(colours)]
+    assert f"({n_scen} fronts of {n_scen} scenarios; colour: vehicle.mc)" in ax.get_title()
+    res = runner.invoke(app, ["plot", "fronts", str(results), "--by", "vehicle.mc", "--pool", "--model", "type2",
+                              "--out", str(tmp_path / "pool.png")])
+    assert res.exit_code == 0, res.output
+    ax = figures[-1].axes[0]
+    assert len(ax.get_lines()) == df["vehicle.mc"].nunique()
+    assert "pooled over the scenarios of equal vehicle.mc" in ax.get_title()
+    assert all(f"(pooled over {per_mass} scenarios)" in t.get_text() for t in ax.get_legend().get_texts())

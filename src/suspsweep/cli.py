@@ -515,44 +515,83 @@ def plot_carpet_cmd(
 def plot_fronts_cmd(
     results: list[Path] = typer.Argument(..., help="One or more results Parquet files."),
     model: list[str] = typer.Option([], "--model", help="Models to show (default: all)."),
-    by: Optional[str] = typer.Option(None, "--by", help="One front per value of this column within each model, "
-                                     "e.g. vehicle.mc of a scenario sweep (default: scenario_id if present)."),
+    by: Optional[str] = typer.Option(None, "--by", help="Colour (and name in the legend) the fronts by this column, "
+                                     "e.g. vehicle.mc of a scenario sweep; each scenario keeps its own front."),
+    pool: bool = _flag("--pool", "Pool the scenarios: one front per model and value of --by (over all scenarios "
+                       "without --by)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file (default: next to the first results)."),
     force: bool = _force(),
 ) -> None:
-    """Fronts of several models, files or scenarios overlaid (first paper, Fig. 4 lower)."""
+    """Fronts of several models, files or scenarios overlaid (first paper, Fig. 4 lower).
+
+    A scenario sweep draws one front per scenario and model: fronts of unrelated scenarios are
+    pooled only on request (--pool)."""
     from .pareto import pareto_fronts
     from .plots import plot_fronts, road_caption
     from .postprocess import load_results
 
-    fronts, points = {}, {}
+    fronts, points, groups = {}, {}, {}
     target = out or _default_png(results[0], "fronts")
     caption = ""
+    scenarios_drawn: set = set()
     try:
         check_output(target, force)
         for r in results:
             df, meta = load_results(r)
             caption = caption or road_caption(meta)
-            split = by or ("scenario_id" if "scenario_id" in df.columns else None)
-            if split is not None and split not in df.columns:
-                _fail(f"{r}: no column {split!r} to split the fronts by")
+            if by is not None and by not in df.columns:
+                _fail(f"{r}: no column {by!r} to colour the fronts by")
+            per_scenario = "scenario_id" in df.columns and not pool
+            name = _group_label(["scenario_id"], {int(e["scenario_id"]): e.get("assignments", {})
+                                                  for e in meta.get("scenarios", [])})
             for kind, g in df.groupby("model", sort=False):
                 if model and kind not in model:
                     continue
-                label = kind if len(results) == 1 else f"{kind} ({r.stem})"
-                if split is None:
-                    fronts[label] = pareto_fronts(g)
-                    points[label] = g
+                base = kind if len(results) == 1 else f"{kind} ({r.stem})"
+                if "scenario_id" in g.columns:
+                    scenarios_drawn.update((str(r), int(i)) for i in g["scenario_id"].unique())
+                split = (["scenario_id"] if per_scenario else []) + ([by] if by not in (None, "scenario_id") else [])
+                if not split:  # one front per model (and file)
+                    fronts[base] = pareto_fronts(g, by=None)
+                    if "scenario_id" not in g.columns:  # thin per-frequency lines of one grid only
+                        points[base] = g
                     continue
-                for value, h in g.groupby(split, sort=True):  # per scenario: no thin per-frequency lines
-                    shown = f"{value:g}" if isinstance(value, float) else str(value)
-                    fronts[f"{label}, {split} = {shown}"] = pareto_fronts(h, by=None if split == "model" else "model")
+                for key, h in g.groupby(split if len(split) > 1 else split[0], sort=True):
+                    key = key if isinstance(key, tuple) else (key,)
+                    value = dict(zip(split, key))
+                    label = ", ".join([base] + [name(v) if k == "scenario_id" else _shown(k, v) for k, v in value.items()])
+                    fronts[label] = pareto_fronts(h, by=None)
+                    if by is None:  # each scenario its colour and legend entry
+                        groups[label] = (label[len(base) + 2:], (str(r), value["scenario_id"]), base)
+                    else:
+                        n = h["scenario_id"].nunique() if "scenario_id" in h.columns else 0
+                        same = g[g[by] == value[by]]["scenario_id"].nunique() if "scenario_id" in g.columns else 0
+                        entry = _shown(by, value[by]) + (f" ({same} scenarios)" if per_scenario and same > 1
+                                                         else f" (pooled over {n} scenarios)" if n > 1 else "")
+                        groups[label] = (entry, value[by], base)
         if not fronts:
             _fail(f"{results[0]}: none of the models {', '.join(model)} in the results")
-        path = plot_fronts(fronts, target, points, caption=caption)
+        n_scen = len(scenarios_drawn)
+        if not n_scen:
+            title = None
+        elif pool:
+            title = (f"Pareto-optimal fronts pooled over the scenarios of equal {by}" if by else
+                     "Pareto-optimal fronts pooled over all scenarios") + f" ({len(fronts)} fronts from {n_scen} scenarios)"
+        else:
+            title = (f"Pareto-optimal fronts, one per scenario and model ({len(fronts)} fronts of {n_scen} scenarios"
+                     + (f"; colour: {by}" if by else "") + ")")
+        # several models: the legend names each colour once and each model by its line style
+        several = len({b for _, _, b in groups.values()}) > 1
+        groups = {k: (e if several else f"{b}, {e}", c) for k, (e, c, b) in groups.items()}
+        path = plot_fronts(fronts, target, points, title=title, caption=caption, groups=groups or None)
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"plot: {path}")
+
+
+def _shown(column: str, value) -> str:
+    """``vehicle.mc = 400`` (numbers without trailing zeros)."""
+    return f"{column} = {value:g}" if isinstance(value, float) else f"{column} = {value}"
 
 
 @plot_app.command("freqresp")

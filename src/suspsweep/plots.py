@@ -246,14 +246,30 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
     return _save(fig, path)
 
 
+def distinct_colors(n: int) -> list:
+    """``n`` colours that stay apart past the 10-colour cycle: tab10 up to 10, then tab20's dark
+    shades before its light ones up to 20, then evenly spaced on a continuous map."""
+    import numpy as np
+
+    if n <= 10:
+        return [plt.get_cmap("tab10")(i) for i in range(n)]
+    if n <= 20:
+        tab20 = plt.get_cmap("tab20")
+        return [tab20(2 * i) for i in range(10)] + [tab20(2 * i + 1) for i in range(n - 10)]
+    return [plt.get_cmap("turbo")(v) for v in np.linspace(0.03, 0.97, n)]
+
+
 def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict[str, pd.DataFrame] | None = None,
-                x: str = "fdyn_rms", y: str = "zc_iso_rms", title: str | None = None, caption: str = "") -> Path:
+                x: str = "fdyn_rms", y: str = "zc_iso_rms", title: str | None = None, caption: str = "",
+                groups: dict[str, tuple[str, object]] | None = None) -> Path:
     """First paper, Fig. 4 (lower): Pareto fronts of several models (or results files) overlaid.
 
     ``fronts`` maps a label to a front (rows of :func:`suspsweep.pareto.pareto_fronts` for one
     model); with ``results`` (same labels, all points of that model), thin lines show the front of
     each constant natural frequency (``fc`` or ``fc_low``), labelled at their comfort end (labels
-    that would overlap another text are left out).
+    that would overlap another text are left out). ``groups`` maps each label to ``(legend entry,
+    colour key)``: fronts with one legend entry share it (e.g. the scenarios of one body mass),
+    fronts with one colour key share a colour, and line styles tell the models apart.
     """
     from .pareto import front_mask_2d
 
@@ -262,14 +278,23 @@ def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict
     # several fronts of one model (scenarios, files): a colour per case, shared by its models, whose
     # line styles tell them apart
     repeated = len(set(models)) < len(models)
-    palette = plt.get_cmap("tab20" if len(models) > 20 else "tab10")
+    if groups is None and repeated:
+        groups = {label: (label_of(label), models[:i].count(models[i])) for i, label in enumerate(fronts)}
+    keys = list(dict.fromkeys(groups.get(lab, (lab, lab))[1] for lab in fronts)) if groups is not None else []
+    palette = dict(zip(keys, distinct_colors(len(keys))))
+    in_legend: set[str] = set()
     thin = dots = False
     for i, (label, fr) in enumerate(fronts.items()):
         model = models[i]
         color, ls = style(model, i)
-        if repeated:
-            case = models[:i].count(model)
-            color = palette(case % palette.N)
+        entry = label_of(label)
+        if groups is not None:
+            entry, key = groups.get(label, (entry, label))
+            color = palette[key]
+            ls = ls if len(set(models)) > 1 else "-"
+            if entry in in_legend:  # one legend entry per group
+                entry = None
+            in_legend.add(entry)
         # laws without a natural frequency (semi-active, passive) have no constant-frequency lines
         freq = REGISTRY[model].lines[0] if model in REGISTRY and REGISTRY[model].lines else None
         pts = results[label] if results is not None and label in results else None
@@ -285,19 +310,26 @@ def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict
                 end = sub.loc[sub[y].idxmin()]
                 _label(ax, f"{f:g} Hz", (end[x], end[y]), color=color, offset=(2, -8), fontsize=7)
         fr = fr.sort_values(x)
-        ax.plot(fr[x], fr[y], color=color, ls=ls, lw=2.2, label=label_of(label))
+        ax.plot(fr[x], fr[y], color=color, ls=ls, lw=2.2 if len(fronts) <= 8 else 1.4, label=entry)
     ax.set_xlabel(_axis_label(x))
     ax.set_ylabel(_axis_label(y))
     ax.grid(alpha=0.3)
     rect = None
-    if len(fronts) > 8:  # many fronts (scenarios): a small legend under the axes
-        rows = -(-len(fronts) // 3)
+    handles, labels = ax.get_legend_handles_labels()
+    if groups is not None and len(set(models)) > 1:  # colours name the groups, line styles the models
+        from matplotlib.lines import Line2D
+
+        for m in dict.fromkeys(models):
+            handles.append(Line2D([], [], color="0.3", ls=style(m)[1], lw=1.6))
+            labels.append(label_of(m))
+    n_entries = len(labels)
+    if n_entries > 8:  # many fronts (scenarios): a small legend under the axes
+        rows = -(-n_entries // 3)
         fig.set_size_inches(10, 6.3 + 0.16 * rows)
         rect = (0, 0.16 * rows / (6.3 + 0.16 * rows) + 0.02, 1, 1)
-        handles, labels = ax.get_legend_handles_labels()
         fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=6.5, frameon=False)
     else:
-        ax.legend(loc="upper right")
+        ax.legend(handles, labels, loc="best")
     keys = (["thin lines: constant natural frequency"] if thin else []) + (["dots: every swept point"] if dots else [])
     default = "Pareto-optimal fronts" + (f" ({'; '.join(keys)})" if keys else "")
     ax.set_title((title or default)
