@@ -357,3 +357,39 @@ def test_plot_fronts_by_keeps_one_front_per_scenario_unless_pooled(shipped_runs,
     assert len(ax.get_lines()) == df["vehicle.mc"].nunique()
     assert "pooled over the scenarios of equal vehicle.mc" in ax.get_title()
     assert all(f"(pooled over {per_mass} scenarios)" in t.get_text() for t in ax.get_legend().get_texts())
+
+
+def test_plot_freqresp_writes_beside_the_results_and_labels_the_curves_with_their_parameters(tmp_path, figures):
+    import shutil
+
+    shutil.copytree(CONFIGS, tmp_path / "configs")
+    (tmp_path / "results").mkdir()
+    quick = tmp_path / "configs" / "quick.yaml"
+    res = runner.invoke(app, ["plot", "freqresp", str(quick), "--set", "type2.fc_low=0.8"])
+    assert res.exit_code == 0, res.output
+    target = tmp_path / "results" / "quick_freqresp.png"  # beside the config's output, not among the configs
+    assert target.is_file() and f"plot: {target}" in res.stdout
+    assert not list((tmp_path / "configs").glob("*.png"))
+    labels = [line.get_label() for line in figures[-1].axes[0].get_lines()]
+    assert not any("q=0" in lab or "q=2" in lab for lab in labels), labels  # no front ends were asked for
+    assert any(lab.startswith("Frequency-selective (Type 2) (fc_low=0.8 Hz,") for lab in labels), labels
+    res = runner.invoke(app, ["plot", "freqresp", str(quick), "--out", str(tmp_path / "d.png")])
+    assert res.exit_code == 0, res.output
+    labels = [line.get_label() for line in figures[-1].axes[0].get_lines()]
+    assert "Standard (fc=1.1 Hz, Dc=0.21)" in labels, labels  # the defaults drawn, named as what they are
+    assert "passive car's values" in figures[-1].texts[0].get_text()
+    # a scenario config: each scenario has its own vehicle, so one must be picked, and it is named
+    res = runner.invoke(app, ["plot", "freqresp", str(tmp_path / "configs" / "load_cases.yaml")])
+    assert res.exit_code == 2 and res.stderr.count("\n") == 1 and "pick one with --scenario" in res.stderr
+    res = runner.invoke(app, ["plot", "freqresp", str(tmp_path / "configs" / "load_cases.yaml"), "--scenario", "5",
+                              "--out", str(tmp_path / "s5.png")])
+    assert res.exit_code == 0, res.output
+    assert "scenario 5: vehicle.mc=400, road.speed_kmh=180, road.iso_class=C" in figures[-1].texts[0].get_text()
+    # switching laws are named on stderr, not dropped in silence
+    res = runner.invoke(app, ["plot", "freqresp", str(tmp_path / "configs" / "whitlock_semiactive.yaml")])
+    assert res.exit_code == 0, res.output
+    assert res.stderr == ("plot freqresp: sa_force, sa_nominal: no linear frequency response (switching damper laws), "
+                          "not drawn\n")
+    assert (tmp_path / "results" / "whitlock_semiactive_freqresp.png").is_file()
+    res = runner.invoke(app, ["plot", "freqresp", str(quick), "--set", "type2.fc_low=abc", "--out", str(tmp_path / "x.png")])
+    assert res.exit_code == 2 and "--set type2.fc_low: expected a number, got 'abc'" in res.stderr

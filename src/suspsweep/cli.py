@@ -600,7 +600,8 @@ def plot_freqresp_cmd(
     results: Optional[Path] = typer.Option(None, "--results", help="Take q=0 / q=2 settings from this sweep's fronts."),
     set_: list[str] = typer.Option([], "--set", help="MODEL.PARAM=VALUE, e.g. type2.fc_low=0.8 (one setting per model)."),
     f_max: float = typer.Option(30.0, "--f-max", help="Upper frequency [Hz]."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Image file."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Image file (default: <results>_freqresp.png beside "
+                                       "--results, else <config name>_freqresp.png beside the config's output)."),
     scenario: Optional[int] = typer.Option(None, "--scenario", help="Scenario id of a scenario sweep (its vehicle)."),
     force: bool = _force(),
 ) -> None:
@@ -610,23 +611,35 @@ def plot_freqresp_cmd(
     from .plots import plot_freqresp
     from .postprocess import freqresp_curves, load_results, optimal_settings
 
-    target = out or _default_png(config, "freqresp")
     try:
-        check_output(target, force)
         cfg = load_config(config)
-        if scenario is not None:
-            from .config import scenarios_of
+        if results is not None:
+            target = out or _default_png(results, "freqresp")
+        elif out is None:  # beside the sweep's results, not among the configs
+            where = cfg.resolve_path(cfg.output).parent if cfg.output else Path(".")
+            target = where / f"{cfg.name or config.stem}_freqresp.png"
+        else:
+            target = out
+        check_output(target, force)
+        from .config import scenarios_of
 
-            scen = scenarios_of(cfg)
+        scen = scenarios_of(cfg)
+        if scen and scenario is None:
+            _fail(f"{config}: has {len(scen)} scenarios (their vehicles differ); pick one with --scenario")
+        if scenario is not None:
+            if not scen:
+                _fail(f"{config}: has no scenarios; drop --scenario")
             if not 0 <= scenario < len(scen):
                 _fail(f"{config}: no scenario {scenario} (it has {len(scen)})")
             cfg = scen[scenario].config
         vehicle = cfg.vehicle_obj
         settings: dict[str, dict] = {}
+        nonlinear = [m.kind for m in cfg.models if m.kind not in LINEAR_KINDS]
         if results is not None:
             from .postprocess import select_scenario
 
             df, _ = select_scenario(*load_results(results), scenario, results)
+            nonlinear = [str(m) for m in df["model"].unique() if m not in LINEAR_KINDS]
             lin = df[df["model"].isin(LINEAR_KINDS)]
             settings = {m: {k: v for k, v in s.items() if k in ("comfort", "safety")}
                         for m, s in optimal_settings(pareto_fronts(lin)).items()}
@@ -636,16 +649,34 @@ def plot_freqresp_cmd(
             mdl, _, param = key.partition(".")
             if not param or not value:
                 _fail(f"--set {item!r}: expected MODEL.PARAM=VALUE")
-            manual.setdefault(mdl, {})[param] = float(value)
+            try:
+                manual.setdefault(mdl, {})[param] = float(value)
+            except ValueError:
+                _fail(f"--set {key}: expected a number, got {value!r}")
         for mdl, params in manual.items():
             if mdl not in LINEAR_KINDS:
                 _fail(f"--set {mdl}: frequency responses need a linear model ({', '.join(LINEAR_KINDS)})")
-            settings[mdl] = {"comfort": resolve_params(vehicle, mdl, params)}
-        if not settings:
-            settings = {m.kind: {"comfort": resolve_params(vehicle, m.kind, {})}
+            settings[mdl] = {"given": resolve_params(vehicle, mdl, params)}
+        if not settings:  # no fronts, no --set: each linear model of the config at its defaults
+            settings = {m.kind: {"given": resolve_params(vehicle, m.kind, {})}
                         for m in cfg.models if m.kind in LINEAR_KINDS}
-        path = plot_freqresp(freqresp_curves(vehicle, settings, f_max), target, f_max,
-                             None if results is not None else "Frequency responses")
+        if not settings:
+            _fail(f"{config}: no linear model to draw ({', '.join(dict.fromkeys(nonlinear))} have no linear "
+                  "frequency response)")
+        curves = freqresp_curves(vehicle, settings, f_max)
+        fronts = any(c["q"] is not None for c in curves)
+        given = any(c["q"] is None for c in curves)
+        title = ("Frequency responses (" + ("solid: comfort-optimal setting q = 0, dashed: safety-optimal q = 2"
+                                            if fronts else "")
+                 + ("; " if fronts and given else "") + ("at the parameters in the legend" if given else "")
+                 + (", the passive car's values for those not set" if given and not manual else "") + ")")
+        if scenario is not None:
+            title += f"\nscenario {scenario}: " + ", ".join(_shown(k, v).replace(" = ", "=")
+                                                           for k, v in scen[scenario].assignments.items())
+        if nonlinear:
+            _say(f"plot freqresp: {', '.join(dict.fromkeys(nonlinear))}: no linear frequency response (switching "
+                 "damper laws), not drawn")
+        path = plot_freqresp(curves, target, f_max, title)
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"plot: {path}")

@@ -219,22 +219,24 @@ def summary_table(fronts: pd.DataFrame, x: str = DEFAULT_X, y: str = DEFAULT_Y) 
 
 
 def freqresp_curves(vehicle: Vehicle, settings: dict[str, dict], f_max: float = 30.0, n: int = 600) -> list[dict]:
-    """|H zg->zc''| and |H zg->Fdyn| for each model's comfort and safety settings (linear models only)."""
-    from .models import label, style
+    """|H zg->zc''| and |H zg->Fdyn| for each model's comfort (q = 0) and safety (q = 2) settings,
+    or a ``given`` setting (labelled by its parameters only); linear models only."""
+    from .models import PARAMS, label, style
 
     freq = np.logspace(-1.0, np.log10(f_max), n)
     curves = []
     for i, (kind, s) in enumerate(settings.items()):
         color = style(kind, i)[0]
-        for which, ls, q in (("comfort", "-", 0), ("safety", "--", 2)):
+        for which, ls, q in (("comfort", "-", 0), ("safety", "--", 2), ("given", "-", None)):
             if which not in s:
                 continue
             params = s[which]
             acc = np.abs(linear.frequency_response(vehicle, kind, params, freq, "zc_acc"))
             fdyn = np.abs(linear.frequency_response(vehicle, kind, params, freq, "fdyn"))
-            shown = ", ".join(f"{k}={v:g}" for k, v in params.items())
-            curves.append({"label": f"{label(kind)}, q={q} ({shown})", "freq": freq,
-                           "acc": acc, "fdyn": fdyn, "color": color, "ls": ls})
+            units = {k: PARAMS[k].unit if k in PARAMS and PARAMS[k].unit != "-" else "" for k in params}
+            shown = ", ".join(f"{k}={v:g}{' ' + units[k] if units[k] else ''}" for k, v in params.items())
+            curves.append({"label": f"{label(kind)}" + (f", q={q}" if q is not None else "") + f" ({shown})",
+                           "freq": freq, "acc": acc, "fdyn": fdyn, "color": color, "ls": ls, "q": q})
     return curves
 
 
