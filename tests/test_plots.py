@@ -393,3 +393,70 @@ def test_plot_freqresp_writes_beside_the_results_and_labels_the_curves_with_thei
     assert (tmp_path / "results" / "whitlock_semiactive_freqresp.png").is_file()
     res = runner.invoke(app, ["plot", "freqresp", str(quick), "--set", "type2.fc_low=abc", "--out", str(tmp_path / "x.png")])
     assert res.exit_code == 2 and "--set type2.fc_low: expected a number, got 'abc'" in res.stderr
+
+
+def test_titles_and_legends_say_what_is_drawn(shipped_runs, tmp_path, figures):
+    """Titles name every model and the swept values, one colour means one run in every panel, the
+    runs' legend sits under the data, the maps promise dots only when drawn, a scenario plot names
+    its scenario, and colours stay distinct past ten lines."""
+    from suspsweep.plots import distinct_colors
+
+    whitlock, short = str(CONFIGS / "whitlock_semiactive.yaml"), ["--set", "simulation.duration=3", "--set", "simulation.t_settle=1"]
+    runs = tmp_path / "runs.parquet"
+    res = runner.invoke(app, ["simulate", whitlock, "--model", "sa_force", "--set", "Ba_ratio=0,1,2,3,4", *short,
+                              "--out", str(runs), "--plot", str(tmp_path / "s4.png")])
+    assert res.exit_code == 0, res.output
+    title = figures[-1].texts[0].get_text()
+    assert "one line per run: Ba_ratio = 0, 1, 2, 3, 4" in title and "Ba=0" not in title, title
+    res = runner.invoke(app, ["plot", "timeseries", str(runs), "--layout", "ride", "--out", str(tmp_path / "ride.png")])
+    assert res.exit_code == 0, res.output
+    fig = figures[-1]
+    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1  # not over the data
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == [f"Ba_ratio={v}" for v in range(5)]
+    per_panel = [[tuple(matplotlib_rgba(line.get_color())) for line in ax.get_lines()] for ax in fig.axes]
+    assert per_panel[0] == per_panel[1] == per_panel[2] and len(set(per_panel[0])) == 5
+    passive = tmp_path / "passive.parquet"
+    assert runner.invoke(app, ["simulate", str(CONFIGS / "quick.yaml"), "--set", "simulation.duration=3",
+                               "--set", "simulation.t_settle=1", "--out", str(passive)]).exit_code == 0
+    res = runner.invoke(app, ["plot", "timeseries", str(runs), str(passive), "--out", str(tmp_path / "two.png")])
+    assert res.exit_code == 0, res.output
+    title = figures[-1].texts[0].get_text()
+    assert title.startswith("sa_force: ") and "| passive" in title, title
+    res = runner.invoke(app, ["plot", "timeseries", str(passive), "--window", "0", "--out", str(tmp_path / "w0.png")])
+    assert res.exit_code == 2 and res.stderr == "suspsweep: error: --window: must be > 0 s, got 0\n"
+    assert not (tmp_path / "w0.png").exists()
+    # a scenario's carpet and maps name the scenario, not the whole study
+    results, fronts = shipped_runs("load_cases.yaml")
+    assert runner.invoke(app, ["plot", "carpet", str(results), "--model", "type2", "--scenario", "1",
+                               "--out", str(tmp_path / "c1.png")]).exit_code == 0
+    title = figures[-1].axes[0].get_title()
+    assert "scenario 1: vehicle.mc=400, road.speed_kmh=50, road.iso_class=C" in title and "8 scenarios" not in title
+    res = runner.invoke(app, ["adapt", str(fronts), "--scenario", "1", "--plot", str(tmp_path / "m1.png")])
+    assert res.exit_code == 0, res.output
+    fig = figures[-1]
+    assert "scenario 1: vehicle.mc=400" in fig.texts[0].get_text()
+    assert fig.axes[0].get_title().endswith("(dots: front points)")
+    assert any(line.get_marker() == "o" for line in fig.axes[0].get_lines())
+    colours = distinct_colors(25)
+    assert len(set(map(tuple, colours))) == 25 and len(set(map(tuple, distinct_colors(14)))) == 14
+
+
+def matplotlib_rgba(color):
+    from matplotlib.colors import to_rgba
+
+    return to_rgba(color)
+
+
+def test_maps_promise_front_dots_only_when_they_are_drawn(tmp_path, figures):
+    from suspsweep.adapt import AdaptationMaps, Map1D
+    from suspsweep.plots import plot_maps
+    import numpy as np
+
+    q = np.array([0.0, 2.0])
+    knots = {"fc_low": (q, np.array([0.8, 1.2])), "Dc_low": (q, np.array([0.2, 0.7])), "Dc_high": (q, np.array([0.0, 0.4]))}
+    m = AdaptationMaps("type2", Map1D(knots), Map1D(knots), {}, {}, {k: (0, 1) for k in knots}, {})
+    plot_maps(m, tmp_path / "m.png")
+    assert "dots" not in figures[-1].axes[0].get_title()
+    front = pd.DataFrame({"q": [0.0, 1.0, 2.0], "fc_low": [0.8, 1.0, 1.2], "Dc_low": [0.2, 0.4, 0.7], "Dc_high": [0, 0.2, 0.4]})
+    plot_maps(m, tmp_path / "m2.png", front)
+    assert figures[-1].axes[0].get_title().endswith("(dots: front points)")

@@ -202,11 +202,12 @@ def simulate(
         write_timeseries(cfg, results, out)
         typer.echo(f"time series: {out}")
     if plot is not None:
-        from .plots import plot_timeseries
+        from .plots import plot_timeseries, timeseries_title
         from .simulate import stacked_timeseries
 
-        title = f"{kind}: " + ", ".join(f"{k}={v:g}" for k, v in results[0][0].params.items()
-                                        if several is None or k != several[0])
+        # the swept parameter first: it names the runs, the others that vary follow from it
+        title = timeseries_title([(kind, ({several[0]: r.params[several[0]]} if several else {}) | r.params)
+                                  for r, _ in results])
         plot_timeseries(stacked_timeseries(results), plot, title=title,
                         layout="motion" if several is not None else "ride")
         typer.echo(f"plot: {plot}")
@@ -316,6 +317,19 @@ def _group_label(by: list[str], scenarios: dict | None = None):
         key = key if isinstance(key, tuple) else (key,)
         return ", ".join(one(b, v) for b, v in zip(by, key))
     return label
+
+
+def _scenario_caption(meta: dict, scenario: int | None) -> str:
+    """The road caption of a results file, led by the scenario's assignments when one is picked
+    (instead of the whole study's 'N scenarios over ...')."""
+    from .plots import road_caption
+
+    if scenario is None:
+        return road_caption(meta)
+    entry = next((e for e in meta.get("scenarios", []) if e.get("scenario_id") == scenario), {})
+    named = ", ".join(_shown(k, v).replace(" = ", "=") for k, v in entry.get("assignments", {}).items())
+    rest = road_caption({k: v for k, v in meta.items() if k != "scenarios"})
+    return f"scenario {scenario}" + (f": {named}" if named else "") + (f"\n{rest}" if rest else "")
 
 
 def _default_png(src: Path, suffix: str) -> Path:
@@ -491,7 +505,7 @@ def plot_carpet_cmd(
 ) -> None:
     """Conflict diagram of one model (first paper, Fig. 4 upper)."""
     from .pareto import pareto_fronts
-    from .plots import plot_carpet, road_caption
+    from .plots import plot_carpet
     from .postprocess import load_results, require_columns, select_scenario
 
     kind = model.value
@@ -505,7 +519,7 @@ def plot_carpet_cmd(
         require_columns(df, results, ["fc", "Dc"] if kind == "standard" else ["fc_low", "Dc_low", "Dc_high"],
                         numeric=True, rows=df["model"] == kind)
         front = pareto_fronts(df[df["model"] == kind])
-        path = plot_carpet(df, kind, target, front, caption=road_caption(meta))
+        path = plot_carpet(df, kind, target, front, caption=_scenario_caption(meta, scenario))
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"plot: {path}")
@@ -700,15 +714,21 @@ def plot_timeseries_cmd(
     """A simulated point over time; several runs (one file with runs, or several files) overlaid."""
     import pandas as pd
 
-    from .plots import plot_timeseries
+    from .plots import plot_timeseries, timeseries_title
     from .postprocess import load_timeseries
 
     target = out or _default_png(timeseries[0], "plot")
-    frames = []
+    frames, runs = [], []
     try:
+        if not window > 0:
+            _fail(f"--window: must be > 0 s, got {window:g}")
         check_output(target, force)
         for path in timeseries:
             ts, meta = load_timeseries(path)
+            for r in meta.get("runs") or [{"params": meta.get("params", {})}]:
+                swept = str(r.get("run", "")).partition("=")[0]  # a run named "Ba_ratio=1": that key first
+                params = r.get("params", {})
+                runs.append((meta.get("model", "?"), ({swept: params[swept]} if swept in params else {}) | params))
             if "run" not in ts.columns:
                 ts = ts.assign(run=path.stem if len(timeseries) > 1 else "")
             elif len(timeseries) > 1:
@@ -718,8 +738,7 @@ def plot_timeseries_cmd(
         _fail(str(exc))
     ts = pd.concat(frames, ignore_index=True)
     several = ts["run"].nunique() > 1
-    title = f"{meta.get('model', '')}: " + ", ".join(f"{k}={v:g}" for k, v in meta.get("params", {}).items()
-                                                     if not several or k not in str(ts["run"].iloc[0]))
+    title = timeseries_title(runs)
     path = plot_timeseries(ts, target, title=title, window=window,
                            layout=(layout.value if layout else ("motion" if several else "ride")))
     typer.echo(f"plot: {path}")
@@ -802,7 +821,11 @@ def adapt(
         fr, _ = load_results(fronts)
         if scenario is not None and "scenario_id" in fr.columns:
             fr = fr[fr["scenario_id"] == scenario]
-        plot_maps(maps, plot, qfdyn_map(fr, kind)[1])
+        caption = ""
+        if scenario is not None:  # its assignments are the fronts' scenario columns (dotted keys)
+            caption = f"scenario {scenario}: " + ", ".join(_shown(c, fr[c].iloc[0]).replace(" = ", "=")
+                                                           for c in fr.columns if "." in c and len(fr))
+        plot_maps(maps, plot, qfdyn_map(fr, kind)[1], caption=caption)
         typer.echo(f"plot: {plot}")
 
 

@@ -10,8 +10,36 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .errors import SuspsweepError  # noqa: E402
-from .models import REGISTRY, style  # noqa: E402
+from .models import PARAMS, REGISTRY, style  # noqa: E402
 from .models import label as label_of  # noqa: E402  ("label" names legend entries below)
+
+# SVG text stays text (searchable, editable), not glyph outlines
+matplotlib.rcParams["svg.fonttype"] = "none"
+
+
+def format_param(name: str, value) -> str:
+    """``fc_low=0.8 Hz``: a parameter with its unit (none for ratios)."""
+    unit = PARAMS[name].unit if name in PARAMS and PARAMS[name].unit != "-" else ""
+    shown = f"{value:g}" if isinstance(value, (int, float)) else str(value)
+    return f"{name}={shown}{' ' + unit if unit else ''}"
+
+
+def timeseries_title(runs: list[tuple[str, dict]]) -> str:
+    """Title of overlaid runs ``[(model, params)]``: the models, the parameters all runs share,
+    and the values of those that vary (each run is a line)."""
+    models = list(dict.fromkeys(m for m, _ in runs))
+    if len(models) > 1:  # each model with its own runs
+        return " | ".join(timeseries_title([r for r in runs if r[0] == m]) for m in models)
+    keys = list(dict.fromkeys(k for _, p in runs for k in p))
+    same = [k for k in keys if all(k in p and p[k] == runs[0][1].get(k) for _, p in runs)]
+    varying = [k for k in keys if k not in same]
+    parts = [", ".join(format_param(k, runs[0][1][k]) for k in same)]
+    if varying:  # the first varying key is the swept one; the others follow from it (Ba from Ba_ratio)
+        k = varying[0]
+        values = list(dict.fromkeys(f"{p[k]:g}" if isinstance(p.get(k), float) else str(p.get(k, "-")) for _, p in runs))
+        parts.append(f"one line per run: {k} = {', '.join(values)}")
+    shown = "; ".join(p for p in parts if p)
+    return f"{models[0]}: {shown}" if shown else models[0]
 
 
 def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window: float | None = 10.0,
@@ -33,11 +61,12 @@ def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window:
                   ("vc", "body velocity", 1.0, "m/s"), ("vw", "wheel velocity", 1.0, "m/s"))
         for ax, (col, name, scale, unit) in zip(axes.T.flat, panels):
             about_mean = False
+            colors = distinct_colors(len(groups))
             for i, (run, g) in enumerate(groups):
                 y = g[col].to_numpy() * scale
                 if col in ("zc", "zw") and g["zg"].isna().all():
                     y, about_mean = y - y.mean(), True
-                ax.plot(g["t"], y, lw=0.9, color=f"C{i}", label=run or None)
+                ax.plot(g["t"], y, lw=0.9, color=colors[i], label=run or None)
             if col in ("zc", "zw") and not groups[0][1]["zg"].isna().all():
                 g = groups[0][1]
                 ax.plot(g["t"], 100.0 * g["zg"], lw=0.7, color="0.6", ls=":", label="road height")
@@ -51,21 +80,33 @@ def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window:
         fig.suptitle(title or "body and wheel motion")
         return _save(fig, path, rect=(0, 0.05 if labels else 0, 1, 1))
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    several = len(groups) > 1
+    colors = distinct_colors(len(groups))
     for i, (run, g) in enumerate(groups):
-        suffix = f" ({run})" if run else ""
-        axes[0].plot(g["t"], g["zc_acc"], lw=0.7, color=f"C{2 * i}", label="$\\ddot z_c$" + suffix)
-        axes[0].plot(g["t"], g["zc_iso"], lw=0.7, color=f"C{2 * i + 1}", label="$\\ddot z_{c,iso}$ (ISO 2631-1 Wk)" + suffix)
-        axes[1].plot(g["t"], g["fdyn"], lw=0.7, color=f"C{i}", label=run or None)
-        axes[2].plot(g["t"], 100 * g["zcw"], lw=0.7, color=f"C{i}" if run else "C3", label=run or None)
-    axes[0].set_ylabel("chassis acc. (m/s²)")
-    axes[0].legend(loc="upper right", fontsize=8)
+        if several:  # one colour per run in every panel; the weighted acceleration only
+            axes[0].plot(g["t"], g["zc_iso"], lw=0.7, color=colors[i], label=run)
+        else:
+            axes[0].plot(g["t"], g["zc_acc"], lw=0.7, color="C0", label="$\\ddot z_c$")
+            axes[0].plot(g["t"], g["zc_iso"], lw=0.7, color="C1", label="$\\ddot z_{c,iso}$ (ISO 2631-1 Wk)")
+        axes[1].plot(g["t"], g["fdyn"], lw=0.7, color=colors[i] if several else "C0")
+        axes[2].plot(g["t"], 100 * g["zcw"], lw=0.7, color=colors[i] if several else "C3")
+    axes[0].set_ylabel("Wk-weighted acc. (m/s²)" if several else "chassis acc. (m/s²)")
     axes[1].set_ylabel("$F_{dyn}$ (N)")
     axes[2].set_ylabel("$z_{cw}$ (cm)")
     axes[2].set_xlabel("time (s)")
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(title or "time series")
-    return _save(fig, path)
+    rect = None
+    if several:  # the runs' legend under the panels, not over the data
+        handles, labels = axes[0].get_legend_handles_labels()
+        ncol = min(len(labels), 6)
+        rows = -(-len(labels) // ncol)
+        fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+        rect = (0, 0.035 * rows + 0.01, 1, 1)
+    else:
+        axes[0].legend(loc="upper right", fontsize=8)
+    return _save(fig, path, rect=rect)
 
 
 LABELS = {
@@ -377,7 +418,7 @@ def plot_freqresp(curves: list[dict], path: str | Path, f_max: float = 30.0, tit
     return _save(fig, path, rect=(0, 0.021 * n_rows + 0.01, 1, 1))
 
 
-def plot_maps(maps, path: str | Path, front=None) -> Path:
+def plot_maps(maps, path: str | Path, front=None, caption: str = "") -> Path:
     """Scheduled parameters against ``qfdyn`` (with the raw front points) and the ``qsusp`` floors;
     natural frequencies [Hz] and damping ratios [-] on separate axes."""
     import numpy as np
@@ -385,18 +426,19 @@ def plot_maps(maps, path: str | Path, front=None) -> Path:
     q = np.linspace(0, 2, 201)
     a, b = maps.qfdyn(q), maps.qsusp(q)
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    dots = front is not None and "q" in front and len(front) > 0
     for i, p in enumerate(maps.params):
         row = 0 if p.startswith("fc") else 1
         unit = "Hz" if row == 0 else "-"
         axes[row, 0].plot(q, a[p], color=f"C{i}", lw=2, label=f"{p} ({unit})")
         axes[row, 1].plot(q, b[p], color=f"C{i}", lw=2, label=f"{p} ({unit})")
-        if front is not None and "q" in front:
+        if dots:
             axes[row, 0].plot(front["q"], front[p], "o", color=f"C{i}", ms=3, alpha=0.5)
     axes[0, 0].set_ylabel("natural frequency (Hz)")
     axes[1, 0].set_ylabel("damping ratio (-)")
     axes[1, 0].set_xlabel("$q_{fdyn}$ (-)  [0: comfort-optimal, 2: safety-optimal]")
     axes[1, 1].set_xlabel("$q_{susp}$ (-)  [2: at the travel limit]")
-    axes[0, 0].set_title("$q_{fdyn}$ map: setting along the front (dots: front points)", fontsize=10)
+    axes[0, 0].set_title("$q_{fdyn}$ map: setting along the front" + (" (dots: front points)" if dots else ""), fontsize=10)
     axes[0, 1].set_title("$q_{susp}$ floors: the least value each parameter may take\n"
                          "so that the suspension travel stays inside its limit", fontsize=10)
     for ax in axes.flat:
@@ -404,7 +446,8 @@ def plot_maps(maps, path: str | Path, front=None) -> Path:
         ax.set_xlim(0, 2)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
-    fig.suptitle(f"Adaptation maps, {label_of(maps.kind)} (applied: the larger of both maps)")
+    fig.suptitle(f"Adaptation maps, {label_of(maps.kind)} (applied: the larger of both maps)"
+                 + (f"\n{caption}" if caption else ""))
     return _save(fig, path)
 
 
