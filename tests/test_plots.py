@@ -460,3 +460,37 @@ def test_maps_promise_front_dots_only_when_they_are_drawn(tmp_path, figures):
     front = pd.DataFrame({"q": [0.0, 1.0, 2.0], "fc_low": [0.8, 1.0, 1.2], "Dc_low": [0.2, 0.4, 0.7], "Dc_high": [0, 0.2, 0.4]})
     plot_maps(m, tmp_path / "m2.png", front)
     assert figures[-1].axes[0].get_title().endswith("(dots: front points)")
+
+
+def test_carpet_draws_the_safety_limit_with_its_infeasible_side_shaded_and_dc_lines(quick_results, tmp_path, figures):
+    from suspsweep.pareto import pareto_fronts
+    from suspsweep.plots import plot_carpet
+
+    df = pd.read_parquet(quick_results)
+    std = df[df["model"] == "standard"]
+    limit = float(std["fdyn_rms"].median())  # inside the view: a line, the right side shaded
+    plot_carpet(df, "standard", tmp_path / "c.png", pareto_fronts(std), fdyn_limit=limit)
+    ax = figures[-1].axes[0]
+    assert any(list(line.get_xdata()) == [limit, limit] for line in ax.get_lines())
+    spans = [p for p in ax.patches if p.get_facecolor()[3] > 0]
+    assert len(spans) == 1 and spans[0].get_x() == limit
+    assert abs(spans[0].get_x() + spans[0].get_width() - ax.get_xlim()[1]) < 1e-9  # the infeasible side
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(f"$F_{{stat}}/3$ = {limit:.0f} N (safety limit)" in t for t in legend), legend
+    # the other direction of the standard grid: one grey line per damping ratio, labelled with it
+    grey = [line for line in ax.get_lines() if line.get_linestyle() == ":"]
+    assert len(grey) == std["Dc"].nunique()
+    assert "fixed $D_c$, $f_c$ varying (grey)" in legend
+    # beyond the axis: said in the legend, nothing shaded
+    plot_carpet(df, "standard", tmp_path / "c2.png", pareto_fronts(std), fdyn_limit=2 * float(std["fdyn_rms"].max()))
+    ax = figures[-1].axes[0]
+    assert not [p for p in ax.patches if p.get_facecolor()[3] > 0]
+    assert any("right of the axis (every point feasible)" in t.get_text() for t in ax.get_legend().get_texts())
+    # from the CLI: the file's own car (570 kg: Fstat/3 = 1864 N)
+    svg = tmp_path / "c.svg"
+    res = runner.invoke(app, ["plot", "carpet", str(quick_results), "--model", "type2", "--out", str(svg)])
+    assert res.exit_code == 0, res.output
+    legend = [t.get_text() for t in figures[-1].axes[0].get_legend().get_texts()]
+    assert any("$F_{stat}/3$ = 1864 N" in t for t in legend), legend
+    text = svg.read_text()
+    assert "<text" in text and "Conflict diagram, Frequency-selective (Type 2)" in text  # text, not glyph paths

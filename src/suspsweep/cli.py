@@ -519,7 +519,10 @@ def plot_carpet_cmd(
         require_columns(df, results, ["fc", "Dc"] if kind == "standard" else ["fc_low", "Dc_low", "Dc_high"],
                         numeric=True, rows=df["model"] == kind)
         front = pareto_fronts(df[df["model"] == kind])
-        path = plot_carpet(df, kind, target, front, caption=_scenario_caption(meta, scenario))
+        from .postprocess import vehicle_of
+
+        limit = vehicle_of(meta).fdyn_limit if (meta.get("config") or {}).get("vehicle") else None
+        path = plot_carpet(df, kind, target, front, caption=_scenario_caption(meta, scenario), fdyn_limit=limit)
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"plot: {path}")

@@ -213,12 +213,32 @@ def _label(ax, text, xy, color="k", offset=(3, 0), fontsize=7.5, ha="left"):
                        va="center", ha=ha, gid="label")
 
 
+def _safety_limit(ax, limit: float, handles: list) -> None:
+    """The road-holding limit ``rms(Fdyn) <= Fstat/3`` [N] on an ``fdyn_rms`` x axis, the
+    infeasible side shaded; a limit beyond the axis is said in the legend instead."""
+    from matplotlib.patches import Patch
+
+    lo, hi = ax.get_xlim()
+    text = f"$F_{{stat}}/3$ = {limit:.0f} N"
+    if limit >= hi:
+        handles.append(Patch(color="none", label=f"safety limit {text}: right of the axis (every point feasible)"))
+        return
+    ax.axvspan(max(limit, lo), hi, color="firebrick", alpha=0.08, lw=0, zorder=0)
+    if limit > lo:
+        ax.axvline(limit, color="firebrick", lw=1.2, zorder=1)
+    ax.set_xlim(lo, hi)
+    handles.append(Patch(facecolor="firebrick", alpha=0.25, edgecolor="firebrick",
+                         label=f"infeasible: $\\|F_{{dyn}}\\|_{{rms}}$ > {text} (safety limit)"))
+
+
 def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.DataFrame | None = None,
-                x: str = "fdyn_rms", y: str = "zc_iso_rms", caption: str = "") -> Path:
+                x: str = "fdyn_rms", y: str = "zc_iso_rms", caption: str = "", fdyn_limit: float | None = None) -> Path:
     """First paper, Fig. 4 (upper): one line per fixed natural frequency and fixed high-frequency
     damping while the low-frequency damping varies; lines coloured by ``Dc_high`` and labelled with
     their ``fc_low`` at the end. The comfort- and safety-optimal front points are marked with their
-    ``Dc_high`` (COHD, SOHD). For ``standard`` each line is a fixed ``fc`` with ``Dc`` varying."""
+    ``Dc_high`` (COHD, SOHD). For ``standard`` each line is a fixed ``fc`` with ``Dc`` varying, and
+    thin grey lines join the points of one ``Dc``. ``fdyn_limit`` [N] (the safety limit
+    ``Fstat/3``) is drawn on an ``fdyn_rms`` axis with its infeasible side shaded."""
     from matplotlib import cm, colors
     from matplotlib.lines import Line2D
 
@@ -251,11 +271,20 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
                               label=f"fixed $f_{{c,low}}$ and $D_{{c,high}}$, $D_{{c,low}}$ rising from the "
                                     f"labelled end ($f_{{c,low}}$ at $D_{{c,high}}$ = {labelled:g})"))
     else:
-        for f, g in df.groupby(freq):
+        groups = list(df.groupby(freq))
+        for (f, g), color in zip(groups, distinct_colors(len(groups))):
             g = g.sort_values(along)
-            line, = ax.plot(g[x], g[y], lw=0.9, label=f"$f_c$ = {f:g} Hz")
+            line, = ax.plot(g[x], g[y], lw=0.9, color=color, label=f"$f_c$ = {f:g} Hz")
             _label(ax, f"{f:g} Hz", (g[x].iloc[0], g[y].iloc[0]), color=line.get_color())
             handles.append(line)
+        # the other direction of the grid: constant damping ratio, natural frequency varying
+        for d, g in df.groupby(along):
+            if len(g) < 2:
+                continue
+            g = g.sort_values(freq)
+            ax.plot(g[x], g[y], color="0.55", lw=0.6, ls=":", zorder=1)
+            _label(ax, f"$D_c$ = {d:g}", (g[x].iloc[-1], g[y].iloc[-1]), color="0.4", fontsize=6.5)
+        handles.append(Line2D([], [], color="0.55", lw=0.6, ls=":", label="fixed $D_c$, $f_c$ varying (grey)"))
     if not refined.empty:
         handles.append(ax.scatter(refined[x], refined[y], s=3, color="0.45", alpha=0.5, lw=0, zorder=1,
                                   label=f"refined points ({len(refined)}, levels 1-{int(refined['level'].max())})"))
@@ -276,6 +305,8 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
             handles += ax.plot(pt[x], pt[y], marker, ms=9, mfc="none", mec="k", mew=1.5, ls="none", label=long)
             ax.annotate(f"{tag}: {value}", (pt[x], pt[y]), xytext=off, textcoords="offset points",
                         fontsize=9, arrowprops={"arrowstyle": "->", "lw": 0.8})
+    if fdyn_limit is not None and x == "fdyn_rms":
+        _safety_limit(ax, fdyn_limit, handles)
     ax.legend(handles=handles, fontsize=8, loc="upper right", ncol=2 if not selective else 1)
     ax.set_xlabel(_axis_label(x))
     ax.set_ylabel(_axis_label(y))
