@@ -221,3 +221,277 @@ def test_several_runs_overlaid_like_fig_s4(tmp_path, figures):
                               "--window", "5"])
     assert res.exit_code == 0, res.output
     assert len(figures[-1].axes[0].get_lines()) == 5  # four runs and the road
+
+
+# Every shipped config, shrunk to seconds (short runs, the exact path where the config allows it,
+# coarse grids, fewer scenarios); a config added to configs/ must be added here.
+SHRUNK = {
+    "quick.yaml": ["simulation.duration=4", "simulation.t_settle=1"],
+    "paper_fig4.yaml": ["simulation.method=exact", "models[0].grid={fc: [0.8, 1.2, 1.6], Dc: [0.2, 0.45, 0.7]}",
+                        "models[1].grid={fc_low: [0.8, 1.2], Dc_low: [0.2, 0.7], Dc_high: [0.0, 0.35]}",
+                        "models[2].grid={fc_low: [0.8, 1.2], Dc_low: [0.2, 0.7], Dc_high: [0.0, 0.35]}"],
+    "load_cases.yaml": ["models[0].grid={fc: [0.8, 1.2, 1.6], Dc: [0.2, 0.45, 0.7]}",
+                        "models[1].grid={fc_low: [0.8, 1.2], Dc_low: [0.2, 0.7], Dc_high: [0.0, 0.35]}",
+                        "scenarios={vehicle.mc: [400, 600], road.speed_kmh: [50, 180], road.iso_class: [B, C]}"],
+    "table1_country_road.yaml": ["simulation.duration=4", "simulation.t_settle=1"],
+    "whitlock_semiactive.yaml": ["simulation.duration=4", "simulation.t_settle=1"]
+                                + [f"models[{i}].grid.Ba_ratio=[0, 1, 4]" for i in range(3)],
+}
+
+
+def test_every_shipped_config_has_a_shrunk_run():
+    assert sorted(SHRUNK) == sorted(p.name for p in CONFIGS.glob("*.yaml"))
+
+
+@pytest.fixture(scope="session")
+def shipped_runs(tmp_path_factory):
+    """``run(config name) -> (results, fronts)`` of its shrunk sweep, each run once per session
+    (on first use, so that a test of one config runs one sweep)."""
+    d = tmp_path_factory.mktemp("shipped")
+    runs = {}
+
+    def run(name):
+        if name not in runs:
+            results, fronts = d / f"{Path(name).stem}.parquet", d / f"{Path(name).stem}_fronts.parquet"
+            res = runner.invoke(app, ["run", str(CONFIGS / name), "--out", str(results), "-q"]
+                                + [a for s in SHRUNK[name] for a in ("--set", s)])
+            assert res.exit_code == 0, res.output
+            res = runner.invoke(app, ["pareto", str(results), "--out", str(fronts)])
+            assert res.exit_code == 0, res.output
+            runs[name] = (results, fronts)
+        return runs[name]
+    return run
+
+
+def _draws_or_refuses(args, out):
+    """Run a plot command: it draws ``out`` (exit 0), or refuses in one line (exit 2) and writes
+    nothing; anything else (an internal error, a traceback, a half answer) fails."""
+    res = runner.invoke(app, [str(a) for a in args])
+    if res.exit_code == 0:
+        assert out.is_file() and out.stat().st_size > 10_000, res.output
+        return "drew"
+    assert res.exit_code == 2, f"{' '.join(map(str, args))}: exit {res.exit_code}: {res.output} {res.exception!r}"
+    assert res.stderr.count("\n") == 1 and res.stderr.startswith("suspsweep: error: "), res.stderr
+    assert not out.exists()
+    return res.stderr.strip()
+
+
+@pytest.mark.parametrize("name", sorted(SHRUNK))
+def test_every_plot_draws_or_refuses_in_one_line_on_every_shipped_config(shipped_runs, tmp_path, name):
+    from suspsweep.models import REFERENCE_MODELS, SCHEDULED
+
+    results, fronts = shipped_runs(name)
+    df = pd.read_parquet(results)
+    present = list(dict.fromkeys(df["model"]))
+    scenario = ["--scenario", "0"] if "scenario_id" in df.columns else []
+    outcome = {}
+
+    def attempt(what, args, out):
+        outcome[what] = _draws_or_refuses(args + ["--out", out] if "--plot" not in args else args, out)
+
+    for kind in REFERENCE_MODELS:
+        if kind != "passive":
+            attempt(f"carpet {kind}", ["plot", "carpet", results, "--model", kind, *scenario], tmp_path / f"c_{kind}.png")
+    attempt("fronts", ["plot", "fronts", results], tmp_path / "fronts.png")
+    attempt("pareto --plot", ["pareto", results, "--plot", tmp_path / "pareto.png"], tmp_path / "pareto.png")
+    attempt("freqresp", ["plot", "freqresp", CONFIGS / name, *scenario], tmp_path / "freqresp.png")
+    attempt("freqresp --results", ["plot", "freqresp", CONFIGS / name, "--results", results, *scenario],
+            tmp_path / "freqresp_r.png")
+    for kind in SCHEDULED:
+        attempt(f"adapt {kind}", ["adapt", fronts, "--model", kind, "--plot", tmp_path / f"maps_{kind}.png", *scenario],
+                tmp_path / f"maps_{kind}.png")
+    ts = tmp_path / "ts.parquet"
+    res = runner.invoke(app, ["simulate", str(CONFIGS / name), "--model", present[-1], "--out", str(ts)]
+                        + [a for s in ("simulation.method=rk4", "simulation.duration=3", "simulation.t_settle=1")
+                           for a in ("--set", s)])
+    assert res.exit_code == 0, res.output
+    attempt("timeseries", ["plot", "timeseries", ts], tmp_path / "ts.png")
+    # what must draw wherever it applies, and the refusals that must name the reason
+    for what in ("fronts", "pareto --plot", "timeseries"):
+        assert outcome[what] == "drew", (what, outcome[what])
+    for kind in REFERENCE_MODELS:
+        if kind == "passive":
+            continue
+        if kind in present:
+            assert outcome[f"carpet {kind}"] == "drew", (kind, outcome[f"carpet {kind}"])
+        else:
+            assert f"no {kind} points in this file" in outcome[f"carpet {kind}"]
+    for kind in SCHEDULED:
+        if kind not in present:
+            assert f"'{kind}' is not in the results" in outcome[f"adapt {kind}"]
+
+
+def test_plot_fronts_by_keeps_one_front_per_scenario_unless_pooled(shipped_runs, tmp_path, figures):
+    """`--by vehicle.mc` colours and names the fronts by body mass; every scenario keeps its own
+    front (unrelated speeds and road classes are not merged) unless `--pool` asks for it."""
+    import numpy as np
+
+    from suspsweep.pareto import pareto_fronts
+
+    results, _ = shipped_runs("load_cases.yaml")
+    df = pd.read_parquet(results)
+    df = df[df["model"] == "type2"]
+    n_scen = df["scenario_id"].nunique()
+    res = runner.invoke(app, ["plot", "fronts", str(results), "--by", "vehicle.mc", "--model", "type2",
+                              "--out", str(tmp_path / "by.png")])
+    assert res.exit_code == 0, res.output
+    ax = figures[-1].axes[0]
+    drawn = sorted(tuple(np.round(line.get_xdata(), 9)) for line in ax.get_lines())
+    own = sorted(tuple(np.round(pareto_fronts(g, by=None).sort_values("fdyn_rms")["fdyn_rms"].to_numpy(), 9))
+                 for _, g in df.groupby("scenario_id"))
+    assert drawn == own  # one front per scenario, each that scenario's own
+    colours = {}
+    for line in ax.get_lines():  # one colour per body mass, shared by its scenarios
+        mc = df[df["fdyn_rms"].isin(line.get_xdata())]["vehicle.mc"].unique()
+        assert len(mc) == 1
+        colours.setdefault(float(mc[0]), set()).add(line.get_color() if isinstance(line.get_color(), str)
+                                                    else tuple(line.get_color()))
+    assert all(len(c) == 1 for c in colours.values()) and len({next(iter(c)) for c in colours.values()}) == len(colours)
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    per_mass = n_scen // df["vehicle.mc"].nunique()
+    assert legend == [f"type2, vehicle.mc = {mc:g} ({per_mass} scenarios)" for mc in sorted(colours)]
+    assert f"({n_scen} fronts of {n_scen} scenarios; colour: vehicle.mc)" in ax.get_title()
+    res = runner.invoke(app, ["plot", "fronts", str(results), "--by", "vehicle.mc", "--pool", "--model", "type2",
+                              "--out", str(tmp_path / "pool.png")])
+    assert res.exit_code == 0, res.output
+    ax = figures[-1].axes[0]
+    assert len(ax.get_lines()) == df["vehicle.mc"].nunique()
+    assert "pooled over the scenarios of equal vehicle.mc" in ax.get_title()
+    assert all(f"(pooled over {per_mass} scenarios)" in t.get_text() for t in ax.get_legend().get_texts())
+
+
+def test_plot_freqresp_writes_beside_the_results_and_labels_the_curves_with_their_parameters(tmp_path, figures):
+    import shutil
+
+    shutil.copytree(CONFIGS, tmp_path / "configs")
+    (tmp_path / "results").mkdir()
+    quick = tmp_path / "configs" / "quick.yaml"
+    res = runner.invoke(app, ["plot", "freqresp", str(quick), "--set", "type2.fc_low=0.8"])
+    assert res.exit_code == 0, res.output
+    target = tmp_path / "results" / "quick_freqresp.png"  # beside the config's output, not among the configs
+    assert target.is_file() and f"plot: {target}" in res.stdout
+    assert not list((tmp_path / "configs").glob("*.png"))
+    labels = [line.get_label() for line in figures[-1].axes[0].get_lines()]
+    assert not any("q=0" in lab or "q=2" in lab for lab in labels), labels  # no front ends were asked for
+    assert any(lab.startswith("Frequency-selective (Type 2) (fc_low=0.8 Hz,") for lab in labels), labels
+    res = runner.invoke(app, ["plot", "freqresp", str(quick), "--out", str(tmp_path / "d.png")])
+    assert res.exit_code == 0, res.output
+    labels = [line.get_label() for line in figures[-1].axes[0].get_lines()]
+    assert "Standard (fc=1.1 Hz, Dc=0.21)" in labels, labels  # the defaults drawn, named as what they are
+    assert "passive car's values" in figures[-1].texts[0].get_text()
+    # a scenario config: each scenario has its own vehicle, so one must be picked, and it is named
+    res = runner.invoke(app, ["plot", "freqresp", str(tmp_path / "configs" / "load_cases.yaml")])
+    assert res.exit_code == 2 and res.stderr.count("\n") == 1 and "pick one with --scenario" in res.stderr
+    res = runner.invoke(app, ["plot", "freqresp", str(tmp_path / "configs" / "load_cases.yaml"), "--scenario", "5",
+                              "--out", str(tmp_path / "s5.png")])
+    assert res.exit_code == 0, res.output
+    assert "scenario 5: vehicle.mc=400, road.speed_kmh=180, road.iso_class=C" in figures[-1].texts[0].get_text()
+    # switching laws are named on stderr, not dropped in silence
+    res = runner.invoke(app, ["plot", "freqresp", str(tmp_path / "configs" / "whitlock_semiactive.yaml")])
+    assert res.exit_code == 0, res.output
+    assert res.stderr == ("plot freqresp: sa_force, sa_nominal: no linear frequency response (switching damper laws), "
+                          "not drawn\n")
+    assert (tmp_path / "results" / "whitlock_semiactive_freqresp.png").is_file()
+    res = runner.invoke(app, ["plot", "freqresp", str(quick), "--set", "type2.fc_low=abc", "--out", str(tmp_path / "x.png")])
+    assert res.exit_code == 2 and "--set type2.fc_low: expected a number, got 'abc'" in res.stderr
+
+
+def test_titles_and_legends_say_what_is_drawn(shipped_runs, tmp_path, figures):
+    """Titles name every model and the swept values, one colour means one run in every panel, the
+    runs' legend sits under the data, the maps promise dots only when drawn, a scenario plot names
+    its scenario, and colours stay distinct past ten lines."""
+    from suspsweep.plots import distinct_colors
+
+    whitlock, short = str(CONFIGS / "whitlock_semiactive.yaml"), ["--set", "simulation.duration=3", "--set", "simulation.t_settle=1"]
+    runs = tmp_path / "runs.parquet"
+    res = runner.invoke(app, ["simulate", whitlock, "--model", "sa_force", "--set", "Ba_ratio=0,1,2,3,4", *short,
+                              "--out", str(runs), "--plot", str(tmp_path / "s4.png")])
+    assert res.exit_code == 0, res.output
+    title = figures[-1].texts[0].get_text()
+    assert "one line per run: Ba_ratio = 0, 1, 2, 3, 4" in title and "Ba=0" not in title, title
+    res = runner.invoke(app, ["plot", "timeseries", str(runs), "--layout", "ride", "--out", str(tmp_path / "ride.png")])
+    assert res.exit_code == 0, res.output
+    fig = figures[-1]
+    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1  # not over the data
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == [f"Ba_ratio={v}" for v in range(5)]
+    per_panel = [[tuple(matplotlib_rgba(line.get_color())) for line in ax.get_lines()] for ax in fig.axes]
+    assert per_panel[0] == per_panel[1] == per_panel[2] and len(set(per_panel[0])) == 5
+    passive = tmp_path / "passive.parquet"
+    assert runner.invoke(app, ["simulate", str(CONFIGS / "quick.yaml"), "--set", "simulation.duration=3",
+                               "--set", "simulation.t_settle=1", "--out", str(passive)]).exit_code == 0
+    res = runner.invoke(app, ["plot", "timeseries", str(runs), str(passive), "--out", str(tmp_path / "two.png")])
+    assert res.exit_code == 0, res.output
+    title = figures[-1].texts[0].get_text()
+    assert title.startswith("sa_force: ") and "| passive" in title, title
+    res = runner.invoke(app, ["plot", "timeseries", str(passive), "--window", "0", "--out", str(tmp_path / "w0.png")])
+    assert res.exit_code == 2 and res.stderr == "suspsweep: error: --window: must be > 0 s, got 0\n"
+    assert not (tmp_path / "w0.png").exists()
+    # a scenario's carpet and maps name the scenario, not the whole study
+    results, fronts = shipped_runs("load_cases.yaml")
+    assert runner.invoke(app, ["plot", "carpet", str(results), "--model", "type2", "--scenario", "1",
+                               "--out", str(tmp_path / "c1.png")]).exit_code == 0
+    title = figures[-1].axes[0].get_title()
+    assert "scenario 1: vehicle.mc=400, road.speed_kmh=50, road.iso_class=C" in title and "8 scenarios" not in title
+    res = runner.invoke(app, ["adapt", str(fronts), "--scenario", "1", "--plot", str(tmp_path / "m1.png")])
+    assert res.exit_code == 0, res.output
+    fig = figures[-1]
+    assert "scenario 1: vehicle.mc=400" in fig.texts[0].get_text()
+    assert fig.axes[0].get_title().endswith("(dots: front points)")
+    assert any(line.get_marker() == "o" for line in fig.axes[0].get_lines())
+    colours = distinct_colors(25)
+    assert len(set(map(tuple, colours))) == 25 and len(set(map(tuple, distinct_colors(14)))) == 14
+
+
+def matplotlib_rgba(color):
+    from matplotlib.colors import to_rgba
+
+    return to_rgba(color)
+
+
+def test_maps_promise_front_dots_only_when_they_are_drawn(tmp_path, figures):
+    from suspsweep.adapt import AdaptationMaps, Map1D
+    from suspsweep.plots import plot_maps
+    import numpy as np
+
+    q = np.array([0.0, 2.0])
+    knots = {"fc_low": (q, np.array([0.8, 1.2])), "Dc_low": (q, np.array([0.2, 0.7])), "Dc_high": (q, np.array([0.0, 0.4]))}
+    m = AdaptationMaps("type2", Map1D(knots), Map1D(knots), {}, {}, {k: (0, 1) for k in knots}, {})
+    plot_maps(m, tmp_path / "m.png")
+    assert "dots" not in figures[-1].axes[0].get_title()
+    front = pd.DataFrame({"q": [0.0, 1.0, 2.0], "fc_low": [0.8, 1.0, 1.2], "Dc_low": [0.2, 0.4, 0.7], "Dc_high": [0, 0.2, 0.4]})
+    plot_maps(m, tmp_path / "m2.png", front)
+    assert figures[-1].axes[0].get_title().endswith("(dots: front points)")
+
+
+def test_carpet_draws_the_safety_limit_with_its_infeasible_side_shaded_and_dc_lines(quick_results, tmp_path, figures):
+    from suspsweep.pareto import pareto_fronts
+    from suspsweep.plots import plot_carpet
+
+    df = pd.read_parquet(quick_results)
+    std = df[df["model"] == "standard"]
+    limit = float(std["fdyn_rms"].median())  # inside the view: a line, the right side shaded
+    plot_carpet(df, "standard", tmp_path / "c.png", pareto_fronts(std), fdyn_limit=limit)
+    ax = figures[-1].axes[0]
+    assert any(list(line.get_xdata()) == [limit, limit] for line in ax.get_lines())
+    spans = [p for p in ax.patches if p.get_facecolor()[3] > 0]
+    assert len(spans) == 1 and spans[0].get_x() == limit
+    assert abs(spans[0].get_x() + spans[0].get_width() - ax.get_xlim()[1]) < 1e-9  # the infeasible side
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(f"$F_{{stat}}/3$ = {limit:.0f} N (safety limit)" in t for t in legend), legend
+    # the other direction of the standard grid: one grey line per damping ratio, labelled with it
+    grey = [line for line in ax.get_lines() if line.get_linestyle() == ":"]
+    assert len(grey) == std["Dc"].nunique()
+    assert "fixed $D_c$, $f_c$ varying (grey)" in legend
+    # beyond the axis: said in the legend, nothing shaded
+    plot_carpet(df, "standard", tmp_path / "c2.png", pareto_fronts(std), fdyn_limit=2 * float(std["fdyn_rms"].max()))
+    ax = figures[-1].axes[0]
+    assert not [p for p in ax.patches if p.get_facecolor()[3] > 0]
+    assert any("right of the axis (every point feasible)" in t.get_text() for t in ax.get_legend().get_texts())
+    # from the CLI: the file's own car (570 kg: Fstat/3 = 1864 N)
+    svg = tmp_path / "c.svg"
+    res = runner.invoke(app, ["plot", "carpet", str(quick_results), "--model", "type2", "--out", str(svg)])
+    assert res.exit_code == 0, res.output
+    legend = [t.get_text() for t in figures[-1].axes[0].get_legend().get_texts()]
+    assert any("$F_{stat}/3$ = 1864 N" in t for t in legend), legend
+    text = svg.read_text()
+    assert "<text" in text and "Conflict diagram, Frequency-selective (Type 2)" in text  # text, not glyph paths

@@ -257,11 +257,12 @@ def simulate(
         write_timeseries(cfg, results, out)
         typer.echo(f"time series: {out}")
     if plot is not None:
-        from .plots import plot_timeseries
+        from .plots import plot_timeseries, timeseries_title
         from .simulate import stacked_timeseries
 
-        title = f"{kind}: " + ", ".join(f"{k}={v:g}" for k, v in results[0][0].params.items()
-                                        if several is None or k != several[0])
+        # the swept parameter first: it names the runs, the others that vary follow from it
+        title = timeseries_title([(kind, ({several[0]: r.params[several[0]]} if several else {}) | r.params)
+                                  for r, _ in results])
         plot_timeseries(stacked_timeseries(results), plot, title=title,
                         layout="motion" if several is not None else "ride")
         typer.echo(f"plot: {plot}")
@@ -372,6 +373,19 @@ def _group_label(by: list[str], scenarios: dict | None = None):
         key = key if isinstance(key, tuple) else (key,)
         return ", ".join(one(b, v) for b, v in zip(by, key))
     return label
+
+
+def _scenario_caption(meta: dict, scenario: int | None) -> str:
+    """The road caption of a results file, led by the scenario's assignments when one is picked
+    (instead of the whole study's 'N scenarios over ...')."""
+    from .plots import road_caption
+
+    if scenario is None:
+        return road_caption(meta)
+    entry = next((e for e in meta.get("scenarios", []) if e.get("scenario_id") == scenario), {})
+    named = ", ".join(_shown(k, v).replace(" = ", "=") for k, v in entry.get("assignments", {}).items())
+    rest = road_caption({k: v for k, v in meta.items() if k != "scenarios"})
+    return f"scenario {scenario}" + (f": {named}" if named else "") + (f"\n{rest}" if rest else "")
 
 
 def _default_png(src: Path, suffix: str) -> Path:
@@ -559,7 +573,7 @@ def plot_carpet_cmd(
 ) -> None:
     """Conflict diagram of one model (first paper, Fig. 4 upper)."""
     from .pareto import pareto_fronts
-    from .plots import plot_carpet, road_caption
+    from .plots import plot_carpet
     from .postprocess import load_results, require_columns, select_scenario
 
     kind = model.value
@@ -567,10 +581,16 @@ def plot_carpet_cmd(
     try:
         check_output(target, force)
         df, meta = select_scenario(*load_results(results), scenario, results)
+        if not (df["model"] == kind).any():
+            raise SuspsweepError(f"{results}: no {kind} points in this file (models: "
+                                 f"{', '.join(map(str, df['model'].unique())) or 'none'})")
         require_columns(df, results, ["fc", "Dc"] if kind == "standard" else ["fc_low", "Dc_low", "Dc_high"],
                         numeric=True, rows=df["model"] == kind)
         front = pareto_fronts(df[df["model"] == kind])
-        path = plot_carpet(df, kind, target, front, caption=road_caption(meta))
+        from .postprocess import vehicle_of
+
+        limit = vehicle_of(meta).fdyn_limit if (meta.get("config") or {}).get("vehicle") else None
+        path = plot_carpet(df, kind, target, front, caption=_scenario_caption(meta, scenario), fdyn_limit=limit)
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"plot: {path}")
@@ -580,46 +600,85 @@ def plot_carpet_cmd(
 def plot_fronts_cmd(
     results: list[Path] = typer.Argument(..., help="One or more results Parquet files."),
     model: list[str] = typer.Option([], "--model", help="Models to show (default: all)."),
-    by: Optional[str] = typer.Option(None, "--by", help="One front per value of this column within each model, "
-                                     "e.g. vehicle.mc of a scenario sweep (default: scenario_id if present)."),
+    by: Optional[str] = typer.Option(None, "--by", help="Colour (and name in the legend) the fronts by this column, "
+                                     "e.g. vehicle.mc of a scenario sweep; each scenario keeps its own front."),
+    pool: bool = _flag("--pool", "Pool the scenarios: one front per model and value of --by (over all scenarios "
+                       "without --by)."),
     out: Optional[Path] = typer.Option(None, "--out", help="Image file (default: next to the first results)."),
     force: bool = _force(),
 ) -> None:
-    """Fronts of several models, files or scenarios overlaid (first paper, Fig. 4 lower)."""
+    """Fronts of several models, files or scenarios overlaid (first paper, Fig. 4 lower).
+
+    A scenario sweep draws one front per scenario and model: fronts of unrelated scenarios are
+    pooled only on request (--pool)."""
     from .pareto import pareto_fronts
     from .plots import plot_fronts, road_caption
     from .postprocess import load_results
 
-    fronts, points = {}, {}
+    fronts, points, groups = {}, {}, {}
     target = out or _default_png(results[0], "fronts")
     caption = ""
+    scenarios_drawn: set = set()
     try:
         check_output(target, force)
         for r in results:
             df, meta = load_results(r)
             caption = caption or road_caption(meta)
-            split = by or ("scenario_id" if "scenario_id" in df.columns else None)
-            if split is not None and split not in df.columns:
+            if by is not None and by not in df.columns:
                 from .errors import did_you_mean
 
-                _fail(f"{r}: no column {split!r} to split the fronts by{did_you_mean(split, df.columns)}")
+                _fail(f"{r}: no column {by!r} to colour the fronts by{did_you_mean(by, df.columns)}")
+            per_scenario = "scenario_id" in df.columns and not pool
+            name = _group_label(["scenario_id"], {int(e["scenario_id"]): e.get("assignments", {})
+                                                  for e in meta.get("scenarios", [])})
             for kind, g in df.groupby("model", sort=False):
                 if model and kind not in model:
                     continue
-                label = kind if len(results) == 1 else f"{kind} ({r.stem})"
-                if split is None:
-                    fronts[label] = pareto_fronts(g)
-                    points[label] = g
+                base = kind if len(results) == 1 else f"{kind} ({r.stem})"
+                if "scenario_id" in g.columns:
+                    scenarios_drawn.update((str(r), int(i)) for i in g["scenario_id"].unique())
+                split = (["scenario_id"] if per_scenario else []) + ([by] if by not in (None, "scenario_id") else [])
+                if not split:  # one front per model (and file)
+                    fronts[base] = pareto_fronts(g, by=None)
+                    if "scenario_id" not in g.columns:  # thin per-frequency lines of one grid only
+                        points[base] = g
                     continue
-                for value, h in g.groupby(split, sort=True):  # per scenario: no thin per-frequency lines
-                    shown = f"{value:g}" if isinstance(value, float) else str(value)
-                    fronts[f"{label}, {split} = {shown}"] = pareto_fronts(h, by=None if split == "model" else "model")
+                for key, h in g.groupby(split if len(split) > 1 else split[0], sort=True):
+                    key = key if isinstance(key, tuple) else (key,)
+                    value = dict(zip(split, key))
+                    label = ", ".join([base] + [name(v) if k == "scenario_id" else _shown(k, v) for k, v in value.items()])
+                    fronts[label] = pareto_fronts(h, by=None)
+                    if by is None:  # each scenario its colour and legend entry
+                        groups[label] = (label[len(base) + 2:], (str(r), value["scenario_id"]), base)
+                    else:
+                        n = h["scenario_id"].nunique() if "scenario_id" in h.columns else 0
+                        same = g[g[by] == value[by]]["scenario_id"].nunique() if "scenario_id" in g.columns else 0
+                        entry = _shown(by, value[by]) + (f" ({same} scenarios)" if per_scenario and same > 1
+                                                         else f" (pooled over {n} scenarios)" if n > 1 else "")
+                        groups[label] = (entry, value[by], base)
         if not fronts:
             _fail(f"{results[0]}: none of the models {', '.join(model)} in the results")
-        path = plot_fronts(fronts, target, points, caption=caption)
+        n_scen = len(scenarios_drawn)
+        if not n_scen:
+            title = None
+        elif pool:
+            title = (f"Pareto-optimal fronts pooled over the scenarios of equal {by}" if by else
+                     "Pareto-optimal fronts pooled over all scenarios") + f" ({len(fronts)} fronts from {n_scen} scenarios)"
+        else:
+            title = (f"Pareto-optimal fronts, one per scenario and model ({len(fronts)} fronts of {n_scen} scenarios"
+                     + (f"; colour: {by}" if by else "") + ")")
+        # several models: the legend names each colour once and each model by its line style
+        several = len({b for _, _, b in groups.values()}) > 1
+        groups = {k: (e if several else f"{b}, {e}", c) for k, (e, c, b) in groups.items()}
+        path = plot_fronts(fronts, target, points, title=title, caption=caption, groups=groups or None)
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"plot: {path}")
+
+
+def _shown(column: str, value) -> str:
+    """``vehicle.mc = 400`` (numbers without trailing zeros)."""
+    return f"{column} = {value:g}" if isinstance(value, float) else f"{column} = {value}"
 
 
 @plot_app.command("freqresp")
@@ -628,7 +687,8 @@ def plot_freqresp_cmd(
     results: Optional[Path] = typer.Option(None, "--results", help="Take q=0 / q=2 settings from this sweep's fronts."),
     set_: list[str] = typer.Option([], "--set", help="MODEL.PARAM=VALUE, e.g. type2.fc_low=0.8 (one setting per model)."),
     f_max: float = typer.Option(30.0, "--f-max", help="Upper frequency [Hz]."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Image file."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Image file (default: <results>_freqresp.png beside "
+                                       "--results, else <config name>_freqresp.png beside the config's output)."),
     scenario: Optional[int] = typer.Option(None, "--scenario", help="Scenario id of a scenario sweep (its vehicle)."),
     force: bool = _force(),
 ) -> None:
@@ -638,23 +698,35 @@ def plot_freqresp_cmd(
     from .plots import plot_freqresp
     from .postprocess import freqresp_curves, load_results, optimal_settings
 
-    target = out or _default_png(config, "freqresp")
     try:
-        check_output(target, force)
         cfg = load_config(config)
-        if scenario is not None:
-            from .config import scenarios_of
+        if results is not None:
+            target = out or _default_png(results, "freqresp")
+        elif out is None:  # beside the sweep's results, not among the configs
+            where = cfg.resolve_path(cfg.output).parent if cfg.output else Path(".")
+            target = where / f"{cfg.name or config.stem}_freqresp.png"
+        else:
+            target = out
+        check_output(target, force)
+        from .config import scenarios_of
 
-            scen = scenarios_of(cfg)
+        scen = scenarios_of(cfg)
+        if scen and scenario is None:
+            _fail(f"{config}: has {len(scen)} scenarios (their vehicles differ); pick one with --scenario")
+        if scenario is not None:
+            if not scen:
+                _fail(f"{config}: has no scenarios; drop --scenario")
             if not 0 <= scenario < len(scen):
                 _fail(f"{config}: no scenario {scenario} (it has {len(scen)})")
             cfg = scen[scenario].config
         vehicle = cfg.vehicle_obj
         settings: dict[str, dict] = {}
+        nonlinear = [m.kind for m in cfg.models if m.kind not in LINEAR_KINDS]
         if results is not None:
             from .postprocess import select_scenario
 
             df, _ = select_scenario(*load_results(results), scenario, results)
+            nonlinear = [str(m) for m in df["model"].unique() if m not in LINEAR_KINDS]
             lin = df[df["model"].isin(LINEAR_KINDS)]
             settings = {m: {k: v for k, v in s.items() if k in ("comfort", "safety")}
                         for m, s in optimal_settings(pareto_fronts(lin)).items()}
@@ -670,12 +742,27 @@ def plot_freqresp_cmd(
         for mdl, params in manual.items():
             if mdl not in LINEAR_KINDS:
                 _fail(f"--set {mdl}: frequency responses need a linear model ({', '.join(LINEAR_KINDS)})")
-            settings[mdl] = {"comfort": resolve_params(vehicle, mdl, params)}
-        if not settings:
-            settings = {m.kind: {"comfort": resolve_params(vehicle, m.kind, {})}
+            settings[mdl] = {"given": resolve_params(vehicle, mdl, params)}
+        if not settings:  # no fronts, no --set: each linear model of the config at its defaults
+            settings = {m.kind: {"given": resolve_params(vehicle, m.kind, {})}
                         for m in cfg.models if m.kind in LINEAR_KINDS}
-        path = plot_freqresp(freqresp_curves(vehicle, settings, f_max), target, f_max,
-                             None if results is not None else "Frequency responses")
+        if not settings:
+            _fail(f"{config}: no linear model to draw ({', '.join(dict.fromkeys(nonlinear))} have no linear "
+                  "frequency response)")
+        curves = freqresp_curves(vehicle, settings, f_max)
+        fronts = any(c["q"] is not None for c in curves)
+        given = any(c["q"] is None for c in curves)
+        title = ("Frequency responses (" + ("solid: comfort-optimal setting q = 0, dashed: safety-optimal q = 2"
+                                            if fronts else "")
+                 + ("; " if fronts and given else "") + ("at the parameters in the legend" if given else "")
+                 + (", the passive car's values for those not set" if given and not manual else "") + ")")
+        if scenario is not None:
+            title += f"\nscenario {scenario}: " + ", ".join(_shown(k, v).replace(" = ", "=")
+                                                           for k, v in scen[scenario].assignments.items())
+        if nonlinear:
+            _say(f"plot freqresp: {', '.join(dict.fromkeys(nonlinear))}: no linear frequency response (switching "
+                 "damper laws), not drawn")
+        path = plot_freqresp(curves, target, f_max, title)
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"plot: {path}")
@@ -699,15 +786,21 @@ def plot_timeseries_cmd(
     """A simulated point over time; several runs (one file with runs, or several files) overlaid."""
     import pandas as pd
 
-    from .plots import plot_timeseries
+    from .plots import plot_timeseries, timeseries_title
     from .postprocess import load_timeseries
 
     target = out or _default_png(timeseries[0], "plot")
-    frames = []
+    frames, runs = [], []
     try:
+        if not window > 0:
+            _fail(f"--window: must be > 0 s, got {window:g}")
         check_output(target, force)
         for path in timeseries:
             ts, meta = load_timeseries(path)
+            for r in meta.get("runs") or [{"params": meta.get("params", {})}]:
+                swept = str(r.get("run", "")).partition("=")[0]  # a run named "Ba_ratio=1": that key first
+                params = r.get("params", {})
+                runs.append((meta.get("model", "?"), ({swept: params[swept]} if swept in params else {}) | params))
             if "run" not in ts.columns:
                 ts = ts.assign(run=path.stem if len(timeseries) > 1 else "")
             elif len(timeseries) > 1:
@@ -717,8 +810,7 @@ def plot_timeseries_cmd(
         _fail(str(exc))
     ts = pd.concat(frames, ignore_index=True)
     several = ts["run"].nunique() > 1
-    title = f"{meta.get('model', '')}: " + ", ".join(f"{k}={v:g}" for k, v in meta.get("params", {}).items()
-                                                     if not several or k not in str(ts["run"].iloc[0]))
+    title = timeseries_title(runs)
     path = plot_timeseries(ts, target, title=title, window=window,
                            layout=(layout.value if layout else ("motion" if several else "ride")))
     typer.echo(f"plot: {path}")
@@ -804,7 +896,11 @@ def adapt(
         fr, _ = load_results(fronts)
         if scenario is not None and "scenario_id" in fr.columns:
             fr = fr[fr["scenario_id"] == scenario]
-        plot_maps(maps, plot, qfdyn_map(fr, kind)[1])
+        caption = ""
+        if scenario is not None:  # its assignments are the fronts' scenario columns (dotted keys)
+            caption = f"scenario {scenario}: " + ", ".join(_shown(c, fr[c].iloc[0]).replace(" = ", "=")
+                                                           for c in fr.columns if "." in c and len(fr))
+        plot_maps(maps, plot, qfdyn_map(fr, kind)[1], caption=caption)
         typer.echo(f"plot: {plot}")
 
 

@@ -10,8 +10,36 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from .errors import SuspsweepError  # noqa: E402
-from .models import REGISTRY, style  # noqa: E402
+from .models import PARAMS, REGISTRY, style  # noqa: E402
 from .models import label as label_of  # noqa: E402  ("label" names legend entries below)
+
+# SVG text stays text (searchable, editable), not glyph outlines
+matplotlib.rcParams["svg.fonttype"] = "none"
+
+
+def format_param(name: str, value) -> str:
+    """``fc_low=0.8 Hz``: a parameter with its unit (none for ratios)."""
+    unit = PARAMS[name].unit if name in PARAMS and PARAMS[name].unit != "-" else ""
+    shown = f"{value:g}" if isinstance(value, (int, float)) else str(value)
+    return f"{name}={shown}{' ' + unit if unit else ''}"
+
+
+def timeseries_title(runs: list[tuple[str, dict]]) -> str:
+    """Title of overlaid runs ``[(model, params)]``: the models, the parameters all runs share,
+    and the values of those that vary (each run is a line)."""
+    models = list(dict.fromkeys(m for m, _ in runs))
+    if len(models) > 1:  # each model with its own runs
+        return " | ".join(timeseries_title([r for r in runs if r[0] == m]) for m in models)
+    keys = list(dict.fromkeys(k for _, p in runs for k in p))
+    same = [k for k in keys if all(k in p and p[k] == runs[0][1].get(k) for _, p in runs)]
+    varying = [k for k in keys if k not in same]
+    parts = [", ".join(format_param(k, runs[0][1][k]) for k in same)]
+    if varying:  # the first varying key is the swept one; the others follow from it (Ba from Ba_ratio)
+        k = varying[0]
+        values = list(dict.fromkeys(f"{p[k]:g}" if isinstance(p.get(k), float) else str(p.get(k, "-")) for _, p in runs))
+        parts.append(f"one line per run: {k} = {', '.join(values)}")
+    shown = "; ".join(p for p in parts if p)
+    return f"{models[0]}: {shown}" if shown else models[0]
 
 
 def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window: float | None = 10.0,
@@ -33,11 +61,12 @@ def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window:
                   ("vc", "body velocity", 1.0, "m/s"), ("vw", "wheel velocity", 1.0, "m/s"))
         for ax, (col, name, scale, unit) in zip(axes.T.flat, panels):
             about_mean = False
+            colors = distinct_colors(len(groups))
             for i, (run, g) in enumerate(groups):
                 y = g[col].to_numpy() * scale
                 if col in ("zc", "zw") and g["zg"].isna().all():
                     y, about_mean = y - y.mean(), True
-                ax.plot(g["t"], y, lw=0.9, color=f"C{i}", label=run or None)
+                ax.plot(g["t"], y, lw=0.9, color=colors[i], label=run or None)
             if col in ("zc", "zw") and not groups[0][1]["zg"].isna().all():
                 g = groups[0][1]
                 ax.plot(g["t"], 100.0 * g["zg"], lw=0.7, color="0.6", ls=":", label="road height")
@@ -51,21 +80,33 @@ def plot_timeseries(ts: pd.DataFrame, path: str | Path, title: str = "", window:
         fig.suptitle(title or "body and wheel motion")
         return _save(fig, path, rect=(0, 0.05 if labels else 0, 1, 1))
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    several = len(groups) > 1
+    colors = distinct_colors(len(groups))
     for i, (run, g) in enumerate(groups):
-        suffix = f" ({run})" if run else ""
-        axes[0].plot(g["t"], g["zc_acc"], lw=0.7, color=f"C{2 * i}", label="$\\ddot z_c$" + suffix)
-        axes[0].plot(g["t"], g["zc_iso"], lw=0.7, color=f"C{2 * i + 1}", label="$\\ddot z_{c,iso}$ (ISO 2631-1 Wk)" + suffix)
-        axes[1].plot(g["t"], g["fdyn"], lw=0.7, color=f"C{i}", label=run or None)
-        axes[2].plot(g["t"], 100 * g["zcw"], lw=0.7, color=f"C{i}" if run else "C3", label=run or None)
-    axes[0].set_ylabel("chassis acc. (m/s²)")
-    axes[0].legend(loc="upper right", fontsize=8)
+        if several:  # one colour per run in every panel; the weighted acceleration only
+            axes[0].plot(g["t"], g["zc_iso"], lw=0.7, color=colors[i], label=run)
+        else:
+            axes[0].plot(g["t"], g["zc_acc"], lw=0.7, color="C0", label="$\\ddot z_c$")
+            axes[0].plot(g["t"], g["zc_iso"], lw=0.7, color="C1", label="$\\ddot z_{c,iso}$ (ISO 2631-1 Wk)")
+        axes[1].plot(g["t"], g["fdyn"], lw=0.7, color=colors[i] if several else "C0")
+        axes[2].plot(g["t"], 100 * g["zcw"], lw=0.7, color=colors[i] if several else "C3")
+    axes[0].set_ylabel("Wk-weighted acc. (m/s²)" if several else "chassis acc. (m/s²)")
     axes[1].set_ylabel("$F_{dyn}$ (N)")
     axes[2].set_ylabel("$z_{cw}$ (cm)")
     axes[2].set_xlabel("time (s)")
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.suptitle(title or "time series")
-    return _save(fig, path)
+    rect = None
+    if several:  # the runs' legend under the panels, not over the data
+        handles, labels = axes[0].get_legend_handles_labels()
+        ncol = min(len(labels), 6)
+        rows = -(-len(labels) // ncol)
+        fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=8, frameon=False)
+        rect = (0, 0.035 * rows + 0.01, 1, 1)
+    else:
+        axes[0].legend(loc="upper right", fontsize=8)
+    return _save(fig, path, rect=rect)
 
 
 LABELS = {
@@ -172,12 +213,32 @@ def _label(ax, text, xy, color="k", offset=(3, 0), fontsize=7.5, ha="left"):
                        va="center", ha=ha, gid="label")
 
 
+def _safety_limit(ax, limit: float, handles: list) -> None:
+    """The road-holding limit ``rms(Fdyn) <= Fstat/3`` [N] on an ``fdyn_rms`` x axis, the
+    infeasible side shaded; a limit beyond the axis is said in the legend instead."""
+    from matplotlib.patches import Patch
+
+    lo, hi = ax.get_xlim()
+    text = f"$F_{{stat}}/3$ = {limit:.0f} N"
+    if limit >= hi:
+        handles.append(Patch(color="none", label=f"safety limit {text}: right of the axis (every point feasible)"))
+        return
+    ax.axvspan(max(limit, lo), hi, color="firebrick", alpha=0.08, lw=0, zorder=0)
+    if limit > lo:
+        ax.axvline(limit, color="firebrick", lw=1.2, zorder=1)
+    ax.set_xlim(lo, hi)
+    handles.append(Patch(facecolor="firebrick", alpha=0.25, edgecolor="firebrick",
+                         label=f"infeasible: $\\|F_{{dyn}}\\|_{{rms}}$ > {text} (safety limit)"))
+
+
 def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.DataFrame | None = None,
-                x: str = "fdyn_rms", y: str = "zc_iso_rms", caption: str = "") -> Path:
+                x: str = "fdyn_rms", y: str = "zc_iso_rms", caption: str = "", fdyn_limit: float | None = None) -> Path:
     """First paper, Fig. 4 (upper): one line per fixed natural frequency and fixed high-frequency
     damping while the low-frequency damping varies; lines coloured by ``Dc_high`` and labelled with
     their ``fc_low`` at the end. The comfort- and safety-optimal front points are marked with their
-    ``Dc_high`` (COHD, SOHD). For ``standard`` each line is a fixed ``fc`` with ``Dc`` varying."""
+    ``Dc_high`` (COHD, SOHD). For ``standard`` each line is a fixed ``fc`` with ``Dc`` varying, and
+    thin grey lines join the points of one ``Dc``. ``fdyn_limit`` [N] (the safety limit
+    ``Fstat/3``) is drawn on an ``fdyn_rms`` axis with its infeasible side shaded."""
     from matplotlib import cm, colors
     from matplotlib.lines import Line2D
 
@@ -210,11 +271,20 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
                               label=f"fixed $f_{{c,low}}$ and $D_{{c,high}}$, $D_{{c,low}}$ rising from the "
                                     f"labelled end ($f_{{c,low}}$ at $D_{{c,high}}$ = {labelled:g})"))
     else:
-        for f, g in df.groupby(freq):
+        groups = list(df.groupby(freq))
+        for (f, g), color in zip(groups, distinct_colors(len(groups))):
             g = g.sort_values(along)
-            line, = ax.plot(g[x], g[y], lw=0.9, label=f"$f_c$ = {f:g} Hz")
+            line, = ax.plot(g[x], g[y], lw=0.9, color=color, label=f"$f_c$ = {f:g} Hz")
             _label(ax, f"{f:g} Hz", (g[x].iloc[0], g[y].iloc[0]), color=line.get_color())
             handles.append(line)
+        # the other direction of the grid: constant damping ratio, natural frequency varying
+        for d, g in df.groupby(along):
+            if len(g) < 2:
+                continue
+            g = g.sort_values(freq)
+            ax.plot(g[x], g[y], color="0.55", lw=0.6, ls=":", zorder=1)
+            _label(ax, f"$D_c$ = {d:g}", (g[x].iloc[-1], g[y].iloc[-1]), color="0.4", fontsize=6.5)
+        handles.append(Line2D([], [], color="0.55", lw=0.6, ls=":", label="fixed $D_c$, $f_c$ varying (grey)"))
     if not refined.empty:
         handles.append(ax.scatter(refined[x], refined[y], s=3, color="0.45", alpha=0.5, lw=0, zorder=1,
                                   label=f"refined points ({len(refined)}, levels 1-{int(refined['level'].max())})"))
@@ -235,6 +305,8 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
             handles += ax.plot(pt[x], pt[y], marker, ms=9, mfc="none", mec="k", mew=1.5, ls="none", label=long)
             ax.annotate(f"{tag}: {value}", (pt[x], pt[y]), xytext=off, textcoords="offset points",
                         fontsize=9, arrowprops={"arrowstyle": "->", "lw": 0.8})
+    if fdyn_limit is not None and x == "fdyn_rms":
+        _safety_limit(ax, fdyn_limit, handles)
     ax.legend(handles=handles, fontsize=8, loc="upper right", ncol=2 if not selective else 1)
     ax.set_xlabel(_axis_label(x))
     ax.set_ylabel(_axis_label(y))
@@ -246,14 +318,30 @@ def plot_carpet(results: pd.DataFrame, model: str, path: str | Path, front: pd.D
     return _save(fig, path)
 
 
+def distinct_colors(n: int) -> list:
+    """``n`` colours that stay apart past the 10-colour cycle: tab10 up to 10, then tab20's dark
+    shades before its light ones up to 20, then evenly spaced on a continuous map."""
+    import numpy as np
+
+    if n <= 10:
+        return [plt.get_cmap("tab10")(i) for i in range(n)]
+    if n <= 20:
+        tab20 = plt.get_cmap("tab20")
+        return [tab20(2 * i) for i in range(10)] + [tab20(2 * i + 1) for i in range(n - 10)]
+    return [plt.get_cmap("turbo")(v) for v in np.linspace(0.03, 0.97, n)]
+
+
 def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict[str, pd.DataFrame] | None = None,
-                x: str = "fdyn_rms", y: str = "zc_iso_rms", title: str | None = None, caption: str = "") -> Path:
+                x: str = "fdyn_rms", y: str = "zc_iso_rms", title: str | None = None, caption: str = "",
+                groups: dict[str, tuple[str, object]] | None = None) -> Path:
     """First paper, Fig. 4 (lower): Pareto fronts of several models (or results files) overlaid.
 
     ``fronts`` maps a label to a front (rows of :func:`suspsweep.pareto.pareto_fronts` for one
     model); with ``results`` (same labels, all points of that model), thin lines show the front of
     each constant natural frequency (``fc`` or ``fc_low``), labelled at their comfort end (labels
-    that would overlap another text are left out).
+    that would overlap another text are left out). ``groups`` maps each label to ``(legend entry,
+    colour key)``: fronts with one legend entry share it (e.g. the scenarios of one body mass),
+    fronts with one colour key share a colour, and line styles tell the models apart.
     """
     from .pareto import front_mask_2d
 
@@ -262,37 +350,60 @@ def plot_fronts(fronts: dict[str, pd.DataFrame], path: str | Path, results: dict
     # several fronts of one model (scenarios, files): a colour per case, shared by its models, whose
     # line styles tell them apart
     repeated = len(set(models)) < len(models)
-    palette = plt.get_cmap("tab20" if len(models) > 20 else "tab10")
+    if groups is None and repeated:
+        groups = {label: (label_of(label), models[:i].count(models[i])) for i, label in enumerate(fronts)}
+    keys = list(dict.fromkeys(groups.get(lab, (lab, lab))[1] for lab in fronts)) if groups is not None else []
+    palette = dict(zip(keys, distinct_colors(len(keys))))
+    in_legend: set[str] = set()
+    thin = dots = False
     for i, (label, fr) in enumerate(fronts.items()):
         model = models[i]
         color, ls = style(model, i)
-        if repeated:
-            case = models[:i].count(model)
-            color = palette(case % palette.N)
-        if results is not None and label in results:
-            pts = results[label]
-            pts = pts[pts["status"] == "ok"]
-            freq = REGISTRY[model].lines[0] if model in REGISTRY and REGISTRY[model].lines else "fc"
+        entry = label_of(label)
+        if groups is not None:
+            entry, key = groups.get(label, (entry, label))
+            color = palette[key]
+            ls = ls if len(set(models)) > 1 else "-"
+            if entry in in_legend:  # one legend entry per group
+                entry = None
+            in_legend.add(entry)
+        # laws without a natural frequency (semi-active, passive) have no constant-frequency lines
+        freq = REGISTRY[model].lines[0] if model in REGISTRY and REGISTRY[model].lines else None
+        pts = results[label] if results is not None and label in results else None
+        pts = pts[pts["status"] == "ok"] if pts is not None else None
+        if pts is not None and (freq is None or freq not in pts):  # every swept point as a dot instead
+            ax.plot(pts[x], pts[y], ".", color=color, ms=3, alpha=0.5)
+            dots = dots or not pts.empty
+        elif pts is not None:
+            thin = thin or not pts.empty
             for f, g in pts.groupby(freq):
                 sub = g[front_mask_2d(g[x].to_numpy(), g[y].to_numpy())].sort_values(x)
                 ax.plot(sub[x], sub[y], color=color, lw=0.5, alpha=0.6)
                 end = sub.loc[sub[y].idxmin()]
                 _label(ax, f"{f:g} Hz", (end[x], end[y]), color=color, offset=(2, -8), fontsize=7)
         fr = fr.sort_values(x)
-        ax.plot(fr[x], fr[y], color=color, ls=ls, lw=2.2, label=label_of(label))
+        ax.plot(fr[x], fr[y], color=color, ls=ls, lw=2.2 if len(fronts) <= 8 else 1.4, label=entry)
     ax.set_xlabel(_axis_label(x))
     ax.set_ylabel(_axis_label(y))
     ax.grid(alpha=0.3)
     rect = None
-    if len(fronts) > 8:  # many fronts (scenarios): a small legend under the axes
-        rows = -(-len(fronts) // 3)
+    handles, labels = ax.get_legend_handles_labels()
+    if groups is not None and len(set(models)) > 1:  # colours name the groups, line styles the models
+        from matplotlib.lines import Line2D
+
+        for m in dict.fromkeys(models):
+            handles.append(Line2D([], [], color="0.3", ls=style(m)[1], lw=1.6))
+            labels.append(label_of(m))
+    n_entries = len(labels)
+    if n_entries > 8:  # many fronts (scenarios): a small legend under the axes
+        rows = -(-n_entries // 3)
         fig.set_size_inches(10, 6.3 + 0.16 * rows)
         rect = (0, 0.16 * rows / (6.3 + 0.16 * rows) + 0.02, 1, 1)
-        handles, labels = ax.get_legend_handles_labels()
         fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=6.5, frameon=False)
     else:
-        ax.legend(loc="upper right")
-    default = "Pareto-optimal fronts" + (" (thin lines: constant natural frequency)" if results else "")
+        ax.legend(handles, labels, loc="best")
+    keys = (["thin lines: constant natural frequency"] if thin else []) + (["dots: every swept point"] if dots else [])
+    default = "Pareto-optimal fronts" + (f" ({'; '.join(keys)})" if keys else "")
     ax.set_title((title or default)
                  + (f"\n{caption}" if caption else ""), fontsize=10)
     return _save(fig, path, rect=rect)
@@ -338,7 +449,7 @@ def plot_freqresp(curves: list[dict], path: str | Path, f_max: float = 30.0, tit
     return _save(fig, path, rect=(0, 0.021 * n_rows + 0.01, 1, 1))
 
 
-def plot_maps(maps, path: str | Path, front=None) -> Path:
+def plot_maps(maps, path: str | Path, front=None, caption: str = "") -> Path:
     """Scheduled parameters against ``qfdyn`` (with the raw front points) and the ``qsusp`` floors;
     natural frequencies [Hz] and damping ratios [-] on separate axes."""
     import numpy as np
@@ -346,18 +457,19 @@ def plot_maps(maps, path: str | Path, front=None) -> Path:
     q = np.linspace(0, 2, 201)
     a, b = maps.qfdyn(q), maps.qsusp(q)
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    dots = front is not None and "q" in front and len(front) > 0
     for i, p in enumerate(maps.params):
         row = 0 if p.startswith("fc") else 1
         unit = "Hz" if row == 0 else "-"
         axes[row, 0].plot(q, a[p], color=f"C{i}", lw=2, label=f"{p} ({unit})")
         axes[row, 1].plot(q, b[p], color=f"C{i}", lw=2, label=f"{p} ({unit})")
-        if front is not None and "q" in front:
+        if dots:
             axes[row, 0].plot(front["q"], front[p], "o", color=f"C{i}", ms=3, alpha=0.5)
     axes[0, 0].set_ylabel("natural frequency (Hz)")
     axes[1, 0].set_ylabel("damping ratio (-)")
     axes[1, 0].set_xlabel("$q_{fdyn}$ (-)  [0: comfort-optimal, 2: safety-optimal]")
     axes[1, 1].set_xlabel("$q_{susp}$ (-)  [2: at the travel limit]")
-    axes[0, 0].set_title("$q_{fdyn}$ map: setting along the front (dots: front points)", fontsize=10)
+    axes[0, 0].set_title("$q_{fdyn}$ map: setting along the front" + (" (dots: front points)" if dots else ""), fontsize=10)
     axes[0, 1].set_title("$q_{susp}$ floors: the least value each parameter may take\n"
                          "so that the suspension travel stays inside its limit", fontsize=10)
     for ax in axes.flat:
@@ -365,7 +477,8 @@ def plot_maps(maps, path: str | Path, front=None) -> Path:
         ax.set_xlim(0, 2)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
-    fig.suptitle(f"Adaptation maps, {label_of(maps.kind)} (applied: the larger of both maps)")
+    fig.suptitle(f"Adaptation maps, {label_of(maps.kind)} (applied: the larger of both maps)"
+                 + (f"\n{caption}" if caption else ""))
     return _save(fig, path)
 
 
