@@ -15,7 +15,9 @@ import hashlib
 import json
 import os
 import shutil
+import signal
 import tempfile
+import threading
 import time
 import uuid
 from dataclasses import dataclass
@@ -31,7 +33,7 @@ from .config import SweepConfig
 from .roads import Road, iso8608_gd, white_velocity_intensity
 from .points import SweepError, expand_points, preflight, sweep_size  # noqa: F401  (expand_points: re-exported)
 from .simulate import METRICS
-from .worker import STABLE, ChunkContext, empty_metrics, make_context, run_chunk, share_road, warm_up
+from .worker import STABLE, ChunkContext, empty_metrics, make_context, run_chunk, run_chunk_marked, share_road, warm_up
 from .nomenclature import units_of
 from .storage import (EnvironmentFailure, OutputLock, check_output, display_path, provenance_stamp, sha256_of,
                       arrow_table, write_table_atomic, write_text_atomic)
@@ -180,8 +182,14 @@ def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: Map
             why = f"suspsweep {man['version']} (this is {__version__})"
         elif isinstance(man.get("config"), dict) and cfg is not None:
             keys = changed_keys(man["config"], _numeric_config(cfg))
-            why = ("a config that differs in " + ", ".join(keys[:8]) + (f" and {len(keys) - 8} more" if len(keys) > 8 else "")
-                   if keys else "different input files")
+            old_sha = {k: v.get("sha256") for k, v in old_inputs.items() if isinstance(v, dict)}
+            if keys:
+                why = "a config that differs in " + ", ".join(keys[:8]) + (f" and {len(keys) - 8} more" if len(keys) > 8 else "")
+            elif old_sha != {k: v["sha256"] for k, v in (digests or {}).items()}:
+                why = "different input files"
+            else:  # same config, version and inputs: the manifest's own fingerprint was changed
+                raise SweepError(f"{pdir / MANIFEST}: its fingerprint {found} does not match its own config "
+                                 "(an edited or damaged manifest); run with --force to start over")
         else:
             why = f"a different config or version (fingerprint {found} != {fp})"
         raise SweepError(f"{pdir}: parts were computed from {why}; run with --force to start over")
@@ -358,6 +366,129 @@ def assemble(tables: list[pa.Table]) -> pa.Table:
     return table.take(arrow_table({"row": order[first]}).column("row")).combine_chunks()
 
 
+#: longest single wait on workers [s]: between two waits a held signal is acted on and the pool's health checked
+POLL_SECONDS = 0.25
+#: a pool this long [s] without its manager thread, or with a dead worker that loky has not noticed, is broken
+STUCK_SECONDS = 3.0
+#: fresh pools one run may start after losing workers; a chunk lost twice stops the run before that
+MAX_FRESH_POOLS = 3
+#: a dask cluster this long [s] without a worker cannot finish the run
+DASK_NO_WORKER_SECONDS = 30.0
+
+
+class WorkerLost(EnvironmentFailure):
+    """A worker process died (killed, out of memory) and its chunk was lost twice: exit 1, one line.
+    ``chunk``: the first point id of the chunk it was computing (None when not known)."""
+
+    def __init__(self, message: str, chunk: int | None = None):
+        super().__init__(message)
+        self.chunk = chunk
+
+
+class _HeldSignals:
+    """SIGINT and SIGTERM held while workers run, then acted on at a safe point (:meth:`check`):
+    between two bounded waits, never inside loky's bookkeeping or between a part file and its
+    log line. Acting means calling the handler that was installed before (Ctrl-C's
+    KeyboardInterrupt, the command line's SIGTERM handler), or the default action."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.old: dict[int, object] = {}
+        self.held: tuple | None = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                old = signal.getsignal(sig)
+                if old in (signal.SIG_IGN, None):  # ignored stays ignored; None: set outside Python
+                    continue
+                self.old[sig] = old
+                signal.signal(sig, self._hold)
+        return self
+
+    def _hold(self, signum, frame):
+        if self.held is None:
+            self.held = (signum, frame)
+
+    def restore(self) -> None:
+        for sig, old in self.old.items():
+            signal.signal(sig, old)
+        self.old = {}
+
+    def check(self) -> None:
+        """Act now on a signal held since the last check."""
+        if self.held is None:
+            return
+        old = dict(self.old)
+        self.restore()
+        (signum, frame), self.held = self.held, None
+        handler = old.get(signum, signal.SIG_DFL)
+        if callable(handler):
+            handler(signum, frame)
+        else:  # the default action: Python's SIGINT raises, SIGTERM ends the process
+            signal.raise_signal(signum)
+
+    def __exit__(self, exc_type, *exc):
+        if exc_type is None:
+            self.check()
+        self.restore()
+        return False
+
+
+_LOKY: dict = {"pool": None}  # this process's loky pool, reused by the next sweep while it is healthy
+
+
+def _loky_trouble(pool) -> str | None:
+    """Why a loky pool cannot finish its work (broken, shut down, its manager thread gone, a worker
+    dead), or None."""
+    if pool._flags.broken is not None:
+        return "broken"
+    if pool._flags.shutdown:
+        return "shut down"
+    thread = pool._executor_manager_thread
+    if thread is not None and not thread.is_alive():
+        return "its manager thread stopped"
+    dead = [pid for pid, p in list(pool._processes.items()) if p.exitcode is not None]
+    return f"worker process {dead[0]} died" if dead else None
+
+
+def _loky_pool(n_workers: int):
+    """A healthy loky pool of ``n_workers`` processes: the last one when it is, else a new one
+    (a pool in doubt is killed, never waited for)."""
+    from joblib.externals.loky import ProcessPoolExecutor
+
+    from .worker import watch_parent
+
+    pool = _LOKY["pool"]
+    if pool is not None and (pool._max_workers != n_workers or _loky_trouble(pool)):
+        pool.shutdown(wait=False, kill_workers=True)
+        pool = None
+    if pool is None:
+        # idle workers exit after 10 s (as joblib's reusable pool does)
+        pool = ProcessPoolExecutor(max_workers=n_workers, timeout=10, initializer=watch_parent, initargs=(os.getpid(),))
+        _LOKY["pool"] = pool
+    return pool
+
+
+def shutdown_workers() -> None:
+    """Stop this process's loky workers now (a test's clean-up; the next sweep starts new ones)."""
+    pool, _LOKY["pool"] = _LOKY["pool"], None
+    if pool is not None:
+        pool.shutdown(wait=False, kill_workers=True)
+
+
+def _died(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "stopped responding"
+    return f"died (signal {-exitcode})" if exitcode < 0 else f"died (exit code {exitcode})"
+
+
+def _points_of(chunk: dict) -> str:
+    ids = chunk["point_id"]
+    return f"points {int(ids[0])}-{int(ids[-1])}" if len(ids) > 1 else f"point {int(ids[0])}"
+
+
 class _Executor:
     """Where chunks run: on threads of this process, on loky worker processes, or on a dask cluster.
 
@@ -374,6 +505,13 @@ class _Executor:
     the parent too, beside ``n - 1`` workers, was measured slower on two cores: the parent then
     loads the kernel itself and competes with the starting worker.) A dask cluster is connected
     when the executor is opened, before the sweep creates any file.
+
+    No wait on workers is longer than :data:`POLL_SECONDS`: between waits a held SIGINT/SIGTERM
+    is acted on and the pool's health is checked. A worker that dies (SIGKILL, the OOM killer)
+    costs the chunks in flight, which are computed again on a fresh pool; a chunk lost twice (or
+    more than :data:`MAX_FRESH_POOLS` fresh pools) stops the run with :class:`WorkerLost`. On dask
+    the scheduler retries a lost worker's task once itself (``allowed-failures: 1`` on a local
+    cluster).
     """
 
     def __init__(self, cfg: SweepConfig, jobs: int | None, n_points: int):
@@ -388,22 +526,25 @@ class _Executor:
         self.n_workers = min(self.n_workers, max(n_chunks, 1))
         self.client = self.cluster = self.pool = None
         self.tmp = None
+        self.signals = _HeldSignals()
+        self.fresh_pools = 0
+        self.lost_once: set[int] = set()  # first point ids of chunks already lost with a worker
+        self.workers: dict = {}  # pid -> loky worker process, every one this executor has seen
 
     def __enter__(self):
         if self.backend == "dask":
             self._connect_dask()
         elif self.backend == "loky" and not self.in_process:
-            from joblib.externals.loky import get_reusable_executor
-
-            from .worker import watch_parent
-
-            self.pool = get_reusable_executor(max_workers=self.n_workers, initializer=watch_parent,
-                                              initargs=(os.getpid(),))
+            self.pool = _loky_pool(self.n_workers)
         elif not self.in_process:
-            from concurrent.futures import ThreadPoolExecutor
-
-            self.pool = ThreadPoolExecutor(max_workers=self.n_workers, thread_name_prefix="suspsweep-chunk")
+            self.pool = self._thread_pool()
+        self.signals.__enter__()
         return self
+
+    def _thread_pool(self):
+        from concurrent.futures import ThreadPoolExecutor
+
+        return ThreadPoolExecutor(max_workers=self.n_workers, thread_name_prefix="suspsweep-chunk")
 
     def warm_up(self, ctx: ChunkContext) -> None:
         """Let every worker process import and load its kernel while the parent still prepares."""
@@ -413,6 +554,7 @@ class _Executor:
 
     def _connect_dask(self) -> None:
         try:
+            import dask
             from dask.distributed import Client, LocalCluster
         except ImportError:  # depends on the installation
             raise SweepError(f"{self.cfg.source}: execution.backend: 'dask' needs dask.distributed "
@@ -425,56 +567,180 @@ class _Executor:
                 raise SweepError(f"{self.cfg.source}: execution.scheduler: cannot reach the dask scheduler "
                                  f"{scheduler!r} ({exc.__class__.__name__}: {exc})") from None
         else:
-            self.cluster = LocalCluster(n_workers=self.n_workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=None)
+            # a task whose worker dies runs once more on another; a second death is KilledWorker
+            with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+                self.cluster = LocalCluster(n_workers=self.n_workers, threads_per_worker=1, processes=True,
+                                            dashboard_address=None)
             self.client = Client(self.cluster)
 
     def __exit__(self, exc_type, *exc):
-        if self.pool is not None and self.backend == "threads":
-            # interrupted or failed: drop the queued chunks (a running kernel cannot be stopped)
-            self.pool.shutdown(wait=exc_type is None, cancel_futures=True)
-        elif self.pool is not None and exc_type is not None:
-            # interrupted or failed: stop the workers now rather than after their current chunk
-            self.pool.shutdown(wait=False, kill_workers=True)
-        if self.tmp is not None:
-            self.tmp.cleanup()
-        if self.client is not None:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+        try:
+            if self.pool is not None and self.backend == "threads":
+                # interrupted or failed: drop the queued chunks (a running kernel cannot be stopped)
+                self.pool.shutdown(wait=exc_type is None, cancel_futures=True)
+            elif self.pool is not None and exc_type is not None:
+                # interrupted or failed: stop the workers now rather than after their current chunk
+                self.pool.shutdown(wait=False, kill_workers=True)
+            if self.tmp is not None:
+                self.tmp.cleanup()
+            if self.client is not None:
+                self.client.close()
+            if self.cluster is not None:
+                self.cluster.close()
+        finally:
+            self.signals.__exit__(exc_type, *exc)
         return False
 
     def run(self, ctx: ChunkContext, chunks: list[dict], on_chunk: Callable[[dict], None]) -> None:
+        self.signals.check()
         if not chunks:
             return
         if self.in_process:  # no worker start-up for small or single-job sweeps
             for c in chunks:
                 on_chunk(run_chunk(ctx, c))
+                self.signals.check()
             return
-        if self.backend == "dask":  # joblib runs them on the cluster and yields each as it finishes
-            import joblib
+        if self.backend == "dask":
+            self._run_dask(ctx, chunks, on_chunk)
+        else:
+            self._run_pool(ctx, chunks, on_chunk)
 
-            with joblib.parallel_config(backend="dask", n_jobs=-1):
-                # one chunk per task (no auto-batching), at most two per worker ahead of on_chunk
-                par = joblib.Parallel(return_as="generator_unordered", batch_size=1, pre_dispatch="2*n_jobs")
-                for res in par(joblib.delayed(run_chunk)(ctx, c) for c in chunks):
-                    on_chunk(res)
-            return
+    def _run_pool(self, ctx: ChunkContext, chunks: list[dict], on_chunk: Callable[[dict], None]) -> None:
         from concurrent.futures import FIRST_COMPLETED, wait
+        from concurrent.futures.process import BrokenProcessPool
 
         shared = ctx
         if self.backend == "loky":
-            if self.tmp is None:  # one folder for every road of the sweep (one per scenario)
+            if self.tmp is None:  # one folder for every road of the sweep (one per scenario), and the chunk markers
                 self.tmp = tempfile.TemporaryDirectory(prefix="suspsweep-")
             shared = share_road(ctx, self.tmp.name)
-        pending, queue = set(), list(reversed(chunks))
-        # a bounded number in flight: the parent holds few pickled chunks at a time
+        pending: dict = {}
+        queue = list(reversed(chunks))
+        trouble_since = None
         while queue or pending:
+            # a bounded number in flight: the parent holds few pickled chunks at a time
             while queue and len(pending) < 2 * self.n_workers:
-                pending.add(self.pool.submit(run_chunk, shared, queue.pop()))
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                c = queue.pop()
+                fut = (self.pool.submit(run_chunk_marked, shared, c, self.tmp.name) if self.backend == "loky"
+                       else self.pool.submit(run_chunk, shared, c))
+                pending[fut] = c
+            if self.backend == "loky":  # loky forgets its workers when it kills them: who they were, for the message
+                self.workers.update(self.pool._processes)
+            done, _ = wait(list(pending), timeout=POLL_SECONDS, return_when=FIRST_COMPLETED)
+            broken = None
             for fut in done:
+                c = pending.pop(fut)
+                exc = fut.exception()
+                if exc is None:
+                    on_chunk(fut.result())
+                elif isinstance(exc, BrokenProcessPool):
+                    broken = "a worker process died"
+                    queue.append(c)
+                else:
+                    raise exc
+            self.signals.check()
+            if broken is None and pending:
+                why = _loky_trouble(self.pool) if self.backend == "loky" else self._threads_trouble()
+                now = time.monotonic()
+                trouble_since = (trouble_since or now) if why else None
+                if why and now - trouble_since >= STUCK_SECONDS:
+                    broken = why
+            if broken is not None:
+                queue.extend(pending.values())
+                pending.clear()
+                trouble_since = None
+                self._fresh_pool({int(c["point_id"][0]): c for c in queue})
+
+    def _threads_trouble(self) -> str | None:
+        return None if any(t.is_alive() for t in self.pool._threads) else "its threads stopped"
+
+    def _fresh_pool(self, lost: dict[int, dict]) -> None:
+        """After workers were lost: blame the chunks they were computing (a second loss, or too
+        many fresh pools, stops the run) and start a fresh pool for the lost chunks."""
+        victims = []  # (pid, exit code, first point id) of the workers that were computing a chunk
+        if self.backend == "loky":
+            procs = {**self.workers, **self.pool._processes}
+            self.pool.shutdown(wait=False, kill_workers=True)
+            for p in procs.values():
+                p.join(timeout=1.0)  # killed: reaped within milliseconds, then its exit code is known
+            for marker in Path(self.tmp.name).glob("running-*"):
+                pid = int(marker.name.split("-")[1])
+                try:
+                    first = int(marker.read_text(encoding="ascii"))
+                except (OSError, ValueError):
+                    first = None
+                marker.unlink(missing_ok=True)
+                p = procs.get(pid)
+                if first in lost:
+                    victims.append((pid, p.exitcode if p is not None else None, first))
+            if not victims:
+                dead = [(pid, p.exitcode) for pid, p in procs.items() if p.exitcode not in (None, 0)]
+                victims = [(pid, code, None) for pid, code in dead[:1]] or [(None, None, None)]
+        else:
+            self.pool.shutdown(wait=False, cancel_futures=True)
+            victims = [(None, None, None)]
+        victims.sort(key=lambda v: (v[2] not in self.lost_once, v[2] is None, v[2] or 0))
+        pid, code, first = victims[0]
+        self.fresh_pools += 1
+        if (first is not None and first in self.lost_once) or self.fresh_pools > MAX_FRESH_POOLS:
+            who = f"worker process {pid}" if pid is not None else f"a {self.backend} worker"
+            where = f" while computing chunk {first} ({_points_of(lost[first])})" if first is not None else ""
+            raise WorkerLost(f"{who} {_died(code)}{where}", first)
+        self.lost_once.update(v[2] for v in victims if v[2] is not None)
+        self.pool = _loky_pool(self.n_workers) if self.backend == "loky" else self._thread_pool()
+
+    def _run_dask(self, ctx: ChunkContext, chunks: list[dict], on_chunk: Callable[[dict], None]) -> None:
+        from distributed import KilledWorker, wait
+
+        client = self.client
+        shared = client.scatter(ctx, broadcast=True)
+        pending: dict = {}
+        queue = list(reversed(chunks))
+        no_workers_since = None
+        while queue or pending:
+            # at most two per worker ahead of on_chunk: the parent holds few results at a time
+            while queue and len(pending) < 2 * self.n_workers:
+                c = queue.pop()
+                pending[client.submit(run_chunk, shared, c, pure=False)] = c
+            try:
+                wait(list(pending), timeout=POLL_SECONDS, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                pass
+            lost = False
+            for fut in [f for f in pending if f.done()]:
+                c = pending.pop(fut)
+                first = int(c["point_id"][0])
+                if fut.status == "cancelled" or (fut.status == "error" and "Cancelled" in type(fut.exception()).__name__):
+                    # its input (the scattered context) died with a worker: once more, with the context sent again
+                    if first in self.lost_once:
+                        raise WorkerLost(f"dask lost chunk {first} ({_points_of(c)}) twice with its workers", first)
+                    self.lost_once.add(first)
+                    queue.append(c)
+                    lost = True
+                    continue
+                if fut.status == "error":
+                    exc = fut.exception()
+                    if isinstance(exc, KilledWorker):
+                        ws = exc.last_worker
+                        pid = getattr(ws, "pid", None)
+                        raise WorkerLost(f"dask worker {getattr(ws, 'address', ws)}"
+                                         + (f" (process {pid})" if pid else "")
+                                         + f" died while computing chunk {int(c['point_id'][0])} ({_points_of(c)}), "
+                                         "as did the one before it", int(c["point_id"][0]))
+                    raise exc
+                if fut.status != "finished":
+                    raise EnvironmentFailure(f"dask lost chunk {int(c['point_id'][0])} ({_points_of(c)}): {fut.status}")
                 on_chunk(fut.result())
+            if lost:
+                shared = client.scatter(ctx, broadcast=True)
+            self.signals.check()
+            if client.status != "running":
+                raise EnvironmentFailure(f"the dask client lost its scheduler ({client.status})")
+            now = time.monotonic()
+            workers = client.scheduler_info().get("workers") or {}
+            no_workers_since = None if workers else (no_workers_since or now)
+            if no_workers_since is not None and now - no_workers_since >= DASK_NO_WORKER_SECONDS:
+                raise EnvironmentFailure(f"the dask cluster has had no worker for {DASK_NO_WORKER_SECONDS:.0f} s")
 
 
 def run_sweep(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | None = None,
@@ -525,16 +791,59 @@ def run_sweep(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | No
     return run_sweep_detailed(cfg, out=out, jobs=jobs, resume=resume, force=force, progress=progress).frame
 
 
+#: bytes a run adds to its output's name: the final file's temporary name ``.<name>.XXXXXXXX.tmp``
+#: (``<name>.parts`` and ``<name>.lock`` are shorter; the names inside the part folder are short and fixed)
+OUTPUT_NAME_EXTRA = len(".") + len(".XXXXXXXX.tmp")
+#: the longest path a run creates inside ``<out>.parts/``: a chunk's temporary file
+PART_NAME_MAX = len("/.chunk-000000000-xxxxxxxx.parquet.XXXXXXXX.tmp")
+
+
+def check_output_name(path: Path) -> None:
+    """Refuse an output whose name (with what a run adds to it) the file system cannot hold, before any work."""
+    folder = next((p for p in path.absolute().parents if p.is_dir()), Path("/"))
+    try:
+        name_max = os.pathconf(folder, "PC_NAME_MAX")
+        path_max = os.pathconf(folder, "PC_PATH_MAX")
+    except (OSError, ValueError):  # no limit known for this file system
+        return
+    name = len(os.fsencode(path.name))
+    if name + OUTPUT_NAME_EXTRA > name_max:
+        raise SweepError(f"{path}: output name is {name} bytes; a run needs {OUTPUT_NAME_EXTRA} more for its "
+                         f"temporary file and this file system allows {name_max}: keep it to {name_max - OUTPUT_NAME_EXTRA}")
+    longest = len(os.fsencode(str(parts_dir(path.absolute())))) + PART_NAME_MAX
+    if longest >= path_max:
+        raise SweepError(f"{path}: output path too long: its part files would have {longest}-byte paths "
+                         f"(this file system allows {path_max - 1})")
+
+
+def finished_output(cfg: SweepConfig, path: Path) -> bool:
+    """Whether ``path`` is a whole results file of ``cfg`` (same fingerprint) with no parts beside it:
+    nothing for ``resume`` to do."""
+    if not path.is_file() or parts_dir(path).exists():
+        return False
+    from .storage import read_metadata
+
+    try:
+        meta = read_metadata(path)
+    except Exception:  # not a Parquet file of ours: the usual "output exists" refusal follows
+        return False
+    return isinstance(meta, dict) and meta.get("fingerprint") == fingerprint(cfg, _unit_digests(cfg, _units(cfg)))
+
+
 def run_sweep_detailed(cfg: SweepConfig, *, out: str | Path | None = None, jobs: int | None = None,
                        resume: bool = False, force: bool = False, progress: Progress | None = None,
                        log: Callable[[str], None] | None = None) -> SweepResult:
     """:func:`run_sweep` with counts of computed and reused points and the wall time; ``log``
     receives one line per notable event (a damaged chunk that is recomputed)."""
     t0 = time.perf_counter()
+    if resume and force:
+        raise SweepError("resume and force contradict each other: resume continues an interrupted run's parts, "
+                         "force discards them")
     path = Path(out) if out is not None else None
     if path is None:
         return _run(cfg, None, jobs, resume, force, progress, log, t0)
     check_output(path, force=True)  # a directory or a file in the way: before any work
+    check_output_name(path)
     with OutputLock(path):  # a second writer of the same output stops here
         return _run(cfg, path, jobs, resume, force, progress, log, t0)
 
@@ -568,6 +877,8 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
                                                            "config": _numeric_config(cfg), "inputs": digests}))
         try:
             return _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, progress, digests)
+        except WorkerLost:
+            raise  # the command line says what is kept and how to resume
         except EnvironmentFailure as exc:
             raise EnvironmentFailure(f"{exc}; the finished chunks are kept in {pdir}, rerun with --resume") from None
 

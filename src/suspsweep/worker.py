@@ -108,6 +108,16 @@ def run_chunk(ctx: ChunkContext, chunk: dict[str, np.ndarray]) -> dict[str, np.n
     return {**{c: v for c, v in chunk.items() if c != STABLE}, **metrics}
 
 
+def run_chunk_marked(ctx: ChunkContext, chunk: dict[str, np.ndarray], marker_dir: str) -> dict[str, np.ndarray]:
+    """:func:`run_chunk` on a worker process, leaving ``marker_dir/running-<pid>`` (the chunk's first
+    point id) while it computes: if the worker is killed, the parent reads which chunk it held."""
+    marker = Path(marker_dir) / f"running-{os.getpid()}"
+    marker.write_text(str(int(chunk["point_id"][0])), encoding="ascii")
+    out = run_chunk(ctx, chunk)
+    marker.unlink(missing_ok=True)
+    return out
+
+
 def warm_up(ctx: ChunkContext) -> int:
     """First task of every worker: import what the chunks need and load the compiled kernel from
     numba's cache (a one-lane, one-step run) while the parent is still preparing. Returns the
