@@ -212,15 +212,61 @@ def simulate(
         typer.echo(f"plot: {plot}")
 
 
-def _resume_command(config: Path, out: Optional[Path], sets: list[str]) -> str:
+def _shell_word(word: str) -> str:
+    """``word`` quoted for a POSIX shell on one line: control characters (a newline in a path)
+    as ``$'...'`` escapes."""
+    import shlex
+
+    if not any(ord(ch) < 32 or ord(ch) == 127 for ch in word):
+        return shlex.quote(word)
+    body = "".join({"\\": "\\\\", "'": "\\'", "\n": "\\n", "\t": "\\t"}.get(ch)
+                   or (f"\\x{ord(ch):02x}" if ord(ch) < 32 or ord(ch) == 127 else ch) for ch in word)
+    return f"$'{body}'"
+
+
+def _shown(path) -> str:
+    """A path in a one-line message: control characters (a newline) escaped, not printed."""
+    return "".join(f"\\x{ord(ch):02x}" if ord(ch) < 32 or ord(ch) == 127 else ch for ch in str(path))
+
+
+def _resume_command(config: Path, out: Optional[Path], sets: list[str], jobs: Optional[int] = None,
+                    quiet: bool = False) -> str:
+    """The `suspsweep run ... --resume` that continues this run with the same options."""
     parts = ["suspsweep", "run", str(config), "--resume"]
     if out is not None:
         parts += ["--out", str(out)]
+    if jobs is not None:
+        parts += ["--jobs", str(jobs)]
     for s in sets:
         parts += ["--set", s]
-    import shlex
+    if quiet:
+        parts.append("--quiet")
+    return " ".join(_shell_word(p) for p in parts)
 
-    return " ".join(shlex.quote(p) for p in parts)
+
+def _chunk_threads_alive() -> bool:
+    """Whether a sweep's worker thread still computes a chunk (a running kernel cannot be stopped)."""
+    import threading
+
+    return any(t.name.startswith("suspsweep-chunk") and t.is_alive() for t in threading.enumerate())
+
+
+def _exit_now(code: int) -> None:
+    """Exit with ``code``; while a chunk thread still computes, without waiting for it: its result
+    is not wanted, and the main thread has written or removed every file already."""
+    if _chunk_threads_alive():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    raise typer.Exit(code)
+
+
+def _identity(path: Path):
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return st.st_ino, st.st_mtime_ns, st.st_size
 
 
 @app.command()
@@ -235,14 +281,20 @@ def run(
     quiet: bool = _quiet(),
 ) -> None:
     """Run every point of a sweep and write one results Parquet file."""
-    from .sweep import kept_points, parts_dir, run_sweep_detailed, sweep_size
+    from .sweep import WorkerLost, finished_output, kept_points, parts_dir, run_sweep_detailed, sweep_size
 
+    if resume and force:
+        _fail("--resume and --force contradict each other: --resume continues an interrupted run's parts, "
+              "--force discards them; give one")
     overrides = list(set_) + ([f"simulation.method={method.value}"] if method else [])
     try:
         cfg = load_config(config, overrides)
         target = out if out is not None else (cfg.resolve_path(cfg.output) if cfg.output else None)
         if target is None:
             _fail(f"{config}: output: no output path; give --out or set output in the config")
+        if resume and finished_output(cfg, Path(target)):
+            typer.echo(f"nothing to resume: {_shown(target)} is complete (computed from this config)")
+            return
         check_output(target, force or resume)
         from .config import scenarios_of
 
@@ -252,19 +304,30 @@ def run(
         # said once the sweep is set up (checked, output locked), before the first chunk
         header = (f"sweep: {size['total']} points (" + ", ".join(f"{k} {v}" for k, v in size.items() if k != "total")
                   + (f"; {n_scen} scenarios" if n_scen else "")
-                  + f"), {cfg.simulation.method}, {n_jobs} job{'s' if n_jobs != 1 else ''} -> {target}")
+                  + f"), {cfg.simulation.method}, {n_jobs} job{'s' if n_jobs != 1 else ''} -> {_shown(target)}")
         progress = Progress("sweep", quiet, header=header)
+        before = _identity(Path(target))
+        pdir = parts_dir(Path(target))
+        resume_cmd = _resume_command(config, out, overrides, jobs, quiet)
         try:
             with progress:
                 res = run_sweep_detailed(cfg, out=target, jobs=jobs, resume=resume, force=force, progress=progress,
                                          log=lambda message: _say(f"suspsweep: {message}", quiet))
         except KeyboardInterrupt as exc:
             code = 143 if isinstance(exc, Terminated) else 130
-            pdir = parts_dir(Path(target))
-            kept = kept_points(pdir)
-            typer.echo(f"suspsweep: {'terminated' if code == 143 else 'interrupted'}: {kept} of {size['total']} points "
-                       f"are kept in {pdir}; continue with: {_resume_command(config, out, overrides)}", err=True)
-            raise typer.Exit(code) from None
+            word = "terminated" if code == 143 else "interrupted"
+            if not pdir.exists() and _identity(Path(target)) not in (None, before):
+                # the signal came after the final rename: this run's output is whole
+                typer.echo(f"suspsweep: {word} after the run completed: results: {_shown(target)} "
+                           "(complete, nothing to resume)", err=True)
+            else:
+                typer.echo(f"suspsweep: {word}: {kept_points(pdir)} of {size['total']} points are kept in "
+                           f"{_shown(pdir)}; continue with: {resume_cmd}", err=True)
+            _exit_now(code)
+        except WorkerLost as exc:
+            typer.echo(f"suspsweep: error: {exc}; {kept_points(pdir)} of {size['total']} points are kept in "
+                       f"{_shown(pdir)}; continue with: {resume_cmd}", err=True)
+            raise typer.Exit(1) from None
     except BAD_INPUT as exc:  # SweepError is a ValueError
         _fail(str(exc))
     except EnvironmentFailure as exc:
@@ -274,7 +337,7 @@ def run(
                f"in {res.seconds:.1f} s (" + ", ".join(f"{k} {v:.2f}" for k, v in res.phases.items())
                + f" s); computed {res.computed}, reused {res.reused}; "
                + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
-    typer.echo(f"results: {res.path}")
+    typer.echo(f"results: {_shown(res.path)}")
 
 
 @app.command()
