@@ -1,10 +1,12 @@
 """Sweep engine: grid expansion, determinism across jobs and chunking, exact vs RK4, parts,
 kill-and-resume of a real process, overwrite protection, the dask backend."""
 import json
+import os
 import re
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -15,9 +17,11 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from suspsweep import linear
+from suspsweep import linear, load_config
 from suspsweep.cli import app
 from suspsweep.sweep import SweepError, expand_points, parts_dir, run_sweep, sweep_size
+
+from conftest import interruptible
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -429,3 +433,335 @@ def test_assembly_of_sorted_runs_copies_nothing():
     assert out.column("v").to_pylist() == [1.5 * i for i in range(9)]
     addresses = {c.buffers()[1].address for c in out.column("v").chunks}
     assert addresses == {r.column("v").chunk(0).buffers()[1].address for r in runs}
+
+
+# --- the executor: bounded waits, lost workers, signals ------------------------------------------
+
+@pytest.fixture(autouse=True)
+def _no_workers_left_behind():
+    """Each test leaves no loky pool (a broken one would be reused by the next test) and no dask
+    cluster or IO-loop thread running."""
+    import threading
+
+    from suspsweep.sweep import shutdown_workers
+
+    before = {t.ident for t in threading.enumerate()}
+    yield
+    shutdown_workers()
+    deadline = time.time() + 10
+    while time.time() < deadline:
+        left = [t.name for t in threading.enumerate() if t.ident not in before and t.is_alive()
+                and ("loop" in t.name.lower() or "dask" in t.name.lower() or "Executor" in t.name)
+                and not t.name.startswith("Dask-Offload")]  # distributed's one idle pool per process, by design
+        if not left:
+            break
+        time.sleep(0.1)
+    assert not left, f"threads left running: {left}"
+
+
+class _HungPool:
+    """A pool whose futures never finish and whose health check says why."""
+
+    _max_workers = 2
+    _processes: dict = {}
+    _threads: tuple = ()
+
+    def __init__(self):
+        self.submitted = 0
+
+    def submit(self, fn, *args):
+        from concurrent.futures import Future
+
+        self.submitted += 1
+        return Future()
+
+    def shutdown(self, *args, **kwargs):
+        pass
+
+
+@pytest.mark.parametrize("backend", ["threads", "loky"])
+def test_a_pool_that_stops_delivering_is_replaced_and_the_sweep_completes(small_cfg, monkeypatch, backend):
+    """A pool that never returns its chunks (manager thread gone, threads gone) is noticed within
+    STUCK_SECONDS, its chunks go to a fresh pool, and the numbers are those of one job."""
+    from suspsweep import sweep
+
+    one = run_sweep(small_cfg())
+    hung = _HungPool()
+    monkeypatch.setattr(sweep, "STUCK_SECONDS", 0.5)
+    if backend == "loky":
+        real_pool, real_trouble = sweep._loky_pool, sweep._loky_trouble
+        pools = iter([hung])
+        monkeypatch.setattr(sweep, "_loky_pool", lambda n: next(pools, None) or real_pool(n))
+        monkeypatch.setattr(sweep, "_loky_trouble", lambda p: "its manager thread stopped" if p is hung else real_trouble(p))
+    else:
+        real_threads = sweep._Executor._thread_pool
+        pools = iter([hung])
+        monkeypatch.setattr(sweep._Executor, "_thread_pool", lambda self: next(pools, None) or real_threads(self))
+    other = run_sweep(small_cfg(execution={"jobs": 2, "chunk_size": 2, "backend": backend}))
+    assert hung.submitted > 0
+    pd.testing.assert_frame_equal(one, other, check_exact=True)
+
+
+def _loky_workers(pid: int) -> list[int]:
+    """PIDs of the loky worker processes under ``pid`` (not its resource tracker)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                kids = [int(k) for k in (task / "children").read_text().split()]
+            except OSError:
+                continue
+            todo += kids
+            for k in kids:
+                try:
+                    if b"popen_loky_posix" in Path(f"/proc/{k}/cmdline").read_bytes():
+                        out.append(k)
+                except OSError:
+                    pass
+    return out
+
+
+def _busy_loky_worker(pid: int) -> int | None:
+    """A loky worker of ``pid`` that is computing a chunk now (its marker file exists)."""
+    for w in _loky_workers(pid):
+        if list(Path(tempfile.gettempdir()).glob(f"suspsweep-*/running-{w}")):
+            return w
+    return None
+
+
+def _loky_run(tmp_path, base_raw, name="r.parquet"):
+    base_raw["models"] = [{"kind": "sa_force", "grid": {"Ba_ratio": {"start": 0.0, "stop": 4.0, "num": 24}}}]
+    base_raw["simulation"] = {"dt": 0.001, "duration": 400, "t_settle": 1}
+    base_raw["execution"] = {"jobs": 2, "chunk_size": 2, "backend": "loky"}
+    p = write_cfg(tmp_path, base_raw)
+    out = tmp_path / name
+    proc = subprocess.Popen(interruptible([SUSPSWEEP, "run", str(p), "--out", str(out)]), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    return p, out, proc
+
+
+def _wait_for(proc, what, timeout=120.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        got = what()
+        if got:
+            return got
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.01)
+    raise AssertionError("timed out")
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc to find the workers")
+def test_a_sigkilled_loky_worker_costs_a_retry_not_the_run(tmp_path, base_raw):
+    """SIGKILL one loky worker while it computes a chunk: its chunks run again on a fresh pool,
+    the run ends 0 and its numbers are those of one job."""
+    p, out, proc = _loky_run(tmp_path, base_raw)
+    _wait_for(proc, lambda: len(list(parts_dir(out).glob("chunk-*.parquet"))) >= 2)
+    victim = _wait_for(proc, lambda: _busy_loky_worker(proc.pid))
+    os.kill(victim, signal.SIGKILL)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    one = run_sweep(load_config(p, ["execution.jobs=1", "execution.backend=threads"]))
+    pd.testing.assert_frame_equal(pd.read_parquet(out), one, check_exact=True)
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc to find the workers")
+def test_a_chunk_whose_worker_dies_twice_stops_with_one_line_that_resumes(tmp_path, base_raw):
+    """Every worker SIGKILLed while it computes: a chunk lost twice stops the run, exit 1, with one
+    line naming the worker, the signal and the chunk, the points kept and the --resume command."""
+    p, out, proc = _loky_run(tmp_path, base_raw)
+    _wait_for(proc, lambda: len(list(parts_dir(out).glob("chunk-*.parquet"))) >= 2)
+    deadline = time.time() + 120
+    while proc.poll() is None and time.time() < deadline:
+        victim = _busy_loky_worker(proc.pid)
+        if victim:
+            os.kill(victim, signal.SIGKILL)
+        time.sleep(0.01)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    lines = err.strip().splitlines()
+    m = re.match(r"suspsweep: error: worker process (\d+) died \(signal 9\) while computing chunk (\d+) \(points \d+-\d+\); "
+                 r"(\d+) of 24 points are kept in (.+); continue with: (.+ --resume .+)$", lines[-1])
+    assert m, err
+    assert "Traceback" not in err and "TerminatedWorkerError" not in err
+    assert m.group(4) == str(parts_dir(out)) and "--jobs" not in m.group(5)
+    res = subprocess.run([SUSPSWEEP] + m.group(5).split()[1:], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert f"reused {m.group(3)};" in res.stdout
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc to find the workers")
+def test_a_sigkilled_dask_worker_costs_a_retry_not_the_run(tmp_path, base_raw):
+    """SIGKILL one worker process of the local dask cluster mid-run: its nanny starts a new one, the
+    scheduler runs the lost chunk again, the run ends 0 with the numbers of one job."""
+    pytest.importorskip("dask.distributed")
+    base_raw["models"] = [{"kind": "sa_force", "grid": {"Ba_ratio": {"start": 0.0, "stop": 4.0, "num": 24}}}]
+    base_raw["simulation"] = {"dt": 0.001, "duration": 400, "t_settle": 1}
+    base_raw["execution"] = {"jobs": 2, "chunk_size": 2, "backend": "dask"}
+    p = write_cfg(tmp_path, base_raw)
+    out = tmp_path / "r.parquet"
+    proc = subprocess.Popen(interruptible([SUSPSWEEP, "run", str(p), "--out", str(out)]), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    _wait_for(proc, lambda: len(list(parts_dir(out).glob("chunk-*.parquet"))) >= 2)
+
+    def dask_worker():
+        kids = [k for task in Path(f"/proc/{proc.pid}/task").glob("*") for k in (task / "children").read_text().split()]
+        for k in kids:  # the nannies (threads of the parent) start the workers
+            try:
+                if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes():
+                    return int(k)
+            except OSError:
+                pass
+        return None
+
+    os.kill(_wait_for(proc, dask_worker), signal.SIGKILL)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    one = run_sweep(load_config(p, ["execution.jobs=1", "execution.backend=threads"]))
+    pd.testing.assert_frame_equal(pd.read_parquet(out), one, check_exact=True)
+
+
+@pytest.mark.parametrize("backend, sig, code, word", [("loky", signal.SIGTERM, 143, "terminated"),
+                                                      ("loky", signal.SIGINT, 130, "interrupted"),
+                                                      ("threads", signal.SIGTERM, 143, "terminated")])
+def test_a_signal_to_a_two_job_run_prints_the_resume_line_and_no_traceback(tmp_path, base_raw, backend, sig, code, word):
+    """SIGTERM/SIGINT to `run --jobs 2` (loky or threads) once chunks are done: exit 143/130, no
+    traceback (KeyError, KeyboardInterrupt) and, last, the resume line, which keeps --jobs."""
+    base_raw["models"] = [{"kind": "sa_force", "grid": {"Ba_ratio": {"start": 0.0, "stop": 4.0, "num": 40}}}]
+    base_raw["simulation"] = {"dt": 0.001, "duration": 400, "t_settle": 1}
+    base_raw["execution"] = {"chunk_size": 2, "backend": backend}
+    p = write_cfg(tmp_path, base_raw)
+    out = tmp_path / "r.parquet"
+    proc = subprocess.Popen(interruptible([SUSPSWEEP, "run", str(p), "--out", str(out), "--jobs", "2"]),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for(proc, lambda: len(list(parts_dir(out).glob("chunk-*.parquet"))) >= 3)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert "Traceback" not in err and "Error" not in err, err
+    m = re.match(rf"suspsweep: {word}: (\d+) of 40 points are kept in (.+); continue with: (.+)$", err.strip().splitlines()[-1])
+    assert m and m.group(3) == f"suspsweep run {p} --resume --out {out} --jobs 2", err
+
+
+def test_an_interrupted_threads_run_ends_without_waiting_for_its_chunks(tmp_path, base_raw):
+    """SIGTERM to a threads run whose two chunks each hold tens of seconds of work: the process ends
+    within seconds (exit 143, the resume line), long before a chunk could finish."""
+    base_raw["models"] = [{"kind": "standard", "grid": {"fc": {"start": 0.8, "stop": 1.6, "num": 40},
+                                                       "Dc": {"start": 0.1, "stop": 0.6, "num": 50}}}]
+    base_raw["simulation"] = {"dt": 0.001, "duration": 1000, "t_settle": 1}
+    base_raw["execution"] = {"jobs": 2, "chunk_size": 1000, "backend": "threads"}  # ~10 s of kernel per chunk at best
+    p = write_cfg(tmp_path, base_raw)
+    out = tmp_path / "r.parquet"
+    proc = subprocess.Popen(interruptible([SUSPSWEEP, "run", str(p), "--out", str(out)]), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    header = proc.stderr.readline()  # said once the sweep is set up, as its chunks go out
+    assert header.startswith("sweep: 2000 points"), header
+    time.sleep(0.5)  # let both threads enter their kernels
+    proc.send_signal(signal.SIGTERM)
+    t0 = time.time()
+    _, err = proc.communicate(timeout=120)
+    waited = time.time() - t0
+    assert proc.returncode == 143, err
+    assert "0 of 2000 points are kept" in err.splitlines()[-1], err
+    assert waited < 5, f"the process waited {waited:.1f} s for its chunks"
+
+
+def test_a_signal_right_after_the_final_rename_leaves_a_complete_run(tmp_path, small_cfg, base_raw, monkeypatch):
+    """SIGINT while the results file is being renamed into place: the part folder is removed in the
+    same step, the output is whole, and `run` says complete, not "kept ... --resume"."""
+    from suspsweep import sweep
+
+    real = sweep.write_table_atomic
+    out = tmp_path / "r.parquet"
+
+    def then_signal(table, path, *args, **kwargs):
+        written = real(table, path, *args, **kwargs)
+        if Path(path) == out:
+            signal.raise_signal(signal.SIGINT)
+        return written
+
+    monkeypatch.setattr(sweep, "write_table_atomic", then_signal)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_sweep(small_cfg(), out=out)
+        assert out.is_file() and not parts_dir(out).exists()
+        assert len(pd.read_parquet(out)) == 15
+        base_raw["simulation"] = {"dt": 0.001, "duration": 3, "t_settle": 1}
+        out = tmp_path / "cli.parquet"
+        res = runner.invoke(app, ["run", str(write_cfg(tmp_path, base_raw)), "--out", str(out)])
+    finally:
+        signal.signal(signal.SIGINT, old)
+    assert res.exit_code == 130, res.output
+    assert "complete" in res.output and "--resume" not in res.output, res.output
+    assert out.is_file() and not parts_dir(out).exists()
+
+
+@pytest.mark.parametrize("length, ok", [(245, False), (249, False), (241, True)])
+def test_an_output_name_too_long_for_the_temporary_file_is_refused_up_front(tmp_path, base_raw, length, ok):
+    """Names of 245-249 bytes fit the file system (255) but not a run's temporary name
+    ``.<name>.XXXXXXXX.tmp``: refused before any work with one line naming the output, nothing
+    created; 241 bytes, the longest that fits, runs."""
+    base_raw["simulation"] = {"dt": 0.001, "duration": 3, "t_settle": 1}
+    p = write_cfg(tmp_path, base_raw)
+    out = tmp_path / ("r" * (length - len(".parquet")) + ".parquet")
+    res = subprocess.run([SUSPSWEEP, "run", str(p), "--out", str(out), "--quiet"], capture_output=True, text=True)
+    if ok:
+        assert res.returncode == 0, res.stderr
+        assert out.is_file() and not parts_dir(out).exists()
+        return
+    assert res.returncode == 2, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and "output name is" in res.stderr and str(out) in res.stderr
+    assert ".tmp:" not in res.stderr and sorted(f.name for f in tmp_path.iterdir()) == ["sweep.yaml"]
+
+
+def test_a_resume_of_a_finished_output_says_nothing_to_resume(tmp_path, base_raw):
+    """`run --resume` on a complete output of the same config: "nothing to resume", exit 0, the file
+    untouched; of another config: the usual refusal; `--resume --force`: one line, exit 2."""
+    base_raw["simulation"] = {"dt": 0.001, "duration": 3, "t_settle": 1}
+    p = write_cfg(tmp_path, base_raw)
+    out = tmp_path / "r.parquet"
+    assert runner.invoke(app, ["run", str(p), "--out", str(out), "--quiet"]).exit_code == 0
+    before = out.stat().st_mtime_ns
+    res = runner.invoke(app, ["run", str(p), "--out", str(out), "--resume"])
+    assert res.exit_code == 0 and "nothing to resume" in res.output and "complete" in res.output, res.output
+    assert out.stat().st_mtime_ns == before
+    res = runner.invoke(app, ["run", str(p), "--out", str(out), "--resume", "--set", "road.seed=2"])
+    assert res.exit_code == 2 and "output exists" in res.output
+    res = runner.invoke(app, ["run", str(p), "--out", str(tmp_path / "new.parquet"), "--resume", "--force"])
+    assert res.exit_code == 2 and len(res.output.strip().splitlines()) == 1 and "--resume and --force" in res.output
+    assert not (tmp_path / "new.parquet").exists() and not parts_dir(tmp_path / "new.parquet").exists()
+
+
+def test_an_edited_manifest_fingerprint_is_named_as_such(tmp_path, small_cfg):
+    """Parts whose manifest fingerprint was edited (config, version and inputs unchanged) are refused
+    as an edited manifest, not as "different input files"."""
+    out = tmp_path / "r.parquet"
+    seen = {"n": 0}
+
+    def stop_after_two(done, total):
+        seen["n"] += 1
+        if seen["n"] > 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(small_cfg(), out=out, progress=stop_after_two)
+    manifest = parts_dir(out) / "manifest.json"
+    man = json.loads(manifest.read_text())
+    manifest.write_text(json.dumps({**man, "fingerprint": "0123456789abcdef"}))
+    with pytest.raises(SweepError, match="does not match its own config") as err:
+        run_sweep(small_cfg(), out=out, resume=True)
+    assert "different input files" not in str(err.value)
+
+
+def test_the_resume_hint_keeps_the_options_and_escapes_a_newline():
+    """The printed resume command keeps --jobs, --set and --quiet, stays on one line for a path with
+    a newline, and a shell reads it back as the same words."""
+    from suspsweep.cli import _resume_command
+
+    cmd = _resume_command(Path("c.yaml"), Path("odd\nname.parquet"), ["road.seed=2"], jobs=2, quiet=True)
+    assert "\n" not in cmd
+    words = subprocess.run(["bash", "-c", "printf '%s\\0' " + cmd], capture_output=True, text=True).stdout.split("\0")[:-1]
+    assert words == ["suspsweep", "run", "c.yaml", "--resume", "--out", "odd\nname.parquet", "--jobs", "2",
+                     "--set", "road.seed=2", "--quiet"]
