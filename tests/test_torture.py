@@ -377,3 +377,43 @@ def test_determinism_survives_the_new_bookkeeping(tmp_path):
                                "--set", "execution.chunk_size=3"]).exit_code == 0
     pd.testing.assert_frame_equal(pd.read_parquet(a), pd.read_parquet(b), check_exact=True)
     assert run_sweep(load_config(cfg)).shape[0] == 10
+
+
+# --- a signal near the end -----------------------------------------------------------------------
+
+def signal_near_the_end(tmp_path: Path, sig: int, chunks_before: int) -> None:
+    """A signal once ``chunks_before`` of the 20 chunks are done (up to the final rename): the run is
+    either whole and says so, or resumable and says that; never both, never debris."""
+    cfg = write(tmp_path, sweep_raw(duration=200))
+    out = tmp_path / "r.parquet"
+    proc = start(cfg, out)
+    deadline = time.time() + 120
+    while proc.poll() is None and time.time() < deadline and not out.exists() \
+            and len(list(parts_dir(out).glob("chunk-*.parquet"))) < chunks_before:
+        time.sleep(0.002)
+    if proc.poll() is None:  # (with 20 chunks the run may be over already)
+        proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    last = (err.strip().splitlines() or [""])[-1]
+    assert proc.returncode in ({signal.SIGTERM: 143, signal.SIGINT: 130}[sig], 0), err
+    assert "Traceback" not in err, err
+    if out.exists():
+        assert not parts_dir(out).exists(), "a complete output with its parts left beside it"
+        assert "--resume" not in err and (proc.returncode == 0 or "complete" in last), err
+    else:
+        assert "continue with:" in last, err
+        res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--resume", "--quiet"])
+        assert res.exit_code == 0, res.output
+    assert out.read_bytes() == reference(tmp_path, cfg)
+    assert not parts_dir(out).exists() and not out.with_name(out.name + ".lock").exists()
+
+
+def test_a_signal_at_the_last_chunk_leaves_a_whole_output_or_a_resumable_one(tmp_path):
+    signal_near_the_end(tmp_path, signal.SIGTERM, 19)
+
+
+@pytest.mark.torture
+@pytest.mark.parametrize("case", range(8))
+def test_signals_near_the_end_never_leave_parts_beside_a_complete_output(tmp_path, case):
+    rng = random.Random(100 + case)
+    signal_near_the_end(tmp_path, rng.choice([signal.SIGTERM, signal.SIGINT]), rng.randint(17, 20))
