@@ -660,7 +660,11 @@ def test_an_interrupted_threads_run_ends_without_waiting_for_its_chunks(tmp_path
     time.sleep(0.5)  # let both threads enter their kernels
     proc.send_signal(signal.SIGTERM)
     t0 = time.time()
-    _, err = proc.communicate(timeout=120)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()  # a failed test leaves no process computing
+        raise
     waited = time.time() - t0
     assert proc.returncode == 143, err
     assert "0 of 2000 points are kept" in err.splitlines()[-1], err
