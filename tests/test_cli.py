@@ -386,3 +386,112 @@ def test_config_from_closed_standard_input_is_a_one_line_error():
     res = subprocess.run(["sh", "-c", 'exec "$0" "$@" <&-', SUSPSWEEP, "validate", "-"], capture_output=True, text=True)
     assert res.returncode == 2, res.stderr
     assert res.stderr == "suspsweep: error: -: no standard input to read the config from\n"
+
+
+# --- a closed standard output, signals --------------------------------------------------------------
+
+SHORT_COMPARE = ["compare", str(ROOT / "configs/table1_country_road.yaml"), "--set", "simulation.duration=4",
+                 "--set", "simulation.t_settle=1", "--set", "hybrid.adaptation.sweep=quick.yaml",
+                 "--set", "compare.speeds_kmh=[50]"]
+
+
+@pytest.mark.parametrize("name", ["pareto", "adapt", "compare"])
+def test_a_closed_standard_output_never_costs_a_file(small_results, tmp_path, name):
+    """`pareto R --out F | head -1` and the like with the reader gone before the first line: every
+    file is still written, exit 0, nothing on standard error."""
+    import os
+
+    r, t = str(small_results["results"]), tmp_path
+    args, files = {
+        "pareto": (["pareto", r, "--out", t / "f.parquet", "--plot", t / "f.png"], ["f.parquet", "f.png"]),
+        "adapt": (["adapt", str(small_results["fronts"]), "--model", "type2", "--results", r, "--out", t / "m.json",
+                   "--plot", t / "m.png"], ["m.json", "m.png"]),
+        "compare": (SHORT_COMPARE + ["--out", t / "p", "-q"], ["p.md", "p.csv", "p_fig6.png"]),
+    }[name]
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # a real pipe whose reader has already gone
+    try:
+        res = subprocess.run([SUSPSWEEP, *map(str, args)], stdout=write_end, stderr=subprocess.PIPE, text=True,
+                             timeout=600)
+    finally:
+        os.close(write_end)
+    assert (res.returncode, res.stderr) == (0, "")
+    assert all((t / f).stat().st_size > 0 for f in files)
+
+
+def _wait_for_handlers(proc, timeout: float = 60) -> None:
+    """Until ``proc`` has its SIGTERM handler (caught signals in /proc), i.e. suspsweep's code runs."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        try:
+            status = Path(f"/proc/{proc.pid}/status").read_text()
+        except FileNotFoundError:
+            continue
+        caught = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:")), 16)
+        if caught & (1 << (signal.SIGTERM - 1)):
+            return
+        time.sleep(0.002)
+    raise AssertionError("no SIGTERM handler after 60 s")
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads caught signals from /proc")
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
+@pytest.mark.parametrize("command", ["pareto", "simulate"])
+def test_a_stopped_short_command_exits_130_or_143_with_one_line(small_results, command, sig, code, word):
+    """Ctrl-C / SIGTERM as soon as suspsweep's code runs (the CLI still loading, about a second):
+    one line and 130 / 143, never a traceback or death by the raw signal (-2 / -15)."""
+    args = {"pareto": ["pareto", str(small_results["results"])],
+            "simulate": ["simulate", str(small_results["cfg"]), "--set", "simulation.duration=300"]}[command]
+    proc = subprocess.Popen(interruptible([sys.executable, "-m", "suspsweep", *args]), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    _wait_for_handlers(proc)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert (proc.returncode, err) == (code, f"suspsweep: {word}\n")
+
+
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
+def test_a_stopped_refine_says_what_is_kept_and_how_to_continue(small_results, tmp_path, sig, code, word):
+    out = tmp_path / "ref.parquet"
+    pdir = out.with_name(out.name + ".parts")
+    proc = subprocess.Popen(interruptible([SUSPSWEEP, "refine", str(small_results["results"]), "--out", str(out),
+                                           "--levels", "6", "--tol", "0", "--jobs", "1"]),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list(pdir.glob("batch-*.parquet"))) < 1:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.01)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    last = err.strip().splitlines()[-1]
+    m = re.match(rf"suspsweep: {word}: (\d+) new points in (\d+) finished batch(es)? are kept in (.+); "
+                 r"continue with: (.+)$", last)
+    assert m and m.group(4) == str(pdir), last
+    assert m.group(5) == (f"suspsweep refine {small_results['results']} --out {out} --resume --levels 6 --tol 0.0 "
+                          "--jobs 1")
+    res = subprocess.run([SUSPSWEEP] + m.group(5).split()[1:], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert out.exists() and not pdir.exists()
+
+
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
+def test_a_stopped_compare_says_nothing_is_kept_and_how_to_start_again(tmp_path, sig, code, word):
+    prefix = tmp_path / "p"
+    proc = subprocess.Popen(interruptible([SUSPSWEEP, *SHORT_COMPARE, "--out", str(prefix)]), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    for line in proc.stderr:  # the first progress line: the closed-loop runs have started
+        if line.startswith("closed loop: 0/"):
+            break
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    last = err.strip().splitlines()[-1]
+    m = re.match(rf"suspsweep: {word}: (\d) of 5 closed-loop runs were done; nothing is kept \(.+\); "
+                 r"start again with: (.+)$", last)
+    assert m, last
+    import shlex
+
+    assert m.group(2) == shlex.join(["suspsweep", *SHORT_COMPARE[:2], "--out", str(prefix), *SHORT_COMPARE[2:]])
+    assert list(tmp_path.iterdir()) == []

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import os
-import signal
 import sys
 import time
 from enum import Enum
@@ -18,6 +17,7 @@ import typer
 
 from . import __version__
 from .errors import SuspsweepError, one_line
+from .interrupt import install as install_signal_handlers, signal_received, stop_code, stop_word
 from .models import LINEAR_KINDS, MODEL_KINDS, REFERENCE_MODELS
 from .storage import EnvironmentFailure, check_output, check_outputs
 
@@ -77,6 +77,31 @@ def _fail(message: str, code: int = 2) -> None:
 def _say(message: str, quiet: bool = False) -> None:
     if not quiet:
         typer.echo(message, err=True)
+
+
+def _stopped(exc: KeyboardInterrupt, kept: str, again: list[str], verb: str = "continue with") -> None:
+    """The one line of a Ctrl-C / SIGTERM that stopped a long command: what is kept and the command
+    that goes on from there; exit 130 / 143."""
+    import shlex
+
+    code = stop_code(exc)
+    typer.echo(f"suspsweep: {stop_word(code)}: {one_line(kept, 300)}; {verb}: {shlex.join(map(str, again))}", err=True)
+    raise typer.Exit(code)
+
+
+def _options(given: dict, defaults: dict) -> list[str]:
+    """``--name value`` words for the options of ``given`` that differ from ``defaults`` (flags bare,
+    lists repeated)."""
+    words: list[str] = []
+    for name, value in given.items():
+        if value == defaults.get(name) or value is None or value is False:
+            continue
+        if value is True:
+            words.append(name)
+        else:
+            for v in value if isinstance(value, list) else [value]:
+                words += [name, str(v)]
+    return words
 
 
 class Progress:
@@ -259,7 +284,7 @@ def run(
                 res = run_sweep_detailed(cfg, out=target, jobs=jobs, resume=resume, force=force, progress=progress,
                                          log=lambda message: _say(f"suspsweep: {message}", quiet))
         except KeyboardInterrupt as exc:
-            code = 143 if isinstance(exc, Terminated) else 130
+            code = stop_code(exc)
             pdir = parts_dir(Path(target))
             kept = kept_points(pdir)
             typer.echo(f"suspsweep: {'terminated' if code == 143 else 'interrupted'}: {kept} of {size['total']} points "
@@ -410,6 +435,11 @@ def refine(
             res = refine_results(results, objectives=objectives, levels=levels, budget=budget, tol=tol, extend=extend,
                                  jobs=jobs, out=out, resume=resume, force=force, progress=progress,
                                  log=lambda message: _say(f"refine: {message}", quiet))
+    except KeyboardInterrupt as exc:
+        _stopped(exc, _refine_kept(out), ["suspsweep", "refine", results, "--out", out, "--resume"] + _options(
+            {"--levels": levels, "--budget": budget, "--x": x, "--y": y, "--objective": objective, "--tol": tol,
+             "--extend": extend, "--jobs": jobs, "--quiet": quiet},
+            {"--levels": 2, "--x": "fdyn_rms", "--y": "zc_iso_rms", "--objective": [], "--tol": 1e-4}))
     except BAD_INPUT as exc:
         _fail(str(exc))
     except EnvironmentFailure as exc:
@@ -422,6 +452,20 @@ def refine(
         typer.echo(f"{kind}: {steps}")
     typer.echo(f"{res.simulated} new points simulated in {res.seconds:.1f} s")
     typer.echo(f"results: {out}")
+
+
+def _refine_kept(out: Path) -> str:
+    """What an interrupted refinement keeps: the batches of new points in its part directory."""
+    import pyarrow.parquet as pq
+
+    from .sweep import parts_dir
+
+    pdir = parts_dir(out)
+    batches = sorted(pdir.glob("batch-*.parquet")) if pdir.is_dir() else []
+    if not batches:
+        return "no finished batch of new points is kept yet"
+    points = sum(pq.read_metadata(b).num_rows for b in batches)
+    return f"{points} new points in {len(batches)} finished batch{'es' if len(batches) != 1 else ''} are kept in {pdir}"
 
 
 @app.command()
@@ -744,15 +788,21 @@ def compare_cmd(
     """Passive, standard, Type 1, Type 2 (and semi-active laws) in the closed loop: the paper's Table 1."""
     from .compare import compare, format_markdown, output_paths, table1, write_outputs
 
+    progress = Progress("closed loop", quiet)
     try:
         cfg = load_config(config, set_)
         prefix = out if out is not None else (cfg.resolve_path(cfg.compare.output) if cfg.compare.output else None)
         if prefix is None:
             _fail(f"{config}: compare.output: no output prefix; give --out or set compare.output")
         check_outputs(output_paths(prefix).values(), force)
-        progress = Progress("closed loop", quiet)
         with progress:
             long, runs = compare(cfg, progress=progress, log=lambda m: _say(f"compare: {m}", quiet))
+    except KeyboardInterrupt as exc:
+        done = (f"{progress.done} of {progress.total} closed-loop runs were done" if progress.total
+                else "stopped while building the adaptation maps")
+        _stopped(exc, f"{done}; nothing is kept (compare writes its files when every run is done)",
+                 ["suspsweep", "compare", config] + _options({"--out": out, "--set": list(set_), "--force": force,
+                                                               "--quiet": quiet}, {"--set": []}), "start again with")
     except BAD_INPUT as exc:
         _fail(str(exc))
     for v in sorted(long["speed_kmh"].unique()):
@@ -810,16 +860,49 @@ def info(
                    f"(t_settle {sim.get('t_settle')} s)")
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, handled like Ctrl-C (finished parts are kept) but with exit code 143."""
+class _Stopped(Exception):
+    """A Ctrl-C or SIGTERM that reached the command line (typer would turn it into a silent 130)."""
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
+class _ClosedPipeGuard:
+    """Standard output or error whose reader may go away (``suspsweep pareto ... | head -1``): once
+    it has, the rest is discarded (devnull on its descriptor) and the command goes on, so the
+    files it writes are still written."""
+
+    def __init__(self, stream):
+        self._stream = stream
+        self.reader_gone = False
+
+    def _gone(self) -> None:
+        self.reader_gone = True
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self._stream.fileno())  # the interpreter's last flush goes there too
+            os.close(devnull)
+        except (OSError, ValueError):
+            pass
+
+    def write(self, text):
+        if not self.reader_gone:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._gone()
+        return len(text)
+
+    def flush(self):
+        if not self.reader_gone:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._gone()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 def main() -> None:
-    signal.signal(signal.SIGTERM, _on_sigterm)
+    install_signal_handlers()
     debug = "--debug" in sys.argv
     if debug:
         sys.argv.remove("--debug")
@@ -827,8 +910,27 @@ def main() -> None:
         # click's exception classes, whether typer uses click itself or a copy of it
         return any(c.__name__ == name for c in type(exc).__mro__)
 
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is not None:
+            setattr(sys, name, _ClosedPipeGuard(getattr(sys, name)))
+    command = typer.main.get_command(app)
+    invoke = command.invoke
+
+    invoked = []
+
+    def invoke_stopping(ctx):  # a stop raised in any command, before typer makes it a silent 130
+        try:
+            return invoke(ctx)
+        except KeyboardInterrupt as exc:
+            raise _Stopped(stop_code(exc)) from None
+        finally:
+            invoked.append(True)
+
+    command.invoke = invoke_stopping
     try:
-        code = app(standalone_mode=False)
+        code = command(standalone_mode=False)
+        if code == 130 and not invoked and signal_received():
+            raise _Stopped(stop_code())  # stopped while typer read the arguments
     except SystemExit:
         raise
     except (KeyboardInterrupt, Exception) as exc:
@@ -843,10 +945,10 @@ def main() -> None:
         if kind_of(exc, "ClickException"):
             typer.echo(f"suspsweep: error: {one_line(exc.format_message())}", err=True)
             sys.exit(exc.exit_code)
-        if isinstance(exc, KeyboardInterrupt) or kind_of(exc, "Abort"):
-            terminated = isinstance(exc, Terminated) or isinstance(exc.__cause__ or exc.__context__, Terminated)
-            typer.echo(f"suspsweep: {'terminated' if terminated else 'interrupted'}", err=True)
-            sys.exit(143 if terminated else 130)
+        if isinstance(exc, (KeyboardInterrupt, _Stopped)) or kind_of(exc, "Abort"):
+            code = exc.args[0] if isinstance(exc, _Stopped) else stop_code(exc)
+            typer.echo(f"suspsweep: {stop_word(code)}", err=True)
+            sys.exit(code)
         _internal(exc, debug)
     sys.exit(code if isinstance(code, int) else 0)
 

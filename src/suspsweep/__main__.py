@@ -1,0 +1,25 @@
+"""``suspsweep`` and ``python -m suspsweep``: signals handled first, then the CLI is loaded.
+
+Loading the CLI (typer, numpy) takes about a second on a busy machine; a Ctrl-C or SIGTERM in that
+time still ends with one line and exit code 130 / 143, not a traceback or death by the signal.
+"""
+from __future__ import annotations
+
+import sys
+
+from .interrupt import install, stop_code, stop_word
+
+
+def main() -> None:
+    install()
+    try:
+        from .cli import main as cli_main
+    except KeyboardInterrupt as exc:
+        code = stop_code(exc)
+        sys.stderr.write(f"suspsweep: {stop_word(code)}\n")
+        sys.exit(code)
+    cli_main()
+
+
+if __name__ == "__main__":
+    main()

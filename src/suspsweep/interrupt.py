@@ -1,0 +1,45 @@
+"""Ctrl-C and SIGTERM for every command (no heavy import: installed before the CLI loads).
+
+Both signals raise :class:`KeyboardInterrupt` (SIGTERM as its subclass :class:`Terminated`) in the
+main thread, so that the work stops where Python can stop it and finished parts are kept; the
+signal received is remembered, and the exit code is 128 + that signal (130 Ctrl-C, 143 SIGTERM)
+however the exception was wrapped on its way up.
+"""
+from __future__ import annotations
+
+import signal
+
+_received: list[int] = []  # the signals received, newest last
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C (finished parts are kept) but with exit code 143."""
+
+
+def _on_signal(signum, frame):
+    _received.append(signum)
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def install() -> None:
+    """Handle SIGTERM, and SIGINT unless it is ignored (a background job's Ctrl-C is not its own)."""
+    signal.signal(signal.SIGTERM, _on_signal)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signal.signal(signal.SIGINT, _on_signal)
+
+
+def signal_received() -> bool:
+    """Whether a SIGINT or SIGTERM has reached this process."""
+    return bool(_received)
+
+
+def stop_code(exc: BaseException | None = None) -> int:
+    """The exit code of a stop: 128 + the last signal received (130 when none was recorded, 143
+    for a :class:`Terminated` raised without a signal)."""
+    if _received:
+        return 128 + int(_received[-1])
+    return 143 if isinstance(exc, Terminated) else 130
+
+
+def stop_word(code: int) -> str:
+    return "terminated" if code == 128 + signal.SIGTERM else "interrupted"
