@@ -52,3 +52,86 @@ def test_arrow_table_keeps_text_as_it_is():
 def test_arrow_table_refuses_a_column_it_cannot_type():
     with pytest.raises(TypeError, match="mixed types"):
         arrow_table({"x": np.array([1.0, "a", None], dtype=object)})
+
+
+# --- the output lock ----------------------------------------------------------------------------------
+
+import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+from suspsweep.storage import OutputLock, StorageError  # noqa: E402
+
+
+@pytest.mark.parametrize("dangling", [False, True])
+def test_a_lock_file_that_is_a_symlink_is_refused_and_never_written_through(tmp_path, dangling):
+    out = tmp_path / "r.parquet"
+    target = tmp_path / "precious.txt"
+    if not dangling:
+        target.write_text("keep me")
+    out.with_name("r.parquet.lock").symlink_to(target)
+    with pytest.raises(StorageError, match=r"r.parquet.lock: lock file is a symbolic link or not a regular file; "
+                                           r"refusing to write through it \(remove it\)"):
+        with OutputLock(out):
+            pass
+    assert target.read_text() == "keep me" if not dangling else not target.exists()
+    assert out.with_name("r.parquet.lock").is_symlink()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ([] if dangling else ["precious.txt"]) + ["r.parquet.lock"]
+
+
+def test_the_lock_file_holds_the_pid_whenever_it_is_visible(tmp_path, monkeypatch):
+    """A second writer that finds the lock file reads the holder's PID, never an empty file: the
+    file appears with the PID already in it (seen here at every step of taking the lock)."""
+    import fcntl
+
+    out = tmp_path / "r.parquet"
+    lock = out.with_name("r.parquet.lock")
+    seen = []
+
+    def watched(name):
+        real = getattr(os, name)
+
+        def call(*args, **kwargs):
+            if lock.exists():
+                seen.append(lock.read_text())
+            return real(*args, **kwargs)
+        return call
+
+    for name in ("open", "write", "link"):
+        monkeypatch.setattr(os, name, watched(name))
+    real_flock = fcntl.flock
+    monkeypatch.setattr(fcntl, "flock", lambda *a: (seen.append(lock.read_text()) if lock.exists() else None,
+                                                    real_flock(*a))[1])
+    OutputLock.owner = "pareto"
+    with OutputLock(out):
+        seen.append(lock.read_text())
+        monkeypatch.undo()
+        with pytest.raises(StorageError, match=rf"another suspsweep pareto \(pid {os.getpid()}\) is writing"):
+            with OutputLock(out):
+                pass
+    assert seen and all(text == f"{os.getpid()} pareto\n" for text in seen), seen
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_loser_of_two_simultaneous_locks_names_the_winners_pid(tmp_path):
+    """Eight processes take one lock at the same moment: one holds it, each other names its PID."""
+    code = ("import os, sys, time\nfrom suspsweep.storage import OutputLock, StorageError\n"
+            "while time.time() < float(sys.argv[2]): pass\n"
+            "try:\n    with OutputLock(sys.argv[1]):\n        print('won', os.getpid(), flush=True); time.sleep(2)\n"
+            "except StorageError as exc:\n    print('lost', exc)\n")
+    import time
+
+    start = str(time.time() + 3)
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "r.parquet"), start], stdout=subprocess.PIPE,
+                              text=True) for _ in range(8)]
+    lines = [p.communicate(timeout=120)[0].strip() for p in procs]
+    won = [line.split()[1] for line in lines if line.startswith("won")]
+    lost = [line for line in lines if line.startswith("lost")]
+    assert len(won) == 1 and len(lost) == 7, lines
+    assert all(f"(pid {won[0]})" in line for line in lost), lines
+
+
+def test_a_lock_in_a_new_folder_leaves_no_folder(tmp_path):
+    with OutputLock(tmp_path / "a" / "b" / "r.parquet"):
+        assert (tmp_path / "a" / "b" / "r.parquet.lock").exists()
+    assert list(tmp_path.iterdir()) == []

@@ -43,49 +43,152 @@ def sha256_of(path: str | Path) -> str:
 
 
 class OutputLock:
-    """An exclusive lock on one output (``<out>.lock``, ``fcntl.flock``), held while a run writes.
+    """An exclusive lock on one output (``<out>.lock``, ``fcntl.flock``), held while a command writes.
 
-    The OS releases it when the holder dies, so a lock file left by a dead process is simply taken
-    over. A second writer gets a :class:`StorageError` naming the output and the holder's PID.
+    The OS releases it when the holder dies, so a lock file left by a dead process is taken over. A
+    second writer gets a :class:`StorageError` naming the output, the holding command and its PID:
+    the lock file only appears (a hard link to a locked temporary file) with that PID already in it.
+    A lock path that is a symbolic link, or anything but a regular file, is refused and never
+    written through. Folders made for the lock are removed again if still empty on release.
     """
+
+    owner = "run"  # the command a second writer is told about (the CLI sets it per command)
 
     def __init__(self, out: str | Path):
         self.out = Path(out)
         self.path = self.out.with_name(self.out.name + ".lock")
         self.fd = None
+        self.made: list[Path] = []
 
     def __enter__(self):
+        self.made = _make_folders(self.out, self.path.parent)
+        try:
+            self.fd = self._acquire()
+        except BaseException:
+            _remove_empty(self.made)
+            raise
+        return self
+
+    def _acquire(self) -> int:
         import fcntl
 
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, _file_mode())
+        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.{os.urandom(4).hex()}")
+        fd = os.open(tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, _file_mode())
+        try:
+            os.write(fd, f"{os.getpid()} {self.owner}\n".encode())
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # nobody else knows this file yet
+            for _ in range(50):
+                try:
+                    os.link(tmp, self.path, follow_symlinks=False)  # fails if anything has the name
+                    return fd
+                except FileExistsError:
+                    self._refuse_or_clear()  # raises while a live holder has it
+                except OSError as exc:
+                    if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EMLINK):
+                        raise
+                    return self._acquire_without_links(fd)  # a file system without hard links
+            raise StorageError(f"{self.out}: cannot take the lock {self.path}: it keeps changing hands")
+        except BaseException:
+            os.close(fd)
+            raise
+        finally:
+            tmp.unlink(missing_ok=True)
+
+    def _acquire_without_links(self, tmp_fd: int) -> int:
+        """Exclusive creation of the lock file itself; a reader may then briefly see it empty."""
+        import fcntl
+
+        os.close(tmp_fd)
+        for _ in range(50):
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, _file_mode())
+            except FileExistsError:
+                self._refuse_or_clear()
+                continue
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            os.write(fd, f"{os.getpid()} {self.owner}\n".encode())
+            return fd
+        raise StorageError(f"{self.out}: cannot take the lock {self.path}: it keeps changing hands")
+
+    def _refuse_or_clear(self) -> None:
+        """The lock file exists: refuse if its holder is alive, else remove the dead holder's file."""
+        import fcntl
+        import stat
+        import time
+
+        try:
+            fd = os.open(self.path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+        except FileNotFoundError:
+            return  # released meanwhile
+        except OSError:  # ELOOP: a symbolic link
+            fd = None
+        try:
+            if fd is None or not stat.S_ISREG(os.fstat(fd).st_mode):
+                raise StorageError(f"{self.path}: lock file is a symbolic link or not a regular file; "
+                                   "refusing to write through it (remove it)")
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
-                holder = os.read(fd, 64).decode(errors="replace").strip() or "unknown"
+                if not _same_file(self.path, fd):
+                    return  # the holder released it and another took the name: look again
+                text = ""
+                for _ in range(20):  # only a file system without hard links shows it empty, briefly
+                    text = os.pread(fd, 256, 0).decode(errors="replace")
+                    if text.strip():
+                        break
+                    time.sleep(0.01)
+                pid, _, owner = text.strip().partition(" ")
+                raise StorageError(f"{self.out}: another suspsweep {owner.strip() or 'run'} (pid {pid or 'unknown'}) "
+                                   "is writing this output; wait for it to finish or stop it") from None
+            if _same_file(self.path, fd):  # nobody holds it: its holder died
+                os.unlink(self.path)
+        finally:
+            if fd is not None:
                 os.close(fd)
-                raise StorageError(f"{self.out}: another suspsweep run (pid {holder}) is writing this output; "
-                                   "wait for it to finish or stop it") from None
-            # the holder before us may have removed the file between our open and our lock
-            try:
-                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-            os.close(fd)
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
-        self.fd = fd
-        return self
 
     def __exit__(self, *exc):
         if self.fd is not None:
-            self.path.unlink(missing_ok=True)  # while still locked: nobody can hold the old inode
+            if _same_file(self.path, self.fd):
+                self.path.unlink()  # while still locked: nobody can hold the old inode
             os.close(self.fd)
             self.fd = None
+            _remove_empty(self.made)
         return False
+
+
+def _same_file(path: Path, fd: int) -> bool:
+    """Whether ``path`` (not followed if a link) is the file open as ``fd``."""
+    try:
+        st, fst = os.stat(path, follow_symlinks=False), os.fstat(fd)
+    except FileNotFoundError:
+        return False
+    return (st.st_dev, st.st_ino) == (fst.st_dev, fst.st_ino)
+
+
+def _make_folders(out: Path, folder: Path) -> list[Path]:
+    """Create ``folder`` and its missing parents; the ones created, deepest first."""
+    missing = []
+    while not folder.exists():
+        missing.append(folder)
+        folder = folder.parent
+    for f in reversed(missing):
+        try:
+            f.mkdir()
+        except FileExistsError:
+            if not f.is_dir():
+                raise StorageError(f"{out}: cannot write: a file stands where its folder should be") from None
+        except NotADirectoryError:
+            raise StorageError(f"{out}: cannot write: a file stands where its folder should be") from None
+    return missing
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove each of ``folders`` (deepest first) that is empty; keep the others."""
+    for f in folders:
+        try:
+            f.rmdir()
+        except OSError:
+            return
 
 
 def read_profile(path: str | Path) -> dict[str, np.ndarray]:
