@@ -12,7 +12,7 @@ import yaml
 from typer.testing import CliRunner
 
 from suspsweep.cli import app
-from suspsweep.storage import read_metadata
+from suspsweep.storage import StorageError, read_metadata
 
 from conftest import interruptible
 
@@ -494,4 +494,151 @@ def test_a_stopped_compare_says_nothing_is_kept_and_how_to_start_again(tmp_path,
     import shlex
 
     assert m.group(2) == shlex.join(["suspsweep", *SHORT_COMPARE[:2], "--out", str(prefix), *SHORT_COMPARE[2:]])
+    assert list(tmp_path.iterdir()) == []
+
+
+# --- every writer locks its outputs; formats and clashes checked before any work ----------------------
+
+HOLD_LOCK = ("import sys, time\nfrom suspsweep.storage import OutputLock\nlock = OutputLock(sys.argv[1])\n"
+             "lock.__enter__()\nprint('held', flush=True)\ntime.sleep(600)")
+
+
+@pytest.fixture
+def held(tmp_path):
+    """``held(path)``: a separate process holds ``path``'s output lock, as a running `run` does."""
+    procs = []
+
+    def hold(path: Path) -> int:
+        proc = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(path)], stdout=subprocess.PIPE, text=True)
+        assert proc.stdout.readline() == "held\n"
+        procs.append(proc)
+        return proc.pid
+    yield hold
+    for proc in procs:
+        proc.kill()
+        proc.wait()
+        proc.stdout.close()
+
+
+@pytest.mark.parametrize("name", list(WRITERS) + ["compare"])
+def test_every_writer_is_refused_an_output_another_process_is_writing(small_results, tmp_path, held, name):
+    """`pareto --out X` (and every other writer) while `run --out X` holds X: exit 2, one line naming
+    the holder's PID, nothing written."""
+    if name == "compare":
+        args, option, suffix = SHORT_COMPARE, "--out", ""
+    else:
+        args, option, suffix = WRITERS[name]
+        args = [a.format(**small_results) for a in args]
+    target = tmp_path / f"busy{suffix}"
+    pid = held(target.with_name("busy.md") if name == "compare" else target)
+    res = runner.invoke(app, args + [option, str(target), "--force"])
+    assert res.exit_code == 2, res.output
+    shown = target.with_name("busy.md") if name == "compare" else target
+    assert res.output.endswith(f"suspsweep: error: {shown}: another suspsweep run (pid {pid}) is writing this output; "
+                               "wait for it to finish or stop it\n"), res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["busy.md.lock" if name == "compare" else f"busy{suffix}.lock"]
+
+
+def test_two_pareto_writers_of_one_file_at_once_one_wins(small_results, tmp_path):
+    """Two `pareto --out f.parquet` started together: one writes it, the other exits 2 with one line."""
+    out = tmp_path / "f.parquet"
+    procs = [subprocess.Popen([SUSPSWEEP, "pareto", str(small_results["results"]), "--out", str(out)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    done = sorted(((p.wait(timeout=300), p.communicate()[1], p.pid) for p in procs), key=lambda r: r[0])
+    assert [d[0] for d in done] == [0, 2], done
+    err = done[1][1]
+    assert err.count("\n") == 1 and (f"{out}: another suspsweep pareto (pid {done[0][2]}) is writing" in err
+                                     or f"{out}: output exists" in err), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.parquet"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["pareto", "{missing}", "--plot", "{t}/f.html"], "{t}/f.html: --plot writes an image (PNG, SVG or PDF); give a "
+                                                     "name ending in .png or .svg or .pdf"),
+    (["pareto", "{missing}", "--plot", "{t}/p.xyz"], "{t}/p.xyz: --plot writes an image"),
+    (["pareto", "{missing}", "--out", "{t}/x.parquet", "--plot", "{t}/x.parquet"], "{t}/x.parquet: --plot writes an image"),
+    (["pareto", "{missing}", "--out", "{t}/f.csv"], "{t}/f.csv: --out writes Parquet; give a name ending in .parquet or .pq"),
+    (["run", "configs/quick.yaml", "--out", "{t}/q.csv"], "{t}/q.csv: --out writes Parquet"),
+    (["refine", "{missing}", "--out", "{t}/q.csv"], "{t}/q.csv: --out writes Parquet"),
+    (["simulate", "configs/quick.yaml", "--out", "{t}/ts.csv"], "{t}/ts.csv: --out writes Parquet"),
+    (["simulate", "configs/quick.yaml", "--out", "{t}/a.parquet", "--plot", "{t}/a.png", "--plot", "{t}/a.parquet"],
+     "{t}/a.parquet: --plot writes an image"),
+    (["adapt", "{missing}", "--out", "{t}/m.json", "--table", "{t}/m.json"], "{t}/m.json: --table writes CSV"),
+    (["adapt", "{missing}", "--out", "{t}/m.png", "--plot", "{t}/m.png"], "{t}/m.png: --out writes JSON"),
+    (["adapt", "{missing}", "--plot", "{t}/m.png", "--out", "{t}/m.json", "--table", "{t}/./m.csv", "--force"], None),
+    (["robust", "{missing}", "--out", "{t}/r.png"], "{t}/r.png: --out writes Parquet or CSV"),
+    (["plot", "carpet", "{missing}", "--out", "{t}/c.html"], "{t}/c.html: --out writes an image"),
+    (["report", "configs/quick.yaml", "--out", "{t}/r.html"], "{t}/r.html: --out writes Markdown"),
+    (["pareto", "{missing}", "--out", "{t}/same.parquet", "--plot", "{t}/same.png", "--force"], None),
+])
+def test_output_formats_and_clashes_are_refused_before_any_work(tmp_path, args, message):
+    """A suffix the command does not write, or one file for two options: exit 2, one line, before
+    the input is even read (here it does not exist), nothing written."""
+    fill = {"t": str(tmp_path), "missing": str(tmp_path / "missing.parquet")}
+    res = subprocess.run([SUSPSWEEP, *(a.format(**fill) for a in args)], capture_output=True, text=True, cwd=ROOT)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "Traceback" not in res.stderr, res.stderr
+    if message is None:  # the outputs are fine: the missing input is what is refused
+        assert "missing.parquet" in res.stderr
+    else:
+        assert res.stderr.startswith(f"suspsweep: error: {message.format(**fill)}"), res.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_one_file_for_two_outputs_is_refused(tmp_path):
+    """Two options naming one file (however spelt) are refused before any work."""
+    from suspsweep.cli import _outputs
+
+    with pytest.raises(StorageError, match=r"m.json: given to both --out and --table; give each its own file"):
+        _outputs(False, ("--out", tmp_path / "m.json", None), ("--table", tmp_path / "d" / ".." / "m.json", None))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_info_on_a_directory_says_it_is_one(tmp_path):
+    res = runner.invoke(app, ["info", str(tmp_path)])
+    assert res.exit_code == 2
+    assert res.output == f"suspsweep: error: {tmp_path}: is a directory, not a file suspsweep wrote\n"
+
+
+@pytest.fixture
+def all_unstable(small_results, tmp_path_factory):
+    """The small sweep's results with every point marked unstable (as a sweep of unstable settings)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(small_results["results"])
+    df = table.to_pandas().assign(status="unstable")
+    path = tmp_path_factory.mktemp("unstable") / "u.parquet"
+    pq.write_table(pa.Table.from_pandas(df, preserve_index=False).replace_schema_metadata(table.schema.metadata), path)
+    empty = path.with_name("empty.parquet")
+    pq.write_table(table.slice(0, 0), empty)
+    return {"unstable": path, "empty": empty}
+
+
+QUICK = str(ROOT / "configs/quick.yaml")
+SHORT = ["--set", "simulation.duration=3", "--set", "simulation.t_settle=1"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["validate", QUICK, "--set", "road.seed=-5"], "road.seed: must be greater than or equal to 0, got -5"),
+    (["refine", "{results}", "--out", "x.parquet", "--objective", "status"], "column 'status' is not numeric"),
+    (["refine", "{results}", "--out", "x.parquet", "--x", "model"], "column 'model' is not numeric"),
+    (["pareto", "{results}", "--by", ""], "--by '': no column names"),
+    (["pareto", "{results}", "--plot", "p.xyz"], "p.xyz: --plot writes an image"),
+    (["plot", "freqresp", QUICK, "--set", "type2.fc_low=abc", "--out", "f.png"],
+     "--set type2.fc_low: expected a finite number, got 'abc'"),
+    (["simulate", QUICK, "--model", "type2", "--set", "fc_low=inf", *SHORT], "--set fc_low: expected a finite number"),
+    (["simulate", QUICK, "--model", "standard", "--set", "Dc=-0.5", "--out", "u.parquet", *SHORT],
+     "standard is unstable at fc=1.1, Dc=-0.5: no time series to write to u.parquet"),
+    (["report", QUICK, "--results", "{empty}", "--out", "rep/r.md", "--no-sensitivity"],
+     "empty.parquet: no ok points to report on (0 rows)"),
+    (["report", QUICK, "--results", "{unstable}", "--out", "rep/r.md", "--no-sensitivity"],
+     "u.parquet: no ok points to report on (12 rows: unstable 12)"),
+])
+def test_bad_arguments_are_one_line_exit_2_and_write_nothing(small_results, all_unstable, tmp_path, args, message):
+    """Each of these was an internal error (exit 1); now exit 2, one line naming the value, no
+    traceback, no file or folder left (report's figures/ included)."""
+    fill = {"results": small_results["results"], **all_unstable}
+    res = subprocess.run([SUSPSWEEP, *(a.format(**fill) for a in args)], capture_output=True, text=True, cwd=tmp_path)
+    assert res.returncode == 2, res.stderr
+    assert res.stderr.count("\n") == 1 and "Traceback" not in res.stderr and message in res.stderr, res.stderr
     assert list(tmp_path.iterdir()) == []

@@ -19,7 +19,7 @@ from . import __version__
 from .errors import SuspsweepError, one_line
 from .interrupt import install as install_signal_handlers, signal_received, stop_code, stop_word
 from .models import LINEAR_KINDS, MODEL_KINDS, REFERENCE_MODELS
-from .storage import EnvironmentFailure, check_output, check_outputs
+from .storage import EnvironmentFailure, OutputLock, StorageError, check_outputs
 
 
 def load_config(*args, **kwargs):
@@ -48,13 +48,54 @@ def _version(value: bool) -> None:
         raise typer.Exit()
 
 
+_command_context: list = []
+
+
 @app.callback()
-def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, metavar="",
+def _root(ctx: typer.Context,
+          version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, metavar="",
                                        help="Print the version and exit.")) -> None:
     """Conflict diagrams for passive, frequency-selective and semi-active quarter cars."""
+    OutputLock.owner = ctx.invoked_subcommand or "run"  # named to a second writer of the same output
+    _command_context[:] = [ctx]  # where a command's output locks live until it ends
 
 
 BAD_INPUT = (SuspsweepError,)  # exit 2; anything else is an internal error (exit 1)
+
+
+# what each kind of output is written as (its name must say so: the format follows no other rule)
+TABLE = (".parquet", ".pq")
+IMAGE = (".png", ".svg", ".pdf")
+FORMATS = {TABLE: "Parquet", IMAGE: "an image (PNG, SVG or PDF)", (".json",): "JSON", (".csv",): "CSV",
+           (".md",): "Markdown", TABLE + (".csv",): "Parquet or CSV"}
+
+
+def _outputs(force: bool, *named: tuple[str, Optional[Path], Optional[tuple]], lock: bool = True) -> None:
+    """Check a command's outputs before any work, then hold their locks until the command ends.
+
+    ``named``: (option, path or None, suffixes it may have or None). A suffix the command does not
+    write, two options naming one file, a directory, a file where a folder should be or an existing
+    file without ``force`` is a one-line :class:`StorageError`. Each output is then locked
+    (:class:`OutputLock`, released when the command returns): a second writer of the same file,
+    this command or ``run``, is refused with the holder's PID.
+    """
+    given = [(opt, Path(p), kinds) for opt, p, kinds in named if p is not None]
+    check_outputs([p for _, p, _ in given], force)
+    seen: dict[Path, str] = {}
+    for opt, p, kinds in given:
+        if kinds is not None and p.suffix.lower() not in kinds:
+            raise StorageError(f"{p}: {opt} writes {FORMATS.get(kinds, '/'.join(kinds))}; give a name ending in "
+                               + " or ".join(kinds))
+        key = p.resolve()
+        if key in seen:
+            raise StorageError(f"{p}: given to both {seen[key]} and {opt}; give each its own file")
+        seen[key] = opt
+    if not lock:
+        return
+    ctx = _command_context[0]  # closed (locks released) once the command has returned or failed
+    for _, p, _ in given:
+        ctx.with_resource(OutputLock(p))
+    check_outputs([p for _, p, _ in given], force)  # another writer may have finished one meanwhile
 
 
 def _flag(name: str, help: str, *short: str):
@@ -166,6 +207,8 @@ def _split_sets(sets: list[str]) -> tuple[list[str], dict[str, float], tuple[str
             values = [float(v) for v in value.split(",")]
         except ValueError:
             _fail(f"--set {key}: expected a number (or numbers separated by commas), got {value!r}")
+        if not all(math.isfinite(v) for v in values):
+            _fail(f"--set {key}: expected a finite number, got {value!r}")
         if len(values) > 1:
             if sweep is not None:
                 _fail(f"--set {key}: only one parameter may take several values ({sweep[0]} does already)")
@@ -207,7 +250,7 @@ def simulate(
 
     kind = model.value
     try:
-        check_outputs([out, plot], force)
+        _outputs(force, ("--out", out, TABLE), ("--plot", plot, IMAGE))
         overrides, params, several = _split_sets(set_)
         cfg = load_config(config, overrides)
         from .simulate import build_road
@@ -216,6 +259,11 @@ def simulate(
         runs = [({}, None)] if several is None else [({several[0]: v}, f"{several[0]}={v:g}") for v in several[1]]
         results = [(simulate_one(cfg, kind, {**params, **extra}, record=out is not None or plot is not None, road=road),
                     label) for extra, label in runs]
+        unstable = [label or ", ".join(f"{k}={v:g}" for k, v in r.params.items()) for r, label in results
+                    if r.timeseries is None]
+        if unstable and (out is not None or plot is not None):
+            _fail(f"{config}: {kind} is unstable at {'; '.join(unstable)}: no time series to write to "
+                  f"{out if out is not None else plot}")
     except BAD_INPUT as exc:
         _fail(str(exc))
     where = f"{kind} on {cfg.road.kind} road, {cfg.simulation.duration:g} s (after {cfg.simulation.t_settle:g} s settling)"
@@ -268,7 +316,7 @@ def run(
         target = out if out is not None else (cfg.resolve_path(cfg.output) if cfg.output else None)
         if target is None:
             _fail(f"{config}: output: no output path; give --out or set output in the config")
-        check_output(target, force or resume)
+        _outputs(force or resume, ("--out", target, TABLE), lock=False)  # the sweep locks it
         from .config import scenarios_of
 
         n_scen = len(scenarios_of(cfg))
@@ -366,9 +414,11 @@ def pareto(
     from .pareto import by_columns, front_extremes
 
     try:
-        check_outputs([out, plot], force)
+        _outputs(force, ("--out", out, TABLE), ("--plot", plot, IMAGE))
         df, meta = load_results(results)
         by_cols = by_columns(by) if by is not None else ["model"] + (["scenario_id"] if "scenario_id" in df.columns else [])
+        if not by_cols:
+            _fail(f"--by {by!r}: no column names (give e.g. --by model,scenario_id)")
         fronts, fmeta = make_fronts(df, meta, results, x=x, y=y, extra=objective, by=by_cols,
                                     feasible_only=feasible_only)
     except BAD_INPUT as exc:
@@ -430,7 +480,8 @@ def refine(
 
     objectives = [x, y] + [c for c in objective if c not in (x, y)]
     try:
-        check_output(out, force or resume)
+        _outputs(force or resume, ("--out", out, TABLE), lock=False)  # refine locks it
+        _numeric_columns(results, objectives)
         with Progress("refine", quiet, header=f"refine: {results} -> {out}, {levels} levels") as progress:
             res = refine_results(results, objectives=objectives, levels=levels, budget=budget, tol=tol, extend=extend,
                                  jobs=jobs, out=out, resume=resume, force=force, progress=progress,
@@ -452,6 +503,24 @@ def refine(
         typer.echo(f"{kind}: {steps}")
     typer.echo(f"{res.simulated} new points simulated in {res.seconds:.1f} s")
     typer.echo(f"results: {out}")
+
+
+def _numeric_columns(path: Path, columns: list[str]) -> None:
+    """Refuse objectives that are columns of ``path`` but not numbers (``status``, ``model``); a
+    file that cannot be read is left to the command to report."""
+    try:
+        import pyarrow.parquet as pq
+
+        schema = pq.read_schema(path)
+    except Exception:  # noqa: BLE001 - not readable here: the command names the problem
+        return
+    import pyarrow as pa
+
+    for c in columns:
+        if c in schema.names:
+            t = schema.field(c).type
+            if not (pa.types.is_integer(t) or pa.types.is_floating(t)):
+                raise StorageError(f"{path}: column {c!r} is not numeric ({t}): it cannot be an objective")
 
 
 def _refine_kept(out: Path) -> str:
@@ -486,7 +555,7 @@ def robust(
 
     kind = model.value
     try:
-        check_outputs([out, plot], force)
+        _outputs(force, ("--out", out, TABLE + (".csv",)), ("--plot", plot, IMAGE))
         df, meta = load_results(results)
         table = regret_table(df, kind, x, y, feasible_only)
         own = own_optimum_regrets(df, table, kind, x, y)
@@ -541,7 +610,7 @@ def plot_carpet_cmd(
     kind = model.value
     target = out or _default_png(results, f"carpet_{kind}")
     try:
-        check_output(target, force)
+        _outputs(force, ("--out", target, IMAGE))
         df, meta = select_scenario(*load_results(results), scenario, results)
         require_columns(df, results, ["fc", "Dc"] if kind == "standard" else ["fc_low", "Dc_low", "Dc_high"],
                         numeric=True, rows=df["model"] == kind)
@@ -570,7 +639,7 @@ def plot_fronts_cmd(
     target = out or _default_png(results[0], "fronts")
     caption = ""
     try:
-        check_output(target, force)
+        _outputs(force, ("--out", target, IMAGE))
         for r in results:
             df, meta = load_results(r)
             caption = caption or road_caption(meta)
@@ -614,7 +683,7 @@ def plot_freqresp_cmd(
 
     target = out or _default_png(config, "freqresp")
     try:
-        check_output(target, force)
+        _outputs(force, ("--out", target, IMAGE))
         cfg = load_config(config)
         if scenario is not None:
             from .config import scenarios_of
@@ -638,7 +707,13 @@ def plot_freqresp_cmd(
             mdl, _, param = key.partition(".")
             if not param or not value:
                 _fail(f"--set {item!r}: expected MODEL.PARAM=VALUE")
-            manual.setdefault(mdl, {})[param] = float(value)
+            try:
+                number = float(value)
+            except ValueError:
+                number = math.nan
+            if not math.isfinite(number):
+                _fail(f"--set {key}: expected a finite number, got {value!r}")
+            manual.setdefault(mdl, {})[param] = number
         for mdl, params in manual.items():
             if mdl not in LINEAR_KINDS:
                 _fail(f"--set {mdl}: frequency responses need a linear model ({', '.join(LINEAR_KINDS)})")
@@ -677,7 +752,7 @@ def plot_timeseries_cmd(
     target = out or _default_png(timeseries[0], "plot")
     frames = []
     try:
-        check_output(target, force)
+        _outputs(force, ("--out", target, IMAGE))
         for path in timeseries:
             ts, meta = load_timeseries(path)
             if "run" not in ts.columns:
@@ -715,7 +790,7 @@ def report(
     from .report import build_report
 
     try:
-        check_output(out, force)
+        _outputs(force, ("--out", out, (".md",)))
         cfg = load_config(config)
         cl_cfg = load_config(closed_loop) if closed_loop is not None else None
         sp_cfg = load_config(second_paper) if second_paper is not None else None
@@ -724,10 +799,23 @@ def report(
             from .postprocess import load_results
 
             given = load_results(results)[0]
+            if "status" not in given.columns or not (given["status"] == "ok").any():
+                _fail(f"{results}: no ok points to report on ({len(given)} rows"
+                      + (f": {', '.join(f'{k} {v}' for k, v in given['status'].value_counts().items())})"
+                         if len(given) and "status" in given.columns else ")"))
         t0 = time.monotonic()
-        path = build_report(cfg, out, figures or out.parent / "figures", jobs=jobs, sensitivity=not no_sensitivity,
-                            closed_loop=cl_cfg, second_paper=sp_cfg, results=given,
-                            progress=lambda msg: _say(f"report: {msg} ({time.monotonic() - t0:.0f} s)", quiet))
+        fig_dir = figures or out.parent / "figures"
+        new_fig_dir = not fig_dir.exists()
+        try:
+            path = build_report(cfg, out, fig_dir, jobs=jobs, sensitivity=not no_sensitivity,
+                                closed_loop=cl_cfg, second_paper=sp_cfg, results=given,
+                                progress=lambda msg: _say(f"report: {msg} ({time.monotonic() - t0:.0f} s)", quiet))
+        except BAD_INPUT:
+            if new_fig_dir:  # a refused report leaves no half-filled figures folder
+                import shutil
+
+                shutil.rmtree(fig_dir, ignore_errors=True)
+            raise
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"report: {path}")
@@ -751,7 +839,7 @@ def adapt(
 
     kind = model.value
     try:
-        check_outputs([out, table, plot], force)
+        _outputs(force, ("--out", out, (".json",)), ("--table", table, (".csv",)), ("--plot", plot, IMAGE))
         maps, losses, method = adaptation_maps(fronts, kind, results, scenario)
     except BAD_INPUT as exc:  # AdaptError is a ValueError
         _fail(str(exc))
@@ -794,7 +882,7 @@ def compare_cmd(
         prefix = out if out is not None else (cfg.resolve_path(cfg.compare.output) if cfg.compare.output else None)
         if prefix is None:
             _fail(f"{config}: compare.output: no output prefix; give --out or set compare.output")
-        check_outputs(output_paths(prefix).values(), force)
+        _outputs(force, *(("--out", p, None) for p in output_paths(prefix).values()))
         with progress:
             long, runs = compare(cfg, progress=progress, log=lambda m: _say(f"compare: {m}", quiet))
     except KeyboardInterrupt as exc:
@@ -822,6 +910,8 @@ def info(
     from .postprocess import describe_file, reproducing_config
 
     try:
+        if file.is_dir():
+            _fail(f"{file}: is a directory, not a file suspsweep wrote")
         summary = describe_file(file)
         if config:
             import yaml

@@ -62,7 +62,7 @@ class _StochasticRoad(_Frozen):
     iso_class: str | None = Field(None, description="ISO 8608 class A..H (or give gd_n0)")
     gd_n0: float | None = Field(None, gt=0, le=1.0, description="displacement PSD at n0 = 0.1 1/m [m^3]")
     speed_kmh: float = Field(..., gt=0, le=1000.0, description="vehicle speed [km/h]")
-    seed: int = Field(1, description="seed of the road realisation")
+    seed: int = Field(1, ge=0, description="seed of the road realisation")
 
     @property
     def speed(self) -> float:
