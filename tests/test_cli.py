@@ -14,7 +14,7 @@ import yaml
 from typer.testing import CliRunner
 
 from suspsweep.cli import app
-from suspsweep.storage import read_metadata
+from suspsweep.storage import StorageError, read_metadata
 
 from conftest import interruptible
 
@@ -523,3 +523,259 @@ def test_json_prints_the_table_as_one_document_on_stdout_and_the_text_on_stderr(
         assert "front points of" in plain.stdout and "{" not in plain.stdout  # no JSON without --json
     else:
         assert doc["model"] == "type2" and len(doc["table"]) == 9 and "table:" in res.stderr
+
+
+# --- a closed standard output, signals --------------------------------------------------------------
+
+SHORT_COMPARE = ["compare", str(ROOT / "configs/table1_country_road.yaml"), "--set", "simulation.duration=4",
+                 "--set", "simulation.t_settle=1", "--set", "hybrid.adaptation.sweep=quick.yaml",
+                 "--set", "compare.speeds_kmh=[50]"]
+
+
+@pytest.mark.parametrize("name", ["pareto", "adapt", "compare"])
+def test_a_closed_standard_output_never_costs_a_file(small_results, tmp_path, name):
+    """`pareto R --out F | head -1` and the like with the reader gone before the first line: every
+    file is still written, exit 0, nothing on standard error."""
+    import os
+
+    r, t = str(small_results["results"]), tmp_path
+    args, files = {
+        "pareto": (["pareto", r, "--out", t / "f.parquet", "--plot", t / "f.png"], ["f.parquet", "f.png"]),
+        "adapt": (["adapt", str(small_results["fronts"]), "--model", "type2", "--results", r, "--out", t / "m.json",
+                   "--plot", t / "m.png"], ["m.json", "m.png"]),
+        "compare": (SHORT_COMPARE + ["--out", t / "p", "-q"], ["p.md", "p.csv", "p_fig6.png"]),
+    }[name]
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # a real pipe whose reader has already gone
+    try:
+        res = subprocess.run([SUSPSWEEP, *map(str, args)], stdout=write_end, stderr=subprocess.PIPE, text=True,
+                             timeout=600)
+    finally:
+        os.close(write_end)
+    assert (res.returncode, res.stderr) == (0, "")
+    assert all((t / f).stat().st_size > 0 for f in files)
+
+
+def _wait_for_handlers(proc, timeout: float = 60) -> None:
+    """Until ``proc`` has its SIGTERM handler (caught signals in /proc), i.e. suspsweep's code runs."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        try:
+            status = Path(f"/proc/{proc.pid}/status").read_text()
+        except FileNotFoundError:
+            continue
+        caught = int(next(line.split()[1] for line in status.splitlines() if line.startswith("SigCgt:")), 16)
+        if caught & (1 << (signal.SIGTERM - 1)):
+            return
+        time.sleep(0.002)
+    raise AssertionError("no SIGTERM handler after 60 s")
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads caught signals from /proc")
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
+@pytest.mark.parametrize("command", ["pareto", "simulate"])
+def test_a_stopped_short_command_exits_130_or_143_with_one_line(small_results, command, sig, code, word):
+    """Ctrl-C / SIGTERM as soon as suspsweep's code runs (the CLI still loading, about a second):
+    one line and 130 / 143, never a traceback or death by the raw signal (-2 / -15)."""
+    args = {"pareto": ["pareto", str(small_results["results"])],
+            "simulate": ["simulate", str(small_results["cfg"]), "--set", "simulation.duration=300"]}[command]
+    proc = subprocess.Popen(interruptible([sys.executable, "-m", "suspsweep", *args]), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    _wait_for_handlers(proc)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert (proc.returncode, err) == (code, f"suspsweep: {word}\n")
+
+
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
+def test_a_stopped_refine_says_what_is_kept_and_how_to_continue(small_results, tmp_path, sig, code, word):
+    out = tmp_path / "ref.parquet"
+    pdir = out.with_name(out.name + ".parts")
+    proc = subprocess.Popen(interruptible([SUSPSWEEP, "refine", str(small_results["results"]), "--out", str(out),
+                                           "--levels", "6", "--tol", "0", "--jobs", "1"]),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list(pdir.glob("batch-*.parquet"))) < 1:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.01)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    last = err.strip().splitlines()[-1]
+    m = re.match(rf"suspsweep: {word}: (\d+) new points in (\d+) finished batch(es)? are kept in (.+); "
+                 r"continue with: (.+)$", last)
+    assert m and m.group(4) == str(pdir), last
+    assert m.group(5) == (f"suspsweep refine {small_results['results']} --out {out} --resume --levels 6 --tol 0.0 "
+                          "--jobs 1")
+    res = subprocess.run([SUSPSWEEP] + m.group(5).split()[1:], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert out.exists() and not pdir.exists()
+
+
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
+def test_a_stopped_compare_says_nothing_is_kept_and_how_to_start_again(tmp_path, sig, code, word):
+    prefix = tmp_path / "p"
+    proc = subprocess.Popen(interruptible([SUSPSWEEP, *SHORT_COMPARE, "--out", str(prefix)]), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    for line in proc.stderr:  # the first progress line: the closed-loop runs have started
+        if line.startswith("closed loop: 0/"):
+            break
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    last = err.strip().splitlines()[-1]
+    m = re.match(rf"suspsweep: {word}: (\d) of 5 closed-loop runs were done; nothing is kept \(.+\); "
+                 r"start again with: (.+)$", last)
+    assert m, last
+    import shlex
+
+    assert m.group(2) == shlex.join(["suspsweep", *SHORT_COMPARE[:2], "--out", str(prefix), *SHORT_COMPARE[2:]])
+    assert list(tmp_path.iterdir()) == []
+
+
+# --- every writer locks its outputs; formats and clashes checked before any work ----------------------
+
+HOLD_LOCK = ("import sys, time\nfrom suspsweep.storage import OutputLock\nlock = OutputLock(sys.argv[1])\n"
+             "lock.__enter__()\nprint('held', flush=True)\ntime.sleep(600)")
+
+
+@pytest.fixture
+def held(tmp_path):
+    """``held(path)``: a separate process holds ``path``'s output lock, as a running `run` does."""
+    procs = []
+
+    def hold(path: Path) -> int:
+        proc = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(path)], stdout=subprocess.PIPE, text=True)
+        assert proc.stdout.readline() == "held\n"
+        procs.append(proc)
+        return proc.pid
+    yield hold
+    for proc in procs:
+        proc.kill()
+        proc.wait()
+        proc.stdout.close()
+
+
+@pytest.mark.parametrize("name", list(WRITERS) + ["compare"])
+def test_every_writer_is_refused_an_output_another_process_is_writing(small_results, tmp_path, held, name):
+    """`pareto --out X` (and every other writer) while `run --out X` holds X: exit 2, one line naming
+    the holder's PID, nothing written."""
+    if name == "compare":
+        args, option, suffix = SHORT_COMPARE, "--out", ""
+    else:
+        args, option, suffix = WRITERS[name]
+        args = [a.format(**small_results) for a in args]
+    target = tmp_path / f"busy{suffix}"
+    pid = held(target.with_name("busy.md") if name == "compare" else target)
+    res = runner.invoke(app, args + [option, str(target), "--force"])
+    assert res.exit_code == 2, res.output
+    shown = target.with_name("busy.md") if name == "compare" else target
+    assert res.output.endswith(f"suspsweep: error: {shown}: another suspsweep run (pid {pid}) is writing this output; "
+                               "wait for it to finish or stop it\n"), res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["busy.md.lock" if name == "compare" else f"busy{suffix}.lock"]
+
+
+def test_two_pareto_writers_of_one_file_at_once_one_wins(small_results, tmp_path):
+    """Two `pareto --out f.parquet` started together: one writes it, the other exits 2 with one line."""
+    out = tmp_path / "f.parquet"
+    procs = [subprocess.Popen([SUSPSWEEP, "pareto", str(small_results["results"]), "--out", str(out)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    done = sorted(((p.wait(timeout=300), p.communicate()[1], p.pid) for p in procs), key=lambda r: r[0])
+    assert [d[0] for d in done] == [0, 2], done
+    err = done[1][1]
+    assert err.count("\n") == 1 and (f"{out}: another suspsweep pareto (pid {done[0][2]}) is writing" in err
+                                     or f"{out}: output exists" in err), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.parquet"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["pareto", "{missing}", "--plot", "{t}/f.html"], "{t}/f.html: --plot writes an image (PNG, SVG or PDF); give a "
+                                                     "name ending in .png or .svg or .pdf"),
+    (["pareto", "{missing}", "--plot", "{t}/p.xyz"], "{t}/p.xyz: --plot writes an image"),
+    (["pareto", "{missing}", "--out", "{t}/x.parquet", "--plot", "{t}/x.parquet"], "{t}/x.parquet: --plot writes an image"),
+    (["pareto", "{missing}", "--out", "{t}/f.csv"], "{t}/f.csv: --out writes Parquet; give a name ending in .parquet or .pq"),
+    (["run", "configs/quick.yaml", "--out", "{t}/q.csv"], "{t}/q.csv: --out writes Parquet"),
+    (["refine", "{missing}", "--out", "{t}/q.csv"], "{t}/q.csv: --out writes Parquet"),
+    (["simulate", "configs/quick.yaml", "--out", "{t}/ts.csv"], "{t}/ts.csv: --out writes Parquet"),
+    (["simulate", "configs/quick.yaml", "--out", "{t}/a.parquet", "--plot", "{t}/a.png", "--plot", "{t}/a.parquet"],
+     "{t}/a.parquet: --plot writes an image"),
+    (["adapt", "{missing}", "--out", "{t}/m.json", "--table", "{t}/m.json"], "{t}/m.json: --table writes CSV"),
+    (["adapt", "{missing}", "--out", "{t}/m.png", "--plot", "{t}/m.png"], "{t}/m.png: --out writes JSON"),
+    (["adapt", "{missing}", "--plot", "{t}/m.png", "--out", "{t}/m.json", "--table", "{t}/./m.csv", "--force"], None),
+    (["robust", "{missing}", "--out", "{t}/r.png"], "{t}/r.png: --out writes Parquet or CSV"),
+    (["plot", "carpet", "{missing}", "--out", "{t}/c.html"], "{t}/c.html: --out writes an image"),
+    (["report", "configs/quick.yaml", "--out", "{t}/r.html"], "{t}/r.html: --out writes Markdown"),
+    (["pareto", "{missing}", "--out", "{t}/same.parquet", "--plot", "{t}/same.png", "--force"], None),
+])
+def test_output_formats_and_clashes_are_refused_before_any_work(tmp_path, args, message):
+    """A suffix the command does not write, or one file for two options: exit 2, one line, before
+    the input is even read (here it does not exist), nothing written."""
+    fill = {"t": str(tmp_path), "missing": str(tmp_path / "missing.parquet")}
+    res = subprocess.run([SUSPSWEEP, *(a.format(**fill) for a in args)], capture_output=True, text=True, cwd=ROOT)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "Traceback" not in res.stderr, res.stderr
+    if message is None:  # the outputs are fine: the missing input is what is refused
+        assert "missing.parquet" in res.stderr
+    else:
+        assert res.stderr.startswith(f"suspsweep: error: {message.format(**fill)}"), res.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_one_file_for_two_outputs_is_refused(tmp_path):
+    """Two options naming one file (however spelt) are refused before any work."""
+    from suspsweep.cli import _outputs
+
+    with pytest.raises(StorageError, match=r"m.json: given to both --out and --table; give each its own file"):
+        _outputs(False, ("--out", tmp_path / "m.json", None), ("--table", tmp_path / "d" / ".." / "m.json", None))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_info_on_a_directory_says_it_is_one(tmp_path):
+    res = runner.invoke(app, ["info", str(tmp_path)])
+    assert res.exit_code == 2
+    assert res.output == f"suspsweep: error: {tmp_path}: is a directory, not a file suspsweep wrote\n"
+
+
+@pytest.fixture
+def all_unstable(small_results, tmp_path_factory):
+    """The small sweep's results with every point marked unstable (as a sweep of unstable settings)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(small_results["results"])
+    df = table.to_pandas().assign(status="unstable")
+    path = tmp_path_factory.mktemp("unstable") / "u.parquet"
+    pq.write_table(pa.Table.from_pandas(df, preserve_index=False).replace_schema_metadata(table.schema.metadata), path)
+    empty = path.with_name("empty.parquet")
+    pq.write_table(table.slice(0, 0), empty)
+    return {"unstable": path, "empty": empty}
+
+
+QUICK = str(ROOT / "configs/quick.yaml")
+SHORT = ["--set", "simulation.duration=3", "--set", "simulation.t_settle=1"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["validate", QUICK, "--set", "road.seed=-5"], "road.seed: must be greater than or equal to 0, got -5"),
+    (["refine", "{results}", "--out", "x.parquet", "--objective", "status"], "column 'status' is not numeric"),
+    (["refine", "{results}", "--out", "x.parquet", "--x", "model"], "column 'model' is not numeric"),
+    (["pareto", "{results}", "--by", ""], "--by '': no column names"),
+    (["pareto", "{results}", "--plot", "p.xyz"], "p.xyz: --plot writes an image"),
+    (["plot", "freqresp", QUICK, "--set", "type2.fc_low=abc", "--out", "f.png"],
+     "--set type2.fc_low: expected a finite number, got 'abc'"),
+    (["simulate", QUICK, "--model", "type2", "--set", "fc_low=inf", *SHORT], "--set fc_low: expected a finite number"),
+    (["simulate", QUICK, "--model", "standard", "--set", "Dc=-0.5", "--out", "u.parquet", *SHORT],
+     "standard is unstable at fc=1.1, Dc=-0.5: no time series to write to u.parquet"),
+    (["report", QUICK, "--results", "{empty}", "--out", "rep/r.md", "--no-sensitivity"],
+     "empty.parquet: no ok points to report on (0 rows)"),
+    (["report", QUICK, "--results", "{unstable}", "--out", "rep/r.md", "--no-sensitivity"],
+     "u.parquet: no ok points to report on (12 rows: unstable 12)"),
+])
+def test_bad_arguments_are_one_line_exit_2_and_write_nothing(small_results, all_unstable, tmp_path, args, message):
+    """Each of these was an internal error (exit 1); now exit 2, one line naming the value, no
+    traceback, no file or folder left (report's figures/ included)."""
+    fill = {"results": small_results["results"], **all_unstable}
+    res = subprocess.run([SUSPSWEEP, *(a.format(**fill) for a in args)], capture_output=True, text=True, cwd=tmp_path)
+    assert res.returncode == 2, res.stderr
+    assert res.stderr.count("\n") == 1 and "Traceback" not in res.stderr and message in res.stderr, res.stderr
+    assert list(tmp_path.iterdir()) == []

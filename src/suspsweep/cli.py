@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import os
-import signal
 import sys
 import time
 from enum import Enum
@@ -18,8 +17,9 @@ import typer
 
 from . import __version__
 from .errors import SuspsweepError, one_line
+from .interrupt import install as install_signal_handlers, signal_received, stop_code, stop_word
 from .models import LINEAR_KINDS, MODEL_KINDS, REFERENCE_MODELS
-from .storage import EnvironmentFailure, check_output, check_outputs
+from .storage import EnvironmentFailure, OutputLock, StorageError, check_outputs
 
 
 def load_config(*args, **kwargs):
@@ -52,18 +52,57 @@ def _version(value: bool) -> None:
 COMMON = {"quiet": False, "debug": False, "json": False}
 QUIET_HELP = "No progress output or notices on stderr (results and errors still print)."
 DEBUG_HELP = "Show the full traceback of an internal error."
+_command_context: list = []
 
 
 @app.callback()
-def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, metavar="",
+def _root(ctx: typer.Context,
+          version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, metavar="",
                                        help="Print the version and exit."),
           quiet: bool = typer.Option(False, "--quiet", "-q", metavar="", help=QUIET_HELP),
           debug: bool = typer.Option(False, "--debug", metavar="", help=DEBUG_HELP)) -> None:
     """Conflict diagrams for passive, frequency-selective and semi-active quarter cars."""
     COMMON.update(quiet=quiet, debug=debug, json=False)  # every invocation anew (tests run many in one process)
+    OutputLock.owner = ctx.invoked_subcommand or "run"  # named to a second writer of the same output
+    _command_context[:] = [ctx]  # where a command's output locks live until it ends
 
 
 BAD_INPUT = (SuspsweepError,)  # exit 2; anything else is an internal error (exit 1)
+
+
+# what each kind of output is written as (its name must say so: the format follows no other rule)
+TABLE = (".parquet", ".pq")
+IMAGE = (".png", ".svg", ".pdf")
+FORMATS = {TABLE: "Parquet", IMAGE: "an image (PNG, SVG or PDF)", (".json",): "JSON", (".csv",): "CSV",
+           (".md",): "Markdown", TABLE + (".csv",): "Parquet or CSV"}
+
+
+def _outputs(force: bool, *named: tuple[str, Optional[Path], Optional[tuple]], lock: bool = True) -> None:
+    """Check a command's outputs before any work, then hold their locks until the command ends.
+
+    ``named``: (option, path or None, suffixes it may have or None). A suffix the command does not
+    write, two options naming one file, a directory, a file where a folder should be or an existing
+    file without ``force`` is a one-line :class:`StorageError`. Each output is then locked
+    (:class:`OutputLock`, released when the command returns): a second writer of the same file,
+    this command or ``run``, is refused with the holder's PID.
+    """
+    given = [(opt, Path(p), kinds) for opt, p, kinds in named if p is not None]
+    check_outputs([p for _, p, _ in given], force)
+    seen: dict[Path, str] = {}
+    for opt, p, kinds in given:
+        if kinds is not None and p.suffix.lower() not in kinds:
+            raise StorageError(f"{p}: {opt} writes {FORMATS.get(kinds, '/'.join(kinds))}; give a name ending in "
+                               + " or ".join(kinds))
+        key = p.resolve()
+        if key in seen:
+            raise StorageError(f"{p}: given to both {seen[key]} and {opt}; give each its own file")
+        seen[key] = opt
+    if not lock:
+        return
+    ctx = _command_context[0]  # closed (locks released) once the command has returned or failed
+    for _, p, _ in given:
+        ctx.with_resource(OutputLock(p))
+    check_outputs([p for _, p, _ in given], force)  # another writer may have finished one meanwhile
 
 
 def _flag(name: str, help: str, *short: str):
@@ -98,6 +137,31 @@ def _compile_notice(kernels, quiet: bool = False) -> None:
     notice = compile_notice(kernels)
     if notice:
         typer.echo(f"suspsweep: {notice}", err=True)
+
+
+def _stopped(exc: KeyboardInterrupt, kept: str, again: list[str], verb: str = "continue with") -> None:
+    """The one line of a Ctrl-C / SIGTERM that stopped a long command: what is kept and the command
+    that goes on from there; exit 130 / 143."""
+    import shlex
+
+    code = stop_code(exc)
+    typer.echo(f"suspsweep: {stop_word(code)}: {one_line(kept, 300)}; {verb}: {shlex.join(map(str, again))}", err=True)
+    raise typer.Exit(code)
+
+
+def _options(given: dict, defaults: dict) -> list[str]:
+    """``--name value`` words for the options of ``given`` that differ from ``defaults`` (flags bare,
+    lists repeated)."""
+    words: list[str] = []
+    for name, value in given.items():
+        if value == defaults.get(name) or value is None or value is False:
+            continue
+        if value is True:
+            words.append(name)
+        else:
+            for v in value if isinstance(value, list) else [value]:
+                words += [name, str(v)]
+    return words
 
 
 class Progress:
@@ -162,9 +226,11 @@ def _split_sets(sets: list[str]) -> tuple[list[str], dict[str, float], tuple[str
         if "." in key or "[" in key:
             overrides.append(item)
             continue
-        from .config import parse_numbers  # the grammar of every --set value: 0.8, 0.8,1.2, [0.8, 1.2], inf
+        from .config import parse_numbers  # the grammar of every --set value: 0.8, 0.8,1.2, [0.8, 1.2]
 
         values = parse_numbers(value, f"--set {key}")
+        if not all(math.isfinite(v) for v in values):
+            _fail(f"--set {key}: expected a finite number, got {value!r}")
         if len(values) > 1:
             if sweep is not None:
                 _fail(f"--set {key}: only one parameter may take several values ({sweep[0]} does already)")
@@ -226,7 +292,7 @@ def simulate(
 
     kind = model.value
     try:
-        check_outputs([out, plot], force)
+        _outputs(force, ("--out", out, TABLE), ("--plot", plot, IMAGE))
         overrides, params, several = _split_sets(set_)
         cfg = load_config(config, overrides)
         from .simulate import build_road
@@ -236,6 +302,11 @@ def simulate(
         runs = [({}, None)] if several is None else [({several[0]: v}, f"{several[0]}={v:g}") for v in several[1]]
         results = [(simulate_one(cfg, kind, {**params, **extra}, record=out is not None or plot is not None, road=road),
                     label) for extra, label in runs]
+        unstable = [label or ", ".join(f"{k}={v:g}" for k, v in r.params.items()) for r, label in results
+                    if r.timeseries is None]
+        if unstable and (out is not None or plot is not None):
+            _fail(f"{config}: {kind} is unstable at {'; '.join(unstable)}: no time series to write to "
+                  f"{out if out is not None else plot}")
     except BAD_INPUT as exc:
         _fail(str(exc))
     for result, _ in results:  # no stationary response to simulate: a bad setting, nothing written
@@ -351,7 +422,7 @@ def run(
         if resume and finished_output(cfg, Path(target)):
             typer.echo(f"nothing to resume: {_shown(target)} is complete (computed from this config)")
             return
-        check_output(target, force or resume)
+        _outputs(force or resume, ("--out", target, TABLE), lock=False)  # the sweep locks it
         from .config import scenarios_of
 
         n_scen = len(scenarios_of(cfg))
@@ -371,8 +442,8 @@ def run(
                 res = run_sweep_detailed(cfg, out=target, jobs=jobs, resume=resume, force=force, progress=progress,
                                          log=lambda message: _say(f"suspsweep: {message}", quiet))
         except KeyboardInterrupt as exc:
-            code = 143 if isinstance(exc, Terminated) else 130
-            word = "terminated" if code == 143 else "interrupted"
+            code = stop_code(exc)
+            word = stop_word(code)
             if not pdir.exists() and _identity(Path(target)) not in (None, before):
                 # the signal came after the final rename: this run's output is whole
                 typer.echo(f"suspsweep: {word} after the run completed: results: {_shown(target)} "
@@ -475,9 +546,11 @@ def pareto(
     from .pareto import by_columns, front_extremes
 
     try:
-        check_outputs([out, plot], force)
+        _outputs(force, ("--out", out, TABLE), ("--plot", plot, IMAGE))
         df, meta = load_results(results)
         by_cols = by_columns(by) if by is not None else ["model"] + (["scenario_id"] if "scenario_id" in df.columns else [])
+        if not by_cols:
+            _fail(f"--by {by!r}: no column names (give e.g. --by model,scenario_id)")
         fronts, fmeta = make_fronts(df, meta, results, x=x, y=y, extra=objective, by=by_cols,
                                     feasible_only=feasible_only)
     except BAD_INPUT as exc:
@@ -548,11 +621,17 @@ def refine(
 
     objectives = [x, y] + [c for c in objective if c not in (x, y)]
     try:
-        check_output(out, force or resume)
+        _outputs(force or resume, ("--out", out, TABLE), lock=False)  # refine locks it
+        _numeric_columns(results, objectives)
         with Progress("refine", quiet, header=f"refine: {results} -> {out}, {levels} levels") as progress:
             res = refine_results(results, objectives=objectives, levels=levels, budget=budget, tol=tol, extend=extend,
                                  jobs=jobs, out=out, resume=resume, force=force, progress=progress,
                                  log=lambda message: _say(f"refine: {message}", quiet))
+    except KeyboardInterrupt as exc:
+        _stopped(exc, _refine_kept(out), ["suspsweep", "refine", results, "--out", out, "--resume"] + _options(
+            {"--levels": levels, "--budget": budget, "--x": x, "--y": y, "--objective": objective, "--tol": tol,
+             "--extend": extend, "--jobs": jobs, "--quiet": quiet},
+            {"--levels": 2, "--x": "fdyn_rms", "--y": "zc_iso_rms", "--objective": [], "--tol": 1e-4}))
     except BAD_INPUT as exc:
         _fail(str(exc))
     except EnvironmentFailure as exc:
@@ -565,6 +644,38 @@ def refine(
         typer.echo(f"{kind}: {steps}")
     typer.echo(f"{res.simulated} new points simulated in {res.seconds:.1f} s")
     typer.echo(f"results: {out}")
+
+
+def _numeric_columns(path: Path, columns: list[str]) -> None:
+    """Refuse objectives that are columns of ``path`` but not numbers (``status``, ``model``); a
+    file that cannot be read is left to the command to report."""
+    try:
+        import pyarrow.parquet as pq
+
+        schema = pq.read_schema(path)
+    except Exception:  # noqa: BLE001 - not readable here: the command names the problem
+        return
+    import pyarrow as pa
+
+    for c in columns:
+        if c in schema.names:
+            t = schema.field(c).type
+            if not (pa.types.is_integer(t) or pa.types.is_floating(t)):
+                raise StorageError(f"{path}: column {c!r} is not numeric ({t}): it cannot be an objective")
+
+
+def _refine_kept(out: Path) -> str:
+    """What an interrupted refinement keeps: the batches of new points in its part directory."""
+    import pyarrow.parquet as pq
+
+    from .sweep import parts_dir
+
+    pdir = parts_dir(out)
+    batches = sorted(pdir.glob("batch-*.parquet")) if pdir.is_dir() else []
+    if not batches:
+        return "no finished batch of new points is kept yet"
+    points = sum(pq.read_metadata(b).num_rows for b in batches)
+    return f"{points} new points in {len(batches)} finished batch{'es' if len(batches) != 1 else ''} are kept in {pdir}"
 
 
 @app.command()
@@ -585,7 +696,7 @@ def robust(
 
     kind = model.value
     try:
-        check_outputs([out, plot], force)
+        _outputs(force, ("--out", out, TABLE + (".csv",)), ("--plot", plot, IMAGE))
         df, meta = load_results(results)
         table = regret_table(df, kind, x, y, feasible_only)
         own = own_optimum_regrets(df, table, kind, x, y)
@@ -642,7 +753,7 @@ def plot_carpet_cmd(
     kind = model.value
     target = out or _default_png(results, f"carpet_{kind}")
     try:
-        check_output(target, force)
+        _outputs(force, ("--out", target, IMAGE))
         df, meta = select_scenario(*load_results(results), scenario, results)
         if not (df["model"] == kind).any():
             raise SuspsweepError(f"{results}: no {kind} points in this file (models: "
@@ -683,7 +794,7 @@ def plot_fronts_cmd(
     caption = ""
     scenarios_drawn: set = set()
     try:
-        check_output(target, force)
+        _outputs(force, ("--out", target, IMAGE))
         for r in results:
             df, meta = load_results(r)
             caption = caption or road_caption(meta)
@@ -770,7 +881,7 @@ def plot_freqresp_cmd(
             target = where / f"{cfg.name or config.stem}_freqresp.png"
         else:
             target = out
-        check_output(target, force)
+        _outputs(force, ("--out", target, IMAGE))
         from .config import scenarios_of
 
         scen = scenarios_of(cfg)
@@ -801,7 +912,10 @@ def plot_freqresp_cmd(
                 _fail(f"--set {item!r}: expected MODEL.PARAM=VALUE")
             from .config import parse_numbers
 
-            manual.setdefault(mdl, {})[param] = parse_numbers(value, f"--set {key}")[0]
+            number = parse_numbers(value, f"--set {key}")[0]
+            if not math.isfinite(number):
+                _fail(f"--set {key}: expected a finite number, got {value!r}")
+            manual.setdefault(mdl, {})[param] = number
         for mdl, params in manual.items():
             if mdl not in LINEAR_KINDS:
                 _fail(f"--set {mdl}: frequency responses need a linear model ({', '.join(LINEAR_KINDS)})")
@@ -857,7 +971,7 @@ def plot_timeseries_cmd(
     try:
         if not window > 0:
             _fail(f"--window: must be > 0 s, got {window:g}")
-        check_output(target, force)
+        _outputs(force, ("--out", target, IMAGE))
         for path in timeseries:
             ts, meta = load_timeseries(path)
             for r in meta.get("runs") or [{"params": meta.get("params", {})}]:
@@ -898,7 +1012,7 @@ def report(
     from .report import build_report
 
     try:
-        check_output(out, force)
+        _outputs(force, ("--out", out, (".md",)))
         cfg = load_config(config)
         cl_cfg = load_config(closed_loop) if closed_loop is not None else None
         sp_cfg = load_config(second_paper) if second_paper is not None else None
@@ -907,11 +1021,24 @@ def report(
             from .postprocess import load_results
 
             given = load_results(results)[0]
+            if "status" not in given.columns or not (given["status"] == "ok").any():
+                _fail(f"{results}: no ok points to report on ({len(given)} rows"
+                      + (f": {', '.join(f'{k} {v}' for k, v in given['status'].value_counts().items())})"
+                         if len(given) and "status" in given.columns else ")"))
         _compile_notice(["lanes"] + (["closed_loop"] if cl_cfg else []) + (["point"] if sp_cfg else []), quiet)
         t0 = time.monotonic()
-        path = build_report(cfg, out, figures or out.parent / "figures", jobs=jobs, sensitivity=not no_sensitivity,
-                            closed_loop=cl_cfg, second_paper=sp_cfg, results=given,
-                            progress=lambda msg: _say(f"report: {msg} ({time.monotonic() - t0:.0f} s)", quiet))
+        fig_dir = figures or out.parent / "figures"
+        new_fig_dir = not fig_dir.exists()
+        try:
+            path = build_report(cfg, out, fig_dir, jobs=jobs, sensitivity=not no_sensitivity,
+                                closed_loop=cl_cfg, second_paper=sp_cfg, results=given,
+                                progress=lambda msg: _say(f"report: {msg} ({time.monotonic() - t0:.0f} s)", quiet))
+        except BAD_INPUT:
+            if new_fig_dir:  # a refused report leaves no half-filled figures folder
+                import shutil
+
+                shutil.rmtree(fig_dir, ignore_errors=True)
+            raise
     except BAD_INPUT as exc:
         _fail(str(exc))
     typer.echo(f"report: {path}")
@@ -935,7 +1062,7 @@ def adapt(
 
     kind = model.value
     try:
-        check_outputs([out, table, plot], force)
+        _outputs(force, ("--out", out, (".json",)), ("--table", table, (".csv",)), ("--plot", plot, IMAGE))
         maps, losses, method = adaptation_maps(fronts, kind, results, scenario)
     except BAD_INPUT as exc:  # AdaptError is a ValueError
         _fail(str(exc))
@@ -978,16 +1105,22 @@ def compare_cmd(
     """Passive, standard, Type 1, Type 2 (and semi-active laws) in the closed loop: the paper's Table 1."""
     from .compare import compare, format_markdown, output_paths, table1, write_outputs
 
+    progress = Progress("closed loop", quiet)
     try:
         cfg = load_config(config, set_)
         prefix = out if out is not None else (cfg.resolve_path(cfg.compare.output) if cfg.compare.output else None)
         if prefix is None:
             _fail(f"{config}: compare.output: no output prefix; give --out or set compare.output")
-        check_outputs(output_paths(prefix).values(), force)
-        progress = Progress("closed loop", quiet)
+        _outputs(force, *(("--out", p, None) for p in output_paths(prefix).values()))
         _compile_notice(["closed_loop"] + (["lanes"] if cfg.hybrid.adaptation.method == "rk4" else []), quiet)
         with progress:
             long, runs = compare(cfg, progress=progress, log=lambda m: _say(f"compare: {m}", quiet))
+    except KeyboardInterrupt as exc:
+        done = (f"{progress.done} of {progress.total} closed-loop runs were done" if progress.total
+                else "stopped while building the adaptation maps")
+        _stopped(exc, f"{done}; nothing is kept (compare writes its files when every run is done)",
+                 ["suspsweep", "compare", config] + _options({"--out": out, "--set": list(set_), "--force": force,
+                                                               "--quiet": quiet}, {"--set": []}), "start again with")
     except BAD_INPUT as exc:
         _fail(str(exc))
     _echo_json({"rows": long.to_dict("records")})
@@ -1010,6 +1143,8 @@ def info(
     from .postprocess import describe_file, reproducing_config
 
     try:
+        if file.is_dir():
+            _fail(f"{file}: is a directory, not a file suspsweep wrote")
         summary = describe_file(file)
         if matches is not None:
             from .sweep import sweep_fingerprint
@@ -1180,16 +1315,49 @@ def _add_common_options() -> None:
 _add_common_options()
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, handled like Ctrl-C (finished parts are kept) but with exit code 143."""
+class _Stopped(Exception):
+    """A Ctrl-C or SIGTERM that reached the command line (typer would turn it into a silent 130)."""
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
+class _ClosedPipeGuard:
+    """Standard output or error whose reader may go away (``suspsweep pareto ... | head -1``): once
+    it has, the rest is discarded (devnull on its descriptor) and the command goes on, so the
+    files it writes are still written."""
+
+    def __init__(self, stream):
+        self._stream = stream
+        self.reader_gone = False
+
+    def _gone(self) -> None:
+        self.reader_gone = True
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self._stream.fileno())  # the interpreter's last flush goes there too
+            os.close(devnull)
+        except (OSError, ValueError):
+            pass
+
+    def write(self, text):
+        if not self.reader_gone:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._gone()
+        return len(text)
+
+    def flush(self):
+        if not self.reader_gone:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._gone()
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
 
 
 def main() -> None:
-    signal.signal(signal.SIGTERM, _on_sigterm)
+    install_signal_handlers()
     debug = "--debug" in sys.argv
     if debug:
         sys.argv.remove("--debug")
@@ -1197,8 +1365,27 @@ def main() -> None:
         # click's exception classes, whether typer uses click itself or a copy of it
         return any(c.__name__ == name for c in type(exc).__mro__)
 
+    for name in ("stdout", "stderr"):
+        if getattr(sys, name) is not None:
+            setattr(sys, name, _ClosedPipeGuard(getattr(sys, name)))
+    command = typer.main.get_command(app)
+    invoke = command.invoke
+
+    invoked = []
+
+    def invoke_stopping(ctx):  # a stop raised in any command, before typer makes it a silent 130
+        try:
+            return invoke(ctx)
+        except KeyboardInterrupt as exc:
+            raise _Stopped(stop_code(exc)) from None
+        finally:
+            invoked.append(True)
+
+    command.invoke = invoke_stopping
     try:
-        code = app(standalone_mode=False)
+        code = command(standalone_mode=False)
+        if code == 130 and not invoked and signal_received():
+            raise _Stopped(stop_code())  # stopped while typer read the arguments
     except SystemExit:
         raise
     except (KeyboardInterrupt, Exception) as exc:
@@ -1213,10 +1400,10 @@ def main() -> None:
         if kind_of(exc, "ClickException"):
             typer.echo(f"suspsweep: error: {one_line(exc.format_message())}", err=True)
             sys.exit(exc.exit_code)
-        if isinstance(exc, KeyboardInterrupt) or kind_of(exc, "Abort"):
-            terminated = isinstance(exc, Terminated) or isinstance(exc.__cause__ or exc.__context__, Terminated)
-            typer.echo(f"suspsweep: {'terminated' if terminated else 'interrupted'}", err=True)
-            sys.exit(143 if terminated else 130)
+        if isinstance(exc, (KeyboardInterrupt, _Stopped)) or kind_of(exc, "Abort"):
+            code = exc.args[0] if isinstance(exc, _Stopped) else stop_code(exc)
+            typer.echo(f"suspsweep: {stop_word(code)}", err=True)
+            sys.exit(code)
         _internal(exc, debug)
     sys.exit(code if isinstance(code, int) else 0)
 
