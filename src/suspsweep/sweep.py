@@ -601,8 +601,10 @@ class _Executor:
         else:
             # a task whose worker dies runs once more on another; a second death is KilledWorker
             with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
+                # no dashboard, and the scheduler's HTTP endpoint on a free port: a user's other
+                # cluster (or Jupyter's proxy) on 8787 must not make this one warn or fail
                 self.cluster = LocalCluster(n_workers=self.n_workers, threads_per_worker=1, processes=True,
-                                            dashboard_address=None)
+                                            dashboard_address=":0", scheduler_kwargs={"dashboard": False})
             self.client = Client(self.cluster)
 
     def __exit__(self, exc_type, *exc):
