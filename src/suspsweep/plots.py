@@ -156,6 +156,8 @@ def _text_boxes(fig, texts=None):
 def drop_overlapping_texts(fig) -> int:
     """Hide annotation labels (texts with ``gid == "label"``) that overlap an earlier label or any
     other text; returns how many were hidden. Titles, ticks and legends are never hidden."""
+    if hasattr(fig.canvas, "get_renderer"):
+        fig.canvas.draw()  # legends are placed at draw time: their boxes are stale until then
     boxes = _text_boxes(fig)
     fixed = [b for t, b in boxes if t.get_gid() != "label"]
     kept, hidden = [], 0
