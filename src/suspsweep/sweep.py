@@ -692,8 +692,12 @@ class _Executor:
     def _run_dask(self, ctx: ChunkContext, chunks: list[dict], on_chunk: Callable[[dict], None]) -> None:
         from distributed import KilledWorker, wait
 
+        from .worker import same
+
         client = self.client
-        shared = client.scatter(ctx, broadcast=True)
+        # the context as a task's result, not scattered data: a worker that dies with it costs a
+        # recomputation from the task, where lost scattered data cannot be recovered
+        shared = client.submit(same, ctx, pure=False)
         pending: dict = {}
         queue = list(reversed(chunks))
         no_workers_since = None
@@ -710,29 +714,27 @@ class _Executor:
             for fut in [f for f in pending if f.done()]:
                 c = pending.pop(fut)
                 first = int(c["point_id"][0])
-                if fut.status == "cancelled" or (fut.status == "error" and "Cancelled" in type(fut.exception()).__name__):
-                    # its input (the scattered context) died with a worker: once more, with the context sent again
+                try:
+                    columns = fut.result()
+                except KilledWorker as exc:
+                    ws = exc.last_worker
+                    pid = getattr(ws, "pid", None)
+                    raise WorkerLost(f"dask worker {getattr(ws, 'address', ws)}" + (f" (process {pid})" if pid else "")
+                                     + f" died while computing chunk {first} ({_points_of(c)}), as did the one before it",
+                                     first) from None
+                except Exception as exc:
+                    if "Cancelled" not in type(exc).__name__:
+                        raise
+                    # forgotten with a lost worker's data: once more, on a context submitted again
                     if first in self.lost_once:
-                        raise WorkerLost(f"dask lost chunk {first} ({_points_of(c)}) twice with its workers", first)
+                        raise WorkerLost(f"dask lost chunk {first} ({_points_of(c)}) twice with its workers", first) from None
                     self.lost_once.add(first)
                     queue.append(c)
                     lost = True
                     continue
-                if fut.status == "error":
-                    exc = fut.exception()
-                    if isinstance(exc, KilledWorker):
-                        ws = exc.last_worker
-                        pid = getattr(ws, "pid", None)
-                        raise WorkerLost(f"dask worker {getattr(ws, 'address', ws)}"
-                                         + (f" (process {pid})" if pid else "")
-                                         + f" died while computing chunk {int(c['point_id'][0])} ({_points_of(c)}), "
-                                         "as did the one before it", int(c["point_id"][0]))
-                    raise exc
-                if fut.status != "finished":
-                    raise EnvironmentFailure(f"dask lost chunk {int(c['point_id'][0])} ({_points_of(c)}): {fut.status}")
-                on_chunk(fut.result())
+                on_chunk(columns)
             if lost:
-                shared = client.scatter(ctx, broadcast=True)
+                shared = client.submit(same, ctx, pure=False)
             self.signals.check()
             if client.status != "running":
                 raise EnvironmentFailure(f"the dask client lost its scheduler ({client.status})")

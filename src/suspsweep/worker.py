@@ -118,6 +118,11 @@ def run_chunk_marked(ctx: ChunkContext, chunk: dict[str, np.ndarray], marker_dir
     return out
 
 
+def same(value):
+    """``value`` itself: a dask task whose result is the sweep's context (recomputed if its worker dies)."""
+    return value
+
+
 def warm_up(ctx: ChunkContext) -> int:
     """First task of every worker: import what the chunks need and load the compiled kernel from
     numba's cache (a one-lane, one-step run) while the parent is still preparing. Returns the
