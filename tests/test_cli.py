@@ -765,7 +765,7 @@ SHORT = ["--set", "simulation.duration=3", "--set", "simulation.t_settle=1"]
      "--set type2.fc_low: expected a finite number, got 'abc'"),
     (["simulate", QUICK, "--model", "type2", "--set", "fc_low=inf", *SHORT], "--set fc_low: expected a finite number"),
     (["simulate", QUICK, "--model", "standard", "--set", "Dc=-0.5", "--out", "u.parquet", *SHORT],
-     "standard is unstable at fc=1.1, Dc=-0.5: no time series to write to u.parquet"),
+     "standard (fc=1.1, Dc=-0.5) is unstable: a mode does not decay"),
     (["report", QUICK, "--results", "{empty}", "--out", "rep/r.md", "--no-sensitivity"],
      "empty.parquet: no ok points to report on (0 rows)"),
     (["report", QUICK, "--results", "{unstable}", "--out", "rep/r.md", "--no-sensitivity"],

@@ -302,11 +302,6 @@ def simulate(
         runs = [({}, None)] if several is None else [({several[0]: v}, f"{several[0]}={v:g}") for v in several[1]]
         results = [(simulate_one(cfg, kind, {**params, **extra}, record=out is not None or plot is not None, road=road),
                     label) for extra, label in runs]
-        unstable = [label or ", ".join(f"{k}={v:g}" for k, v in r.params.items()) for r, label in results
-                    if r.timeseries is None]
-        if unstable and (out is not None or plot is not None):
-            _fail(f"{config}: {kind} is unstable at {'; '.join(unstable)}: no time series to write to "
-                  f"{out if out is not None else plot}")
     except BAD_INPUT as exc:
         _fail(str(exc))
     for result, _ in results:  # no stationary response to simulate: a bad setting, nothing written
