@@ -226,11 +226,11 @@ def test_fingerprint_follows_the_written_order_of_the_scenario_axes(tmp_path):
 
 @pytest.mark.parametrize("scenarios, want", [
     ({"vehicle.mc": {"start": 400, "stop": 600, "step": 1e-9}}, "scenarios.vehicle.mc: 200,000,000,001 values, more than"),
-    ({"vehicle.mc": {"start": 400, "stop": 600, "num": 1000000}}, "scenarios: 1,000,000 scenarios, more than 10,000"),
+    ({"vehicle.mc": {"start": 400, "stop": 600, "num": 1000000}}, "scenarios: 1,000,000 scenarios, more than 1,000"),
     ({"vehicle.mc": {"start": 400, "stop": 600, "num": 200}, "vehicle.mw": {"start": 40, "stop": 60, "num": 200},
       "road.speed_kmh": {"start": 40, "stop": 60, "num": 200}}, "scenarios: 200 x 200 x 200 = 8,000,000 scenarios"),
-    ({"vehicle.mc": {"start": 400, "stop": 600, "num": 5000}}, "5,000 scenarios make at least 85,000 points, more "
-     "than execution.max_points = 50,000"),
+    ({"vehicle.mc": {"start": 400, "stop": 600, "num": 800}}, "800 scenarios make at least 13,600 points, more "
+     "than execution.max_points = 10,000"),
 ])
 def test_scenario_blocks_too_large_are_refused_from_their_sizes(tmp_path, scenarios, want, monkeypatch):
     import suspsweep.config as config
@@ -239,7 +239,7 @@ def test_scenario_blocks_too_large_are_refused_from_their_sizes(tmp_path, scenar
         raise AssertionError("a scenario was validated before the sizes were checked")
 
     raw = _raw(scenarios)
-    raw["execution"]["max_points"] = 50_000 if "85,000" in want else 10_000_000
+    raw["execution"]["max_points"] = 10_000 if "13,600" in want else 10_000_000
     p = tmp_path / "big.yaml"
     p.write_text(yaml.safe_dump(raw, sort_keys=False))
     cfg = config.config_from_dict({**raw, "scenarios": None}, base_dir=tmp_path)  # the base validates

@@ -178,7 +178,7 @@ BAD_CONFIGS = [
     ("unknown-top", {"modles": []}, "modles: unknown key; did you mean 'models'?"),
     ("param", {"models": [{"kind": "sa_force", "grid": {"fc": [1.0]}}]}, "models[0].grid.fc: model 'sa_force' takes no parameter 'fc'"),
     ("empty", {"models": [{"kind": "standard", "grid": {"fc": []}}]}, "models[0].grid.fc: empty grid axis"),
-    ("empty-range", {"models": [{"kind": "standard", "grid": {"fc": {"start": 1.6, "stop": 0.8, "step": 0.1}}}]}, "models[0].grid.fc: empty grid axis"),
+    ("empty-range", {"models": [{"kind": "standard", "grid": {"fc": {"start": 1.6, "stop": 0.8, "step": 0.1}}}]}, "models[0].grid.fc.stop: 0.8 is below start 1.6"),
     ("no-models", {"models": []}, "models: List should have at least 1 item"),
     ("kind", {"models": [{"kind": "type3"}]}, "models[0].kind: input should be"),
     ("road-file", {"road": {"kind": "profile", "file": "missing.csv", "speed_kmh": 50}}, "road.file: no such file"),

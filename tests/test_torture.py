@@ -435,7 +435,7 @@ def _refused_within_limits(args):
 
 
 def test_a_scenario_bomb_is_refused_by_validate_within_a_memory_limit(tmp_path):
-    assert "more than 10,000" in _refused_within_limits([SUSPSWEEP, "validate", str(_bomb(tmp_path, "200^3 scenarios"))])
+    assert "more than 1,000" in _refused_within_limits([SUSPSWEEP, "validate", str(_bomb(tmp_path, "200^3 scenarios"))])
 
 
 @pytest.mark.torture

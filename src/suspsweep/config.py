@@ -424,7 +424,8 @@ def _format_validation_error(err: ValidationError, source: str) -> str:
 #: before any array is built, far above any real study
 MAX_ROAD_SAMPLES = 2e8
 #: most scenarios a config may expand to: each is validated as a full config when it is loaded
-MAX_SCENARIOS = 10_000
+#: (about 10 ms of `validate` each, measured on 10 000: two minutes of CPU)
+MAX_SCENARIOS = 1_000
 
 
 def _check_semantics(cfg: SweepConfig) -> None:
@@ -835,11 +836,11 @@ def _expand_scenarios(raw: dict, base_dir: str, source: str, cfg: SweepConfig | 
         keys, specs, zipped = scenario_keys(raw["scenarios"], where)
         specs = [_scenario_axis_spec(k, spec, where) for k, spec in zip(keys, specs)]
         for k, spec in zip(keys, specs):  # zipped axes repeat values by design; a product's axis never needs to
-            same = [_scenario_axis(k, spec, where)] if isinstance(spec, list) else []
-            if not zipped and same and len(set(same[0])) < len(spec):
-                twice = next(v for i, v in enumerate(same[0]) if v in same[0][:i])
-                raise ConfigError(f"{where}.{k}: the value {one_line(repr(twice), 40)} appears twice; "
-                                  "each scenario once")
+            seen: set = set()
+            for v in _scenario_axis(k, spec, where) if isinstance(spec, list) and not zipped else ():
+                if v in seen:
+                    raise ConfigError(f"{where}.{k}: the value {one_line(repr(v), 40)} appears twice; each scenario once")
+                seen.add(v)
         if cfg is not None:
             _scenario_count(keys, specs, zipped, cfg, where)
         values = [_scenario_axis(k, spec, where) for k, spec in zip(keys, specs)]
