@@ -228,3 +228,94 @@ def test_three_objectives(tmp_path, exact_cfg):
     hist = res.models["type2"]
     assert len(hist) == 2 and hist[1]["hypervolume"] >= hist[0]["hypervolume"] > 0
     assert res.simulated > 0
+
+
+def _interrupted_refinement(tmp_path, src, out, monkeypatch, stop_at: int, **options):
+    """A refinement into ``out`` killed as its ``stop_at``-th batch starts (the earlier ones are kept)."""
+    from suspsweep import refine as refine_mod
+
+    real = refine_mod._Runner.run
+    calls = {"n": 0}
+
+    def failing(self, *args, **kw):
+        calls["n"] += 1
+        if calls["n"] == stop_at:
+            raise KeyboardInterrupt
+        return real(self, *args, **kw)
+
+    monkeypatch.setattr(refine_mod._Runner, "run", failing)
+    with pytest.raises(KeyboardInterrupt):
+        refine(src, out=out, **options)
+    monkeypatch.setattr(refine_mod._Runner, "run", real)
+
+
+def _damage_batch(batch: Path, how: str) -> None:
+    df = pd.read_parquet(batch)
+    if how == "halved metric":
+        df["zc_iso_rms"] = df["zc_iso_rms"] / 2
+    elif how == "unstable statuses":
+        df["status"] = "unstable"
+    elif how == "shifted ids":
+        df["point_id"] = df["point_id"] + 1
+    elif how == "dropped column":
+        df = df.drop(columns=["fdyn_rms"])
+    df.to_parquet(batch)
+
+
+def _rerecord(pdir: Path, batch: Path) -> None:
+    """Forge the part log too: the damaged batch's checksum and ids recorded as if it were written so."""
+    import json
+
+    from suspsweep.parts import CHUNK_LOG
+    from suspsweep.storage import sha256_of
+
+    log = pdir / CHUNK_LOG
+    recs = [json.loads(line) for line in log.read_text().splitlines()]
+    for r in recs:
+        if r["file"] == batch.name:
+            r["sha256"] = sha256_of(batch)
+            r["point_ids"] = pd.read_parquet(batch)["point_id"].tolist()
+    log.write_text("".join(json.dumps(r) + "\n" for r in recs))
+
+
+@pytest.mark.parametrize("how,forged", [("halved metric", False), ("unstable statuses", False), ("shifted ids", False),
+                                        ("dropped column", False), ("shifted ids", True), ("dropped column", True)])
+def test_resume_recomputes_a_damaged_batch_and_says_so(tmp_path, exact_cfg, monkeypatch, how, forged):
+    """`refine --resume` checks its batches as `run --resume` checks its chunks: a batch damaged
+    between the kill and the resume is recomputed (and said), and the result equals an
+    uninterrupted refinement."""
+    src = _source(tmp_path, exact_cfg([TYPE2]))
+    out = tmp_path / "rr.parquet"
+    options = {"objectives": OBJ, "levels": 3, "tol": 0}
+    clean = refine(src, **options)
+    _interrupted_refinement(tmp_path, src, out, monkeypatch, 3, **options)
+    pdir = tmp_path / "rr.parquet.parts"
+    batch = pdir / "batch-0002.parquet"
+    n_damaged = len(pd.read_parquet(batch))
+    _damage_batch(batch, how)
+    if forged:
+        _rerecord(pdir, batch)
+    said = []
+    resumed = refine(src, out=out, resume=True, log=said.append, **options)
+    pd.testing.assert_frame_equal(pd.read_parquet(out), clean.frame, check_exact=True)
+    damaged = [m for m in said if "damaged batch" in m]
+    assert len(damaged) == 1 and str(batch) in damaged[0] and f"its {n_damaged} points are recomputed" in damaged[0]
+    # batch 1 is reused; batch 2 (damaged) and batch 3 (never written) are computed
+    assert resumed.simulated == clean.simulated - clean.models["type2"][1]["new"]
+
+
+def test_resume_recomputes_a_batch_written_but_not_recorded(tmp_path, exact_cfg, monkeypatch):
+    from suspsweep.parts import CHUNK_LOG
+
+    src = _source(tmp_path, exact_cfg([TYPE2]))
+    out = tmp_path / "rr.parquet"
+    options = {"objectives": OBJ, "levels": 3, "tol": 0}
+    clean = refine(src, **options)
+    _interrupted_refinement(tmp_path, src, out, monkeypatch, 3, **options)
+    log = tmp_path / "rr.parquet.parts" / CHUNK_LOG
+    log.write_text(log.read_text().splitlines(keepends=True)[0])  # the kill came before batch 2's line
+    said = []
+    resumed = refine(src, out=out, resume=True, log=said.append, **options)
+    pd.testing.assert_frame_equal(pd.read_parquet(out), clean.frame, check_exact=True)
+    assert any("batch-0002.parquet: written just before the interruption but not recorded" in m for m in said)
+    assert resumed.simulated == clean.simulated - clean.models["type2"][1]["new"]

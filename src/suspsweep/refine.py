@@ -80,9 +80,7 @@ def load_source(path: str | Path) -> tuple[pd.DataFrame, dict, SweepConfig]:
     from .postprocess import load_results
 
     path = Path(path)
-    df, meta = load_results(path)
-    if "front_index" in df.columns or meta.get("kind") == "fronts":
-        raise RefineError(f"{path}: is a fronts file; refine needs the sweep results it came from")
+    df, meta = load_results(path)  # a fronts file, a damaged or an all-unstable one is refused here
     if not meta:
         raise RefineError(f"{path}: has no suspsweep provenance; refine needs the config it was computed with")
     if "point_id" not in df.columns:
@@ -114,7 +112,7 @@ class _Runner:
     batches in a part directory so that ``resume`` reuses them."""
 
     def __init__(self, cfg: SweepConfig, source: pd.DataFrame, jobs: int | None, pdir: Path | None,
-                 progress: Callable[[int, int], None] | None = None):
+                 progress: Callable[[int, int], None] | None = None, log: Callable[[str], None] | None = None):
         from .simulate import build_road
         from .sweep import white_velocity_q
         from .worker import make_context
@@ -130,6 +128,7 @@ class _Runner:
         self.batch = 0
         self.simulated = 0
         self.progress = progress
+        self.log = log
 
     def stability(self, kind: str, given: dict[str, np.ndarray]) -> np.ndarray:
         """Whether each point is a stable model (and, for RK4, within the step limit)."""
@@ -152,9 +151,9 @@ class _Runner:
 
         n = len(next(iter(given.values())))
         self.batch += 1
-        cached = self._cached(kind, given)
+        cached = self._cached(kind, given, n)
         if cached is not None:
-            self.next_id = max(self.next_id, int(cached["point_id"].max()) + 1)
+            self.next_id += n
             return cached
         p = resolve_columns(self.vehicle, kind, given, n)
         cols = {"point_id": np.arange(self.next_id, self.next_id + n, dtype=np.int64),
@@ -184,21 +183,40 @@ class _Runner:
         out["level"] = np.int64(level)
         self.simulated += n
         if self.pdir is not None:
-            write_parquet_atomic(out, self.pdir / f"batch-{self.batch:04d}.parquet")
+            from .parts import record_part
+
+            batch = write_parquet_atomic(out, self.pdir / f"batch-{self.batch:04d}.parquet")
+            record_part(self.pdir, batch, out["point_id"].tolist())
         return out
 
-    def _cached(self, kind: str, given: dict[str, np.ndarray]) -> pd.DataFrame | None:
+    def batch_columns(self) -> list[str]:
+        """The columns of every batch file, in order."""
+        from .simulate import METRICS
+
+        return ["point_id", "model", *self.param_columns, *METRICS, "level"]
+
+    def _cached(self, kind: str, given: dict[str, np.ndarray], n: int) -> pd.DataFrame | None:
+        """The finished batch of this step, when its file is there and can be trusted (the checks of
+        ``run``'s chunks: recorded checksum, columns, point ids); a damaged one is deleted, said, and
+        recomputed."""
+        from .parts import part_records, verify_part
+
         if self.pdir is None:
             return None
         f = self.pdir / f"batch-{self.batch:04d}.parquet"
         if not f.is_file():
             return None
-        try:
-            frame = pd.read_parquet(f)
-        except Exception:
+        rec = part_records(self.pdir).get(f.name)
+        table, why = verify_part(f, rec, self.batch_columns(), expected_ids=range(self.next_id, self.next_id + n),
+                                 of="refinement")
+        if table is None:
+            say = self.log or (lambda message: None)
+            say(f"{f}: damaged batch: {why}; its {n} points are recomputed" if why is not None else
+                f"{f}: written just before the interruption but not recorded; its {n} points are recomputed")
             f.unlink(missing_ok=True)
             return None
-        same = (len(frame) == len(next(iter(given.values()))) and set(frame["model"]) == {kind}
+        frame = table.to_pandas()
+        same = (len(frame) == n and set(frame["model"]) == {kind}
                 and all(np.array_equal(frame[a].to_numpy(), v) for a, v in given.items()))
         if not same:  # not this batch (the options changed under a resume): recompute
             for g in self.pdir.glob("batch-*.parquet"):
@@ -330,6 +348,10 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
     missing = [o for o in objectives if o not in df.columns]
     if missing:
         raise RefineError(f"{source_path}: no column {missing[0]!r} to use as an objective")
+    from .postprocess import require_columns, require_finite
+
+    require_columns(df, source_path, objectives, numeric=True)
+    require_finite(df, source_path, objectives)
     path = Path(out) if out is not None else None
     if path is None:
         return _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, None, log, t0,
@@ -380,7 +402,7 @@ def _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend,
     import time
 
     say = log or (lambda message: None)
-    runner = _Runner(cfg, df, jobs, pdir, progress)
+    runner = _Runner(cfg, df, jobs, pdir, progress, log)
     frame = df.copy()
     frame["level"] = np.int64(0)
     states: dict[str, ModelState] = {}

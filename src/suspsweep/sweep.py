@@ -33,6 +33,7 @@ from .points import SweepError, expand_points, preflight, sweep_size  # noqa: F4
 from .simulate import METRICS
 from .worker import STABLE, ChunkContext, empty_metrics, make_context, run_chunk, share_road, warm_up
 from .nomenclature import units_of
+from .parts import CHUNK_LOG, append_record, part_records, verify_part  # noqa: F401  (CHUNK_LOG: re-exported)
 from .storage import (EnvironmentFailure, OutputLock, check_output, display_path, provenance_stamp, sha256_of,
                       arrow_table, write_table_atomic, write_text_atomic)
 
@@ -127,7 +128,6 @@ def parts_dir(out: Path) -> Path:
 
 
 MANIFEST = "manifest.json"
-CHUNK_LOG = "chunks.jsonl"  # one line per finished chunk: file, sha256, point ids (append-only)
 
 
 def _load_manifest(pdir: Path) -> dict:
@@ -146,18 +146,7 @@ def _load_manifest(pdir: Path) -> dict:
 
 def _chunk_records(pdir: Path) -> dict[str, dict]:
     """The chunk log; a torn or garbled line (a kill while appending) is skipped."""
-    out = {}
-    log = pdir / CHUNK_LOG
-    if not log.is_file():
-        return out
-    for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
-        try:
-            rec = json.loads(line)
-        except ValueError:
-            continue
-        if isinstance(rec, dict) and isinstance(rec.get("file"), str) and isinstance(rec.get("point_ids"), list):
-            out[rec["file"]] = rec
-    return out
+    return part_records(pdir)
 
 
 def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: Mapping[str, np.ndarray] | None = None,
@@ -187,37 +176,18 @@ def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: Map
         raise SweepError(f"{pdir}: parts were computed from {why}; run with --force to start over")
     say = log or (lambda message: None)
     records = _chunk_records(pdir)
-    import pyarrow.parquet as pq
-
     expected_cols = None if points is None else [c for c in points if c != STABLE] + list(METRICS)
     valid_ids = None if points is None else set(points["point_id"].tolist())
     frames, kept, unrecorded = [], [], 0
     for f in sorted(pdir.glob("chunk-*.parquet")):
         rec = records.get(f.name)
-        why = None
+        frame, why = verify_part(f, rec, expected_cols, valid_ids)
         if rec is None:
             unrecorded += 1  # written just before a kill, before its log line: not verifiable
-        elif sha256_of(f) != rec.get("sha256"):
-            why = "its bytes do not match the checksum recorded when it was written"
-        else:
-            try:
-                frame = pq.read_table(f)
-            except Exception as exc:
-                why = f"unreadable ({exc.__class__.__name__})"
-            else:
-                names = frame.column_names
-                ids = frame.column("point_id").to_pylist() if "point_id" in names else None
-                if expected_cols is not None and names != expected_cols:
-                    missing = sorted(set(expected_cols) - set(names)) or sorted(set(names) - set(expected_cols))
-                    why = f"its columns are not the sweep's ({', '.join(map(str, missing[:3])) or 'order'})"
-                elif ids is None or ids != rec["point_ids"]:
-                    why = "its point ids are not the recorded ones"
-                elif valid_ids is not None and not set(ids) <= valid_ids:
-                    why = "it holds point ids that are not in this sweep"
-                else:
-                    frames.append(frame)
-                    kept.append(rec)
-                    continue
+        elif frame is not None:
+            frames.append(frame)
+            kept.append(rec)
+            continue
         if why:
             say(f"{f}: damaged chunk: {why}; its {len(rec.get('point_ids', [])) if rec else 0} points are recomputed")
         f.unlink(missing_ok=True)
@@ -236,8 +206,7 @@ def kept_points(pdir: Path) -> int:
 
 
 def _append_record(pdir: Path, record: dict) -> None:
-    with open(pdir / CHUNK_LOG, "a", encoding="utf-8") as fh:
-        fh.write(json.dumps(record) + "\n")
+    append_record(pdir, record)
 
 
 # --- the sweep -----------------------------------------------------------------------------------
