@@ -50,7 +50,7 @@ def test_maps_are_monotone_inside_ranges_and_exact_at_the_ends(fronts_file, mode
     for p in maps.params:
         assert float(at0[p]) == pytest.approx(maps.comfort[p], abs=1e-12)
         assert float(at2[p]) == pytest.approx(maps.safety[p], abs=1e-12)
-    fronts, _ = load_results(fronts_file)
+    fronts, _ = load_results(fronts_file, kinds=("fronts",))
     f = fronts[fronts.model == model]
     c = f.loc[f.zc_iso_rms.idxmin()]
     s = f.loc[f.fdyn_rms.idxmin()]
@@ -116,14 +116,45 @@ def test_bad_input_gives_clear_errors(fronts_file, tmp_path):
     res = runner.invoke(app, ["adapt", str(fronts_file), "--model", "sa_force"])
     assert res.exit_code == 2 and "sa_force" in res.output
     res = runner.invoke(app, ["adapt", str(tmp_path / "none.parquet")])
-    assert res.exit_code == 2 and "no such results file" in res.output
-    fronts, meta = load_results(fronts_file)
+    assert res.exit_code == 2 and "no such fronts file" in res.output
+    fronts, meta = load_results(fronts_file, kinds=("fronts",))
     empty = tmp_path / "empty.parquet"
     write_fronts(fronts.iloc[0:0], meta, empty)
     res = runner.invoke(app, ["adapt", str(empty), "--model", "type2"])
     assert res.exit_code == 2 and "model 'type2' is not in the results" not in res.output
-    assert "no front points of model 'type2'" in res.output
+    assert f"{empty}: no ok points to work on (0 rows)" in res.output
     res = runner.invoke(app, ["adapt", str(fronts_file).replace("fronts", "sweep"), "--model", "type2"])
     assert res.exit_code == 2 and "not a fronts file" in res.output
     with pytest.raises(AdaptError, match="no such maps file"):
         AdaptationMaps.load(tmp_path / "nope.json")
+
+
+def test_adapt_reads_a_fronts_file_from_another_directory(fronts_file, tmp_path, monkeypatch):
+    """The fronts file stores its results path relative to itself, the maps file its inputs relative
+    to itself: `adapt FRONTS` works from any working directory; old fronts files, which stored the
+    path from the working directory of `pareto`, still work from there."""
+    import shutil
+
+    import pyarrow.parquet as pq
+
+    from suspsweep.storage import METADATA_KEY, read_metadata
+
+    work = tmp_path / "a"
+    (work / "data").mkdir(parents=True)
+    shutil.copy(fronts_file.with_name("sweep.parquet"), work / "data" / "sweep.parquet")
+    monkeypatch.chdir(work)
+    assert runner.invoke(app, ["pareto", "data/sweep.parquet", "--out", "out/f.parquet"]).exit_code == 0
+    assert read_metadata(work / "out" / "f.parquet")["source"] == "../data/sweep.parquet"
+    monkeypatch.chdir(tmp_path)
+    res = runner.invoke(app, ["adapt", "a/out/f.parquet", "--model", "type2", "--out", "maps/m.json"])
+    assert res.exit_code == 0, res.output
+    prov = json.loads((tmp_path / "maps" / "m.json").read_text())["provenance"]
+    assert prov["fronts"] == "../a/out/f.parquet" and prov["results"] == "../a/data/sweep.parquet"
+    # an old fronts file: the results path from the working directory of `pareto`, no marker
+    old = work / "out" / "old.parquet"
+    table = pq.read_table(work / "out" / "f.parquet")
+    meta = {k: v for k, v in read_metadata(work / "out" / "f.parquet").items() if k != "paths_relative_to"}
+    pq.write_table(table.replace_schema_metadata({**table.schema.metadata,
+                                                  METADATA_KEY: json.dumps({**meta, "source": "data/sweep.parquet"})}), old)
+    monkeypatch.chdir(work)
+    assert runner.invoke(app, ["adapt", "out/old.parquet", "--model", "type2"]).exit_code == 0

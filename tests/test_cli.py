@@ -320,7 +320,7 @@ def test_info_describes_a_results_file_and_its_config_reproduces_it(small_result
 
 
 def test_info_on_fronts_timeseries_maps_and_tables(small_results, tmp_path):
-    for key, kind in (("fronts", "fronts"), ("ts", "timeseries")):
+    for key, kind in (("fronts", "fronts file"), ("ts", "time series")):
         res = runner.invoke(app, ["info", str(small_results[key])])
         assert res.exit_code == 0 and f": {kind}," in res.output, res.output
     js, csv = tmp_path / "m.json", tmp_path / "m.csv"
@@ -330,6 +330,23 @@ def test_info_on_fronts_timeseries_maps_and_tables(small_results, tmp_path):
     assert "maps table" in runner.invoke(app, ["info", str(csv)]).output
     res = runner.invoke(app, ["info", str(small_results["cfg"])])
     assert res.exit_code == 2 and "not a readable Parquet file" in res.output
+
+
+def test_info_names_a_file_by_its_provenance_kind(small_results, tmp_path):
+    """`info` goes by the provenance's kind, not the columns: refined results and `robust --out`
+    tables are named as what they are; a table saved from pandas (no provenance) by its columns."""
+    refined, regrets = tmp_path / "refined.parquet", tmp_path / "regrets.parquet"
+    assert runner.invoke(app, ["refine", str(small_results["results"]), "--levels", "1", "--out", str(refined),
+                               "-q"]).exit_code == 0
+    assert runner.invoke(app, ["robust", str(small_results["scen"]), "--model", "standard",
+                               "--out", str(regrets)]).exit_code == 0
+    for path, name in ((refined, "refined sweep results"), (regrets, "robust-settings table")):
+        res = runner.invoke(app, ["info", str(path)])
+        assert res.exit_code == 0 and f"{path}: {name}, " in res.output, res.output
+    plain = tmp_path / "plain.parquet"
+    pd.read_parquet(small_results["results"]).to_parquet(plain)
+    res = runner.invoke(app, ["info", str(plain)])
+    assert res.exit_code == 0 and f"{plain}: sweep results, 12 rows" in res.output, res.output
 
 
 def test_results_carry_units_in_the_arrow_schema(small_results):

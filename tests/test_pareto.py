@@ -104,3 +104,140 @@ def test_hypervolume_of_a_staircase_by_hand():
     ref, hv = front_hypervolumes(fronts, ["x", "y"])
     np.testing.assert_allclose(ref, [3.2, 3.2])
     assert hv["b"] == pytest.approx(2.2 * 2.2) and hv["a"] < hv["b"]
+
+
+# --- the one reader of every post-processor --------------------------------------------------------
+
+from pathlib import Path  # noqa: E402
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+@pytest.fixture(scope="module")
+def exact_results(tmp_path_factory):
+    """configs/quick.yaml on the exact path: standard and type2 points with provenance."""
+    from suspsweep.config import load_config
+    from suspsweep.sweep import run_sweep
+
+    out = tmp_path_factory.mktemp("reader") / "quick.parquet"
+    run_sweep(load_config(str(CONFIGS / "quick.yaml"), ["simulation.method=exact"]), out=out, jobs=1)
+    return out
+
+
+def _rewrite(src: Path, dst: Path, change=None, provenance: bytes | None = None) -> Path:
+    """``src`` with its rows changed by ``change(df)`` and, if given, other provenance bytes."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from suspsweep.storage import METADATA_KEY
+
+    meta = dict(pq.read_schema(src).metadata or {})
+    df = pd.read_parquet(src)
+    df = change(df) if change is not None else df
+    if provenance is not None:
+        meta[METADATA_KEY] = provenance
+    table = pa.Table.from_pandas(df, preserve_index=False)
+    pq.write_table(table.replace_schema_metadata({**(table.schema.metadata or {}), METADATA_KEY: meta[METADATA_KEY]}), dst)
+    return dst
+
+
+def _commands(path: Path, tmp_path: Path) -> dict[str, list[str]]:
+    """Every post-processor that reads sweep results, on ``path``."""
+    return {"pareto": ["pareto", str(path)],
+            "refine": ["refine", str(path), "--out", str(tmp_path / "r.parquet")],
+            "robust": ["robust", str(path)],
+            "plot carpet": ["plot", "carpet", str(path), "--model", "type2", "--out", str(tmp_path / "c.png")],
+            "plot fronts": ["plot", "fronts", str(path), "--out", str(tmp_path / "f.png")],
+            "plot freqresp": ["plot", "freqresp", str(CONFIGS / "quick.yaml"), "--results", str(path),
+                              "--out", str(tmp_path / "h.png")]}
+
+
+def _refused(args: list[str], want: str, tmp_path: Path) -> None:
+    """Exit 2, one line containing ``want``, no warning, nothing written."""
+    import warnings
+
+    from typer.testing import CliRunner
+
+    from suspsweep.cli import app
+
+    before = set(tmp_path.iterdir())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = CliRunner().invoke(app, args)
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert res.exit_code == 2 and len(lines) == 1 and want in lines[0], (args, res.output)
+    assert not [w for w in caught if issubclass(w.category, RuntimeWarning)], [str(w.message) for w in caught]
+    assert set(tmp_path.iterdir()) == before, args
+
+
+@pytest.mark.parametrize("value", [np.inf, -np.inf, np.nan])
+def test_pareto_refuses_non_finite_metrics_in_ok_rows(exact_results, tmp_path, value):
+    def damage(df):
+        df.loc[df.index[3], "zc_iso_rms"] = value
+        return df
+    bad = _rewrite(exact_results, tmp_path / "bad.parquet", damage)
+    for args in _commands(bad, tmp_path).values():
+        _refused(args, f"{bad}: damaged file: zc_iso_rms is {value} in 1 ok rows", tmp_path)
+
+
+def test_an_infinite_secondary_metric_in_ok_rows_is_refused_too(exact_results, tmp_path):
+    def damage(df):
+        df["zcw_max"] = np.inf  # the exact path leaves it NaN, which is fine; inf is not
+        return df
+    bad = _rewrite(exact_results, tmp_path / "bad.parquet", damage)
+    _refused(["pareto", str(bad)], "damaged file: zcw_max is inf", tmp_path)
+
+
+@pytest.mark.parametrize("provenance", [b"[1, 2]", b"\"text\"", b"3", b"{not json"])
+def test_provenance_that_is_not_a_json_object_is_one_line_everywhere(exact_results, tmp_path, provenance):
+    bad = _rewrite(exact_results, tmp_path / "bad.parquet", provenance=provenance)
+    want = "not JSON" if provenance.startswith(b"{") else "not an object"
+    for args in [*_commands(bad, tmp_path).values(), ["info", str(bad)],
+                 ["adapt", str(bad), "--out", str(tmp_path / "m.json")]]:
+        _refused(args, f"{bad}: damaged file: its suspsweep provenance is", tmp_path)
+        _refused(args, want, tmp_path)
+
+
+def test_a_model_column_that_is_not_text_is_refused(exact_results, tmp_path):
+    bad = _rewrite(exact_results, tmp_path / "bad.parquet", lambda df: df.assign(model=np.arange(len(df), dtype=float)))
+    for args in _commands(bad, tmp_path).values():
+        _refused(args, f"{bad}: damaged file: column 'model' must be text", tmp_path)
+
+
+@pytest.mark.parametrize("rows", ["all unstable", "empty"])
+def test_an_all_unstable_or_empty_file_is_refused_the_same_way_everywhere(exact_results, tmp_path, rows):
+    change = (lambda df: df.assign(status="unstable")) if rows == "all unstable" else (lambda df: df.iloc[0:0])
+    bad = _rewrite(exact_results, tmp_path / "bad.parquet", change)
+    for args in _commands(bad, tmp_path).values():
+        _refused(args, f"{bad}: no ok points to work on", tmp_path)
+
+
+def test_a_fronts_file_is_not_a_results_file(exact_results, tmp_path):
+    from typer.testing import CliRunner
+
+    from suspsweep.cli import app
+
+    fronts = tmp_path / "fronts.parquet"
+    assert CliRunner().invoke(app, ["pareto", str(exact_results), "--out", str(fronts)]).exit_code == 0
+    for args in _commands(fronts, tmp_path).values():
+        _refused(args, f"{fronts}: is a fronts file, not sweep results; give the sweep results it came from", tmp_path)
+    _refused(["adapt", str(exact_results)], f"{exact_results}: not a fronts file (it is sweep results)", tmp_path)
+
+
+def test_pareto_notes_front_ends_that_fail_the_safety_or_travel_limit(exact_results, tmp_path):
+    from typer.testing import CliRunner
+
+    from suspsweep.cli import app
+
+    def soft_end_fails(df):
+        ok = df[(df["status"] == "ok") & (df["model"] == "standard")]
+        df.loc[ok["zc_iso_rms"].idxmin(), "safety_ok"] = False
+        return df
+    bad = _rewrite(exact_results, tmp_path / "soft.parquet", soft_end_fails)
+    def notes(path, *args):
+        res = CliRunner().invoke(app, ["pareto", str(path), *args])
+        assert res.exit_code == 0, res.output
+        return [ln for ln in res.output.splitlines() if ln.startswith("note:")]
+    extra = set(notes(bad)) - set(notes(exact_results))
+    assert len(extra) == 1 and extra.pop().startswith("note: standard: the comfort-optimal end fails safety_ok (")
+    assert not notes(bad, "--feasible-only")

@@ -319,3 +319,83 @@ def test_resume_recomputes_a_batch_written_but_not_recorded(tmp_path, exact_cfg,
     pd.testing.assert_frame_equal(pd.read_parquet(out), clean.frame, check_exact=True)
     assert any("batch-0002.parquet: written just before the interruption but not recorded" in m for m in said)
     assert resumed.simulated == clean.simulated - clean.models["type2"][1]["new"]
+
+
+SOFT = {"kind": "standard", "grid": {"fc": {"start": 0.4, "stop": 1.6, "step": 0.2}, "Dc": [0.05, 0.1, 0.2, 0.3, 0.4, 0.5]}}
+
+
+def _near_feasible_front(frame: pd.DataFrame, axes: list[str]) -> np.ndarray:
+    """For each level-1 point: whether a feasible level-0 front point lies in a cell it splits
+    (within one level-0 grid step on every axis, in lattice indices)."""
+    base = frame[frame["level"] == 0]
+    ok = base[(base["status"] == "ok") & base["safety_ok"] & base["travel_ok"]]
+    front = ok[front_mask(ok[OBJ].to_numpy())]
+    fine = {a: np.unique(base[a].to_numpy()) for a in axes}
+    fine = {a: np.sort(np.r_[v, 0.5 * (v[:-1] + v[1:])]) for a, v in fine.items()}
+
+    def idx(values, a):
+        return np.searchsorted(fine[a], values)
+    new = frame[frame["level"] == 1]
+    near = np.zeros(len(new), dtype=bool)
+    for _, f in front.iterrows():
+        near |= np.all([np.abs(idx(new[a].to_numpy(), a) - idx(np.array([f[a]]), a)[0]) <= 2 for a in axes], axis=0)
+    return near
+
+
+def test_feasible_only_refines_the_front_of_feasible_points(tmp_path, exact_cfg):
+    """On a grid whose softest corner fails safety_ok, `--feasible-only` puts the new points only
+    around the feasible front, and `--extend` does not follow the infeasible end outward."""
+    src = _source(tmp_path, exact_cfg([SOFT]))
+    every = refine(src, objectives=OBJ, levels=1)
+    feasible = refine(src, objectives=OBJ, levels=1, feasible_only=True)
+    assert not _near_feasible_front(every.frame, ["fc", "Dc"]).all()  # the test can tell them apart
+    assert _near_feasible_front(feasible.frame, ["fc", "Dc"]).all()
+    # the infeasible comfort end (fc 0.4, Dc 0.05) sits on Dc's lower bound; the feasible one does not
+    on_bound = "comfort-optimal end lies on Dc = 0.05, the lower bound"
+    assert any(on_bound in r for r in refine(src, objectives=OBJ, levels=1, extend=True).reports)
+    assert not any(on_bound in r for r in refine(src, objectives=OBJ, levels=1, extend=True, feasible_only=True).reports)
+
+
+def test_budget_is_shared_across_models_nearest_first(tmp_path, exact_cfg):
+    """`--budget` is not spent on the first model: both get new points, and no candidate left out
+    is nearer to its front than one taken."""
+    from suspsweep import refine as refine_mod
+
+    src = _source(tmp_path, exact_cfg([TYPE2, STANDARD]))
+    seen = {}
+    real = refine_mod._candidates
+
+    def spy(state, front, evaluated, level):
+        pts, dist = real(state, front, evaluated, level)
+        seen[state.kind] = dict(zip(pts, dist))
+        return pts, dist
+
+    import pytest as _pytest
+    mp = _pytest.MonkeyPatch()
+    mp.setattr(refine_mod, "_candidates", spy)
+    try:
+        res = refine(src, objectives=OBJ, levels=1, budget=40)
+    finally:
+        mp.undo()
+    new = {k: res.models[k][1]["new"] for k in ("type2", "standard")}
+    assert sum(new.values()) == 40 and min(new.values()) > 0, new
+    taken = {k: set(map(tuple, res.frame[(res.frame["level"] == 1) & (res.frame["model"] == k)][
+        ["fc_low", "Dc_low", "Dc_high"] if k == "type2" else ["fc", "Dc"]].to_numpy().tolist())) for k in new}
+    d_taken = max(d for k in new for p, d in seen[k].items() if p in taken[k])
+    d_left = min(d for k in new for p, d in seen[k].items() if p not in taken[k])
+    assert d_taken <= d_left
+
+
+@pytest.mark.parametrize("args,want", [
+    (["--levels", "60", "--tol", "0"], "--levels must be at most 16, got 60"),
+    (["--levels", "12"], "--levels 12: the refinement may plan up to"),
+    (["--tol", "-1"], "--tol must be a relative change from 0 to below 1, got -1"),
+    (["--tol", "nan"], "--tol must be a relative change from 0 to below 1, got nan"),
+    (["--budget", "20000000"], "--budget 20,000,000 is more than execution.max_points = 10,000,000"),
+])
+def test_levels_tol_and_planned_points_are_bounded_up_front(tmp_path, exact_cfg, args, want):
+    src = _source(tmp_path, exact_cfg([STANDARD]))
+    res = CliRunner().invoke(app, ["refine", str(src), "--out", str(tmp_path / "r.parquet"), *args])
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert res.exit_code == 2 and len(lines) == 1 and want in lines[0], res.output
+    assert not (tmp_path / "r.parquet").exists() and not (tmp_path / "r.parquet.parts").exists()

@@ -1,5 +1,5 @@
 """Scenario studies: expansion, seeds, equality with plain runs, fronts per scenario, robust
-settings against brute force, bad keys."""
+settings (tests/test_robust.py), bad keys."""
 import itertools
 
 import numpy as np
@@ -12,7 +12,6 @@ from suspsweep import load_config
 from suspsweep.cli import app
 from suspsweep.config import ConfigError, scenarios_of
 from suspsweep.pareto import pareto_fronts
-from suspsweep.robust import regret_table
 from suspsweep.sweep import run_sweep
 
 MODELS = [{"kind": "standard", "grid": {"fc": [0.9, 1.2, 1.5], "Dc": [0.2, 0.35, 0.5]}},
@@ -82,32 +81,6 @@ def test_fronts_per_scenario_equal_brute_force(tmp_path):
             a = got[got["model"] == kind][["zc_iso_rms", "fdyn_rms"]].to_numpy()
             b = want[want["model"] == kind][["zc_iso_rms", "fdyn_rms"]].to_numpy()
             np.testing.assert_array_equal(a, b)
-
-
-def test_robust_equals_brute_force_min_max(tmp_path):
-    """Regret by its definition, with plain loops: y over the best y of a front point with no larger
-    x, in every scenario; the robust setting minimises the largest."""
-    cfg = _cfg(tmp_path, _raw({"vehicle.mc": [400, 500, 600]}, method="exact",
-                              road={"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": 7}))
-    res = run_sweep(cfg)
-    table = regret_table(res, "standard")
-    rows = res[res["model"] == "standard"]
-    brute = {}
-    for (fc, dc), _ in rows.groupby(["fc", "Dc"]):
-        worst = 0.0
-        for _, g in rows.groupby("scenario_id"):
-            pts = list(zip(g["fdyn_rms"], g["zc_iso_rms"]))
-            front = [p for p in pts if not any(q[0] <= p[0] and q[1] <= p[1] and q != p for q in pts)]
-            me = g[(g["fc"] == fc) & (g["Dc"] == dc)].iloc[0]
-            best = min(y for x, y in front if x <= me["fdyn_rms"])
-            worst = max(worst, me["zc_iso_rms"] / best - 1)
-        brute[(fc, dc)] = worst
-    got = {(r.fc, r.Dc): r.worst_regret for r in table.itertuples()}
-    assert got.keys() == brute.keys()
-    for k in got:
-        assert got[k] == pytest.approx(brute[k], abs=1e-12)
-    assert min(brute, key=brute.get) == (table.iloc[0]["fc"], table.iloc[0]["Dc"]) or \
-        brute[(table.iloc[0]["fc"], table.iloc[0]["Dc"])] == min(brute.values())
 
 
 @pytest.mark.parametrize("key, value, want", [

@@ -243,9 +243,18 @@ class AdaptationMaps:
                 "provenance": self.provenance}
 
     def save(self, path: str | Path) -> Path:
+        """Write the maps as JSON; the input paths in the provenance (``fronts``, ``results``) are
+        stored relative to ``path``'s folder."""
+        from .postprocess import RELATIVE_TO_FILE, relative_to_file
         from .storage import write_text_atomic
 
-        return write_text_atomic(path, json.dumps(self.to_dict(), indent=2, default=float))
+        d = self.to_dict()
+        prov = dict(d["provenance"])
+        moved = {k: relative_to_file(prov[k], path) for k in ("fronts", "results")
+                 if isinstance(prov.get(k), str) and not prov[k].startswith("<")}
+        if moved:
+            d["provenance"] = {**prov, **moved, **RELATIVE_TO_FILE}
+        return write_text_atomic(path, json.dumps(d, indent=2, default=float))
 
     @classmethod
     def load(cls, path: str | Path) -> AdaptationMaps:

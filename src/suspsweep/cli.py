@@ -322,6 +322,21 @@ def _default_png(src: Path, suffix: str) -> Path:
     return src.with_name(f"{src.stem}_{suffix}.png")
 
 
+def _infeasible_ends(fronts, by_cols: list[str], x: str, y: str) -> list[str]:
+    """A note for each front end (comfort- or safety-optimal) that fails ``safety_ok`` or ``travel_ok``."""
+    from .pareto import front_extremes
+
+    notes = []
+    label = _group_label(by_cols)
+    for key, g in fronts.groupby(by_cols if len(by_cols) > 1 else by_cols[0], sort=False):
+        for end, row in zip(("comfort-optimal", "safety-optimal"), front_extremes(g, x, y)):
+            failed = [c for c in ("safety_ok", "travel_ok") if not bool(row[c])]
+            if failed:
+                notes.append(f"note: {label(key)}: the {end} end fails {' and '.join(failed)} ({x}={row[x]:.4g}, "
+                             f"{y}={row[y]:.4g}); --feasible-only leaves the infeasible points out")
+    return notes
+
+
 @app.command()
 def pareto(
     results: Path = typer.Argument(..., help="Results Parquet of a sweep."),
@@ -363,6 +378,9 @@ def pareto(
             fmt = lambda r: ", ".join(f"{k}={v:g}" for k, v in params_of_row(r).items()) if "model" in r else ""
             typer.echo(f"{name}: comfort-optimal {y}={c[y]:.4g} at {x}={c[x]:.4g} ({fmt(c)}); "
                        f"safety-optimal {x}={s_[x]:.4g} at {y}={s_[y]:.4g} ({fmt(s_)})")
+    if not feasible_only and {"safety_ok", "travel_ok"} <= set(fronts.columns):
+        for line in _infeasible_ends(fronts, by_cols, x, y):
+            typer.echo(line)
     by = by_cols
     from .pareto import front_hypervolumes
 
@@ -388,13 +406,17 @@ def pareto(
 def refine(
     results: Path = typer.Argument(..., help="Results Parquet of a sweep (`suspsweep run`)."),
     out: Path = typer.Option(..., "--out", help="Refined results Parquet (the source rows plus the new ones, with a level column)."),
-    levels: int = typer.Option(2, "--levels", help="Refinement levels (each bisects the grid around the front)."),
-    budget: Optional[int] = typer.Option(None, "--budget", help="Most new points in all (nearest to the front first)."),
+    levels: int = typer.Option(2, "--levels", help="Refinement levels, 1 to 16 (each bisects the grid around the front)."),
+    budget: Optional[int] = typer.Option(None, "--budget", help="Most new points in all, shared by the models "
+                                         "(nearest to a front first)."),
     x: str = typer.Option("fdyn_rms", "--x", help="First objective (minimised)."),
     y: str = typer.Option("zc_iso_rms", "--y", help="Second objective (minimised)."),
     objective: list[str] = typer.Option([], "--objective", help="Further objectives, e.g. zcw_rms."),
-    tol: float = typer.Option(1e-4, "--tol", help="Stop a model once its front's hypervolume changes by less (relative)."),
+    tol: float = typer.Option(1e-4, "--tol", help="Stop a model once its front's hypervolume changes by less "
+                              "(relative, 0 to below 1)."),
     extend: bool = _flag("--extend", "Move grid bounds that a front end lies on outward, one grid step at a time."),
+    feasible_only: bool = _flag("--feasible-only", "Refine (and extend) the front of the points that pass safety_ok "
+                                "and travel_ok only."),
     jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Parallel workers (default: execution.jobs or all cores)."),
     resume: bool = _flag("--resume", "Continue an interrupted refinement: reuse its finished levels."),
     force: bool = _force(),
@@ -409,7 +431,7 @@ def refine(
         with Progress("refine", quiet, header=f"refine: {results} -> {out}, {levels} levels") as progress:
             res = refine_results(results, objectives=objectives, levels=levels, budget=budget, tol=tol, extend=extend,
                                  jobs=jobs, out=out, resume=resume, force=force, progress=progress,
-                                 log=lambda message: _say(f"refine: {message}", quiet))
+                                 log=lambda message: _say(f"refine: {message}", quiet), feasible_only=feasible_only)
     except BAD_INPUT as exc:
         _fail(str(exc))
     except EnvironmentFailure as exc:
@@ -429,14 +451,16 @@ def robust(
     results: Path = typer.Argument(..., help="Results Parquet of a scenario sweep."),
     model: ReferenceKind = typer.Option("type2", "--model", help="Model whose settings to rank."),
     x: str = typer.Option("fdyn_rms", "--x", help="Safety objective (minimised)."),
-    y: str = typer.Option("zc_iso_rms", "--y", help="Comfort objective (minimised); the regret is taken in it."),
-    feasible_only: bool = _flag("--feasible-only", "Only settings that pass safety_ok and travel_ok everywhere."),
+    y: str = typer.Option("zc_iso_rms", "--y", help="Comfort objective (minimised)."),
+    feasible_only: bool = _flag("--feasible-only", "Only settings that pass safety_ok and travel_ok everywhere; "
+                                "a scenario without a feasible point is skipped."),
     top: int = typer.Option(5, "--top", min=1, help="How many of the most robust settings to print."),
     out: Optional[Path] = typer.Option(None, "--out", help="Every setting's regrets as Parquet (or .csv)."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Regret against the settings (PNG/SVG/PDF)."),
     force: bool = _force(),
 ) -> None:
-    """Robust settings: each setting's worst comfort regret (at equal fdyn_rms) over the scenarios."""
+    """Robust settings: each setting's worst regret over the scenarios (additive epsilon indicator
+    against each scenario's front, in units of that front's ranges: docs/sweep.md)."""
     from .postprocess import load_results
     from .robust import own_optimum_regrets, regret_table
 
@@ -444,7 +468,7 @@ def robust(
     try:
         check_outputs([out, plot], force)
         df, meta = load_results(results)
-        table = regret_table(df, kind, x, y, feasible_only)
+        table = regret_table(df, kind, x, y, feasible_only, log=lambda message: _say(f"robust: {message}"))
         own = own_optimum_regrets(df, table, kind, x, y)
     except BAD_INPUT as exc:
         _fail(str(exc))
@@ -452,18 +476,20 @@ def robust(
               for e in meta.get("scenarios", [])}
     params = [c for c in table.columns if not c.startswith("regret_") and c not in ("worst_regret", "worst_scenario")]
     typer.echo(f"{kind}: {len(table)} settings in {len(labels) or df['scenario_id'].nunique()} scenarios; "
-               f"most robust (worst comfort regret at equal {x}):")
+               f"most robust (worst regret: what a setting gives away in {x} or {y} to the best of a scenario's "
+               "front, in units of that front's range):")
     for _, r in table.head(top).iterrows():
-        typer.echo(f"  {', '.join(f'{p}={r[p]:g}' for p in params)}: worst regret {r['worst_regret']:.2%} "
+        typer.echo(f"  {', '.join(f'{p}={r[p]:g}' for p in params)}: worst regret {r['worst_regret']:.3f} "
                    f"(scenario {int(r['worst_scenario'])}: {labels.get(int(r['worst_scenario']), '')})")
     typer.echo("each scenario's own optimum elsewhere:")
     for _, r in own.iterrows():
         typer.echo(f"  scenario {int(r['scenario_id'])} {r['end']}-optimal ({', '.join(f'{p}={r[p]:g}' for p in params)}): "
-                   f"worst regret elsewhere {r['worst_regret_elsewhere']:.2%} (scenario {int(r['in_scenario'])})")
+                   f"worst regret elsewhere {r['worst_regret_elsewhere']:.3f} (scenario {int(r['in_scenario'])})")
     if out is not None:
         from .storage import provenance_stamp, write_csv_atomic, write_parquet_atomic
 
         prov = {**provenance_stamp("robust"), "results": str(results), "model": kind, "objectives": [x, y],
+                "regret": "additive epsilon indicator against each scenario's front, in units of its ranges",
                 "feasible_only": feasible_only, "scenarios": meta.get("scenarios")}
         if out.suffix.lower() == ".csv":
             write_csv_atomic(table, out, prov)
@@ -586,6 +612,9 @@ def plot_freqresp_cmd(
 
             df, _ = select_scenario(*load_results(results), scenario, results)
             lin = df[df["model"].isin(LINEAR_KINDS)]
+            if not (lin["status"] == "ok").any():
+                _fail(f"{results}: no ok points of a linear model ({', '.join(LINEAR_KINDS)}) to take the "
+                      "q=0 / q=2 settings from")
             settings = {m: {k: v for k, v in s.items() if k in ("comfort", "safety")}
                         for m, s in optimal_settings(pareto_fronts(lin)).items()}
         manual: dict[str, dict] = {}
@@ -726,7 +755,7 @@ def adapt(
     if plot is not None:
         from .plots import plot_maps
 
-        fr, _ = load_results(fronts)
+        fr, _ = load_results(fronts, kinds=("fronts",), what="fronts")
         if scenario is not None and "scenario_id" in fr.columns:
             fr = fr[fr["scenario_id"] == scenario]
         plot_maps(maps, plot, qfdyn_map(fr, kind)[1])
@@ -784,7 +813,8 @@ def info(
         typer.echo(json.dumps(summary, indent=2, default=str))
         return
     prov = summary.get("provenance", {})
-    typer.echo(f"{file}: {summary['kind'].replace('_', ' ')}, {summary.get('rows', '-')} rows")
+    name = summary.get("name") or summary["kind"].replace("_", " ")
+    typer.echo(f"{file}: {name.removeprefix('a ').removeprefix('an ')}, {summary.get('rows', '-')} rows")
     for model, counts in summary.get("models", {}).items():
         typer.echo(f"  {model}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
     for key in ("version", "fingerprint", "seed", "source"):

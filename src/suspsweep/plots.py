@@ -401,7 +401,7 @@ def plot_damper_forces(panels: list[dict], band: tuple, path: str | Path) -> Pat
 
 def plot_regret(table: pd.DataFrame, path: str | Path, model: str, scenario_labels: dict[int, str],
                 caption: str = "") -> Path:
-    """Worst-case comfort regret of every setting (sorted), with each scenario's regret beside it."""
+    """Worst-case regret of every setting (sorted), with each scenario's regret beside it."""
     fig, ax = plt.subplots(figsize=(9, 5.5))
     import numpy as np
 
@@ -417,7 +417,7 @@ def plot_regret(table: pd.DataFrame, path: str | Path, model: str, scenario_labe
                     label=f"each of the {len(cols)} scenarios" if i == 0 else None)
     ax.plot(rank, 100 * table["worst_regret"], "k-", lw=1.8, label="worst over the scenarios")
     ax.set_xlabel(f"settings of {label_of(model)}, by worst regret (-)")
-    ax.set_ylabel("comfort regret at equal or lower $F_{dyn}$ (%)")
+    ax.set_ylabel("regret: additive epsilon against the scenario's front (% of its ranges)")
     ax.set_yscale("symlog", linthresh=1.0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")

@@ -16,17 +16,114 @@ from .config import VehicleConfig
 from .models import params_of_row
 from .pareto import DEFAULT_X, DEFAULT_Y, compare_to_reference, front_extremes, pareto_fronts
 from .nomenclature import units_of
-from .storage import StorageError, display_path, provenance_stamp, read_metadata, write_parquet_atomic
+from .storage import StorageError, display_path, provenance_stamp, write_parquet_atomic
 from .vehicle import Vehicle
+
+
+#: provenance ``kind`` of the files with one row per point (what the post-processors read)
+RESULTS_KINDS = ("sweep_results", "refined_results")
+#: what each provenance ``kind`` is, for messages and ``suspsweep info``
+KIND_NAMES = {"sweep_results": "sweep results", "refined_results": "refined sweep results", "fronts": "a fronts file",
+              "timeseries": "a time series", "robust": "a robust-settings table", "maps": "adaptation maps",
+              "maps_table": "an adaptation maps table", "closed_loop_table": "a closed-loop table",
+              "report": "a report"}
+#: metrics every ``ok`` point has (others, e.g. absolute positions on a white-velocity road or the
+#: exact path's extremes, are legitimately missing)
+CORE_METRICS = ("zc_acc_rms", "zc_iso_rms", "fdyn_rms", "zcw_rms")
+
+
+def provenance_of(path: Path) -> dict:
+    """The ``suspsweep`` provenance of a Parquet file ({} when absent); anything but a JSON object
+    is a damaged file."""
+    import json
+
+    import pyarrow.parquet as pq
+
+    from .storage import METADATA_KEY
+
+    raw = (pq.read_schema(path).metadata or {}).get(METADATA_KEY)
+    if not raw:
+        return {}
+    try:
+        meta = json.loads(raw)
+    except (ValueError, UnicodeDecodeError):
+        raise StorageError(f"{path}: damaged file: its suspsweep provenance is not JSON") from None
+    if not isinstance(meta, dict):
+        raise StorageError(f"{path}: damaged file: its suspsweep provenance is a JSON {type(meta).__name__}, "
+                           "not an object") from None
+    return meta
 
 
 def _read_parquet(path: Path, what: str) -> tuple[pd.DataFrame, dict]:
     if not path.is_file():
-        raise StorageError(f"{path}: no such {what} file")
+        raise StorageError(f"{path}: {'is a directory, not a' if path.is_dir() else 'no such'} {what} file")
     try:
-        return pd.read_parquet(path), read_metadata(path)
+        meta = provenance_of(path)
+        return pd.read_parquet(path), meta
+    except StorageError:
+        raise
     except Exception as exc:
         raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None
+
+
+def kind_of(df: pd.DataFrame, meta: dict) -> str | None:
+    """A file's provenance ``kind``; for a table without provenance (one a user saved from pandas)
+    what its columns say it is (None: not recognisable)."""
+    if meta.get("kind"):
+        return str(meta["kind"])
+    if "t" in df.columns and "zc_acc" in df.columns:
+        return "timeseries"
+    if "front_index" in df.columns:
+        return "fronts"
+    if "point_id" in df.columns and "model" in df.columns:
+        return "sweep_results"
+    return None
+
+
+def kind_name(kind: str | None) -> str:
+    """``sweep results``, ``a fronts file``, ... for a provenance ``kind``."""
+    return KIND_NAMES.get(kind, f"a {kind!r} file") if kind else "a file of unknown kind"
+
+
+def require_kind(df: pd.DataFrame, meta: dict, path, kinds: tuple[str, ...]) -> str:
+    """Refuse a file whose provenance ``kind`` is not one of ``kinds`` (one line naming both)."""
+    kind = kind_of(df, meta)
+    if kind in kinds:
+        return kind
+    if kinds == ("fronts",):
+        raise StorageError(f"{path}: not a fronts file (it is {kind_name(kind)}); "
+                           "run `suspsweep pareto RESULTS --out FRONTS` first")
+    want = " or ".join(kind_name(k) for k in kinds if k != "refined_results")
+    hint = "; give the sweep results it came from" if kind == "fronts" else ""
+    raise StorageError(f"{path}: is {kind_name(kind)}, not {want}{hint}")
+
+
+def _require_text(df: pd.DataFrame, path, col: str) -> None:
+    values = df[col]
+    if len(values) and not (pd.api.types.is_object_dtype(values) or pd.api.types.is_string_dtype(values)) \
+            or not all(isinstance(v, str) for v in values.unique()):
+        raise StorageError(f"{path}: damaged file: column {col!r} must be text, holds {values.dtype}")
+
+
+def require_ok_points(df: pd.DataFrame, path, what: str = "") -> None:
+    """Refuse a table without any ``ok`` point (empty, all unstable): nothing to post-process."""
+    ok = int((df["status"] == "ok").sum())
+    if ok == 0:
+        counts = ", ".join(f"{k} {v}" for k, v in df["status"].value_counts().items())
+        raise StorageError(f"{path}: no ok {what + ' ' if what else ''}points to work on "
+                           f"({len(df)} rows{': ' + counts if counts else ''})")
+
+
+def require_finite(df: pd.DataFrame, path, columns) -> None:
+    """Refuse ``ok`` rows whose ``columns`` are not finite numbers: a damaged file."""
+    ok = df["status"] == "ok"
+    for col in columns:
+        v = df.loc[ok, col].to_numpy(dtype=float)
+        bad = ~np.isfinite(v)
+        if bad.any():
+            first = df.loc[ok].iloc[int(np.flatnonzero(bad)[0])]
+            where = f" (point_id {first['point_id']})" if "point_id" in df.columns else ""
+            raise StorageError(f"{path}: damaged file: {col} is {v[bad][0]} in {int(bad.sum())} ok rows{where}")
 
 
 def require_columns(df: pd.DataFrame, path, columns, numeric: bool = False, rows=None) -> None:
@@ -41,19 +138,35 @@ def require_columns(df: pd.DataFrame, path, columns, numeric: bool = False, rows
                 raise StorageError(f"{path}: column {col!r} must be numeric, holds {values.dtype}")
 
 
-def load_results(path: str | Path) -> tuple[pd.DataFrame, dict]:
-    """A results (or fronts) Parquet file and its ``suspsweep`` provenance; the columns that the
-    post-processors read are checked (present, numeric where they are numbers)."""
+def load_results(path: str | Path, kinds: tuple[str, ...] = RESULTS_KINDS, require_ok: bool = True,
+                 what: str = "results") -> tuple[pd.DataFrame, dict]:
+    """A results (or, with ``kinds=("fronts",)``, fronts) Parquet file and its ``suspsweep``
+    provenance: the one reader of every post-processor.
+
+    Refused with one line naming the file: another provenance ``kind`` (a fronts file is not a
+    results file), provenance that is not a JSON object, a ``model`` or ``status`` column that is
+    not text, non-numeric metric or parameter columns, ``ok`` rows whose metrics are infinite (or,
+    for :data:`CORE_METRICS`, missing), and, with ``require_ok``, a file without an ``ok`` point.
+    """
     path = Path(path)
-    df, meta = _read_parquet(path, "results")
+    df, meta = _read_parquet(path, what)
     for col in ("model", "status"):
         if col not in df.columns:
             raise StorageError(f"{path}: not a suspsweep results file (no column {col!r})")
+    require_kind(df, meta, path, kinds)
+    _require_text(df, path, "model")
+    _require_text(df, path, "status")
     from .models import ALL_PARAMS
     from .simulate import METRICS
 
     numeric = [c for c in METRICS + ALL_PARAMS if c in df.columns and c not in ("safety_ok", "travel_ok", "status")]
     require_columns(df, path, numeric, numeric=True)
+    ok = df["status"] == "ok"
+    metrics = [c for c in METRICS if c in numeric]
+    infinite = [c for c in metrics if np.isinf(df.loc[ok, c].to_numpy(dtype=float)).any()]
+    require_finite(df, path, infinite + [c for c in CORE_METRICS if c in df.columns])
+    if require_ok:
+        require_ok_points(df, path)
     return df, meta
 
 
@@ -124,7 +237,8 @@ def describe_file(path: str | Path) -> dict:
             raise StorageError(f"{path}: not a JSON file ({exc.__class__.__name__})") from None
         if not isinstance(d, dict) or "qfdyn" not in d:
             raise StorageError(f"{path}: not a suspsweep maps file")
-        return {"kind": "maps", "model": d.get("kind", d.get("model")), "provenance": d.get("provenance", {})}
+        return {"kind": "maps", "name": kind_name("maps"), "model": d.get("kind", d.get("model")),
+                "provenance": d.get("provenance", {})}
     if path.suffix.lower() in (".csv", ".md"):
         first = path.read_text(encoding="utf-8", errors="replace").split("\n", 1)[0]
         for tag in ("# suspsweep: ", "<!-- suspsweep: "):
@@ -133,21 +247,21 @@ def describe_file(path: str | Path) -> dict:
                     prov = json.loads(first[len(tag):].removesuffix(" -->"))
                 except ValueError:
                     break
-                return {"kind": prov.get("kind", "table"), "provenance": prov}
+                if not isinstance(prov, dict):
+                    raise StorageError(f"{path}: damaged file: its suspsweep provenance is not a JSON object")
+                kind = str(prov.get("kind", "table"))
+                return {"kind": kind, "name": kind_name(kind) if kind in KIND_NAMES else kind.replace("_", " "),
+                        "provenance": prov}
         raise StorageError(f"{path}: no suspsweep provenance line")
     df, meta = _read_parquet(path, "suspsweep")
-    if "t" in df.columns and "zc_acc" in df.columns:
-        kind = "timeseries"
-    elif "front_index" in df.columns:
-        kind = "fronts"
-    elif "point_id" in df.columns and "model" in df.columns:
-        kind = "sweep_results"
-    else:
-        raise StorageError(f"{path}: not a file suspsweep wrote (columns: {', '.join(map(str, df.columns[:12]))})")
-    out = {"kind": kind, "rows": int(len(df)), "provenance": meta}
+    kind = kind_of(df, meta)  # the provenance's kind; a table without provenance by its columns
+    if kind is None:
+        raise StorageError(f"{path}: not a file suspsweep wrote (no provenance; columns: "
+                           f"{', '.join(map(str, df.columns[:12]))})")
+    out = {"kind": kind, "name": kind_name(kind), "rows": int(len(df)), "provenance": meta}
     if "model" in df.columns and "status" in df.columns:
         out["models"] = {str(m): {str(k): int(v) for k, v in g["status"].value_counts().items()}
-                         for m, g in df.groupby("model", sort=False)}
+                         for m, g in df.groupby(df["model"].astype(str), sort=False)}
     return out
 
 
@@ -209,7 +323,38 @@ def make_fronts(results: pd.DataFrame, meta: dict, source: str | Path, *, x: str
     return fronts, fmeta
 
 
+#: provenance marker: the input paths it records are relative to the folder of the file holding it
+RELATIVE_TO_FILE = {"paths_relative_to": "this file"}
+
+
+def relative_to_file(path: str | Path, recorder: str | Path) -> str:
+    """``path`` (as given, from the working directory) relative to the folder of ``recorder``, the
+    file that will record it, so that the pair can move, or be read from elsewhere, together."""
+    import os
+
+    try:
+        return os.path.relpath(Path(path).resolve(), Path(recorder).resolve().parent)
+    except (OSError, ValueError):  # another drive
+        return str(Path(path).resolve())
+
+
+def recorded_path(path: str, recorder: str | Path, meta: dict) -> Path:
+    """An input path a file's provenance records, resolved: from the recording file's folder
+    (:data:`RELATIVE_TO_FILE`); in older files, which stored it from the working directory of the
+    run, from there if it is there, else from the recording file's folder."""
+    p = Path(path)
+    if p.is_absolute():
+        return p
+    beside = Path(recorder).parent / p
+    if meta.get("paths_relative_to") == RELATIVE_TO_FILE["paths_relative_to"]:
+        return beside
+    return p if p.exists() else beside
+
+
 def write_fronts(fronts: pd.DataFrame, meta: dict, path: str | Path) -> Path:
+    """Write fronts with their provenance; the results path in it is stored relative to ``path``."""
+    if meta.get("source") and not str(meta["source"]).startswith("<"):
+        meta = {**meta, "source": relative_to_file(meta["source"], path), **RELATIVE_TO_FILE}
     return write_parquet_atomic(fronts, path, meta, units_of(fronts.columns))
 
 
@@ -278,10 +423,8 @@ def adaptation_maps(fronts_path: str | Path, kind: str, results_path: str | Path
     sweep. Returns ``(maps, losses, method)``."""
     from .adapt import build_maps, schedule_losses
 
-    fronts, fmeta = load_results(fronts_path)
-    if "front_index" not in fronts.columns:
-        raise StorageError(f"{fronts_path}: not a fronts file (run `suspsweep pareto ... --out` first)")
-    src = Path(results_path) if results_path is not None else Path(fmeta.get("source", ""))
+    fronts, fmeta = load_results(fronts_path, kinds=("fronts",), what="fronts")
+    src = Path(results_path) if results_path is not None else recorded_path(fmeta.get("source", ""), fronts_path, fmeta)
     if not src.is_file():
         raise StorageError(f"{fronts_path}: its sweep results {str(src)!r} are not there; give --results")
     results, rmeta = load_results(src)

@@ -35,6 +35,9 @@ from .pareto import REF_MARGIN, front_mask, hypervolume, reference_point
 from .storage import OutputLock, check_output, provenance_stamp, sha256_of, write_parquet_atomic, write_text_atomic
 
 MAX_EXTENSIONS = 25  # per model and bound: a guard, far beyond any sensible grid
+#: most refinement levels: level 16 splits each grid step into 65,536 (far below float resolution,
+#: far beyond any front's detail)
+MAX_LEVELS = 16
 
 
 class RefineError(SuspsweepError):
@@ -230,8 +233,10 @@ def _key(frame: pd.DataFrame, axes: list[str]) -> set[tuple]:
     return set(map(tuple, frame[axes].to_numpy(dtype=float).tolist()))
 
 
-def _front(frame: pd.DataFrame, objectives: list[str]) -> pd.DataFrame:
+def _front(frame: pd.DataFrame, objectives: list[str], feasible_only: bool = False) -> pd.DataFrame:
     ok = frame[frame["status"] == "ok"].dropna(subset=objectives)
+    if feasible_only:
+        ok = ok[ok["safety_ok"].astype(bool) & ok["travel_ok"].astype(bool)]
     return ok[front_mask(ok[objectives].to_numpy())] if len(ok) else ok
 
 
@@ -311,7 +316,7 @@ def _fingerprint(source_path: Path, options: dict) -> str:
 def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, budget: int | None = None,
            tol: float = 1e-4, extend: bool = False, jobs: int | None = None, out: str | Path | None = None,
            resume: bool = False, force: bool = False, log: Callable[[str], None] | None = None,
-           progress: Callable[[int, int], None] | None = None) -> RefineResult:
+           progress: Callable[[int, int], None] | None = None, feasible_only: bool = False) -> RefineResult:
     """Refine the fronts of a sweep results file.
 
     Parameters
@@ -321,10 +326,16 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
     objectives : list of str
         Minimised columns, e.g. ``["fdyn_rms", "zc_iso_rms"]`` [N, m/s^2].
     levels : int
-        Refinement levels (>= 1); stops earlier when every model's hypervolume changed by less
-        than ``tol`` (relative) in a level, or when ``budget`` new points are spent.
+        Refinement levels (1 to :data:`MAX_LEVELS`); stops earlier when every model's hypervolume
+        changed by less than ``tol`` (relative, 0 to 1) in a level, or when ``budget`` new points
+        are spent. The points the levels may plan (each model's grid bisected ``levels`` times, or
+        ``budget``) must not exceed the source config's ``execution.max_points``.
     budget : int, optional
-        Most new points in all (closest to the front first within a level).
+        Most new points in all, shared by the models: within a level the candidates nearest to a
+        front point (in lattice steps) go first, whichever model they belong to.
+    feasible_only : bool
+        Fronts (and so the refined cells and the ends that ``extend`` follows) of the points that
+        pass ``safety_ok`` and ``travel_ok`` only.
     extend : bool
         Move grid bounds that a front end lies on outward first (one grid step at a time).
     jobs, out, resume, force, progress
@@ -342,9 +353,14 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
     source_path = Path(source_path)
     if levels < 1:
         raise RefineError(f"--levels must be at least 1, got {levels}")
+    if levels > MAX_LEVELS:
+        raise RefineError(f"--levels must be at most {MAX_LEVELS}, got {levels}")
+    if not (math.isfinite(tol) and 0 <= tol < 1):
+        raise RefineError(f"--tol must be a relative change from 0 to below 1, got {tol:g}")
     if budget is not None and budget < 1:
         raise RefineError(f"--budget must be at least 1, got {budget}")
     df, meta, cfg = load_source(source_path)
+    _check_plan(cfg, levels, budget, source_path)
     missing = [o for o in objectives if o not in df.columns]
     if missing:
         raise RefineError(f"{source_path}: no column {missing[0]!r} to use as an objective")
@@ -355,7 +371,7 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
     path = Path(out) if out is not None else None
     if path is None:
         return _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, None, log, t0,
-                       progress)
+                       progress, feasible_only)
     check_output(path, force=True)
     with OutputLock(path):
         if path.exists() and not force:
@@ -363,7 +379,8 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
         from .sweep import parts_dir
 
         pdir = parts_dir(path)
-        options = {"objectives": objectives, "levels": levels, "budget": budget, "tol": tol, "extend": extend}
+        options = {"objectives": objectives, "levels": levels, "budget": budget, "tol": tol, "extend": extend,
+                   **({"feasible_only": True} if feasible_only else {})}
         fp = _fingerprint(source_path, options)
         if pdir.exists():
             if not (resume or force):
@@ -381,14 +398,14 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
         pdir.mkdir(parents=True, exist_ok=True)
         write_text_atomic(pdir / "manifest.json", json.dumps({"fingerprint": fp, "version": __version__}))
         res = _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, pdir, log, t0,
-                      progress)
+                      progress, feasible_only)
         # the source's provenance (its config file, road, inputs) with this file's kind and versions
         prov = {**meta, **provenance_stamp("refined_results", cfg, with_config=False),
                 "source": meta.get("source"), "seed": meta.get("seed"),
                 "refine": {"source": {"path": str(source_path), "sha256": sha256_of(source_path),
                                       "fingerprint": meta.get("fingerprint")},
                            "objectives": objectives, "levels_asked": levels, "budget": budget, "tol": tol,
-                           "extend": extend, "reference": "worst value of the source front plus "
+                           "extend": extend, "feasible_only": feasible_only, "reference": "worst value of the source front plus "
                            f"{REF_MARGIN:g} of its range", "models": res.models, "reports": res.reports}}
         from .nomenclature import units_of
 
@@ -397,9 +414,47 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
         return res
 
 
+def _check_plan(cfg: SweepConfig, levels: int, budget: int | None, source: Path) -> None:
+    """Refuse, before any work, a refinement that may plan more points than ``execution.max_points``:
+    ``budget`` if given, else every model's grid bisected ``levels`` times (the most it can add)."""
+    limit = cfg.execution.max_points
+    if budget is not None:
+        if budget > limit:
+            raise RefineError(f"--budget {budget:,} is more than execution.max_points = {limit:,} of {source}'s config")
+        return
+    planned = 0
+    for m in cfg.models:
+        if m.grid:
+            planned += math.prod((len(axis_values(v)) - 1) * 2 ** levels + 1 for v in m.grid.values())
+    if planned > limit:
+        raise RefineError(f"--levels {levels}: the refinement may plan up to {planned:,} points (every grid bisected "
+                          f"{levels} times), more than execution.max_points = {limit:,}; give --budget N or fewer "
+                          "--levels")
+
+
+def _share_budget(plans: dict[str, tuple[list, list]], remaining: int) -> tuple[dict[str, list], bool]:
+    """The candidates of all models that ``remaining`` points buy, nearest to a front first (ties
+    taken in turn from each model); whether the budget cut any."""
+    ranked = []
+    for mi, (kind, (_, dist)) in enumerate(plans.items()):
+        seen: dict[int, int] = {}
+        for j, d in enumerate(dist):
+            seen[d] = seen.get(d, 0) + 1
+            ranked.append((d, seen[d], mi, j, kind))
+    if len(ranked) <= remaining:
+        return {kind: pts for kind, (pts, _) in plans.items()}, False
+    chosen: dict[str, list[int]] = {kind: [] for kind in plans}
+    for _, _, _, j, kind in sorted(ranked)[:remaining]:
+        chosen[kind].append(j)
+    return {kind: [plans[kind][0][j] for j in sorted(chosen[kind])] for kind in plans}, True
+
+
 def _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend, jobs, pdir, log, t0,
-            progress=None) -> RefineResult:
+            progress=None, feasible_only=False) -> RefineResult:
     import time
+
+    def _front_of(rows: pd.DataFrame) -> pd.DataFrame:
+        return _front(rows, objectives, feasible_only)
 
     say = log or (lambda message: None)
     runner = _Runner(cfg, df, jobs, pdir, progress, log)
@@ -418,9 +473,9 @@ def _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend,
         return frame[frame["model"] == kind]
 
     for kind, st in states.items():
-        front = _front(rows_of(kind), objectives)
+        front = _front_of(rows_of(kind))
         if front.empty:
-            reports.append(f"{kind}: no ok points, nothing to refine")
+            reports.append(f"{kind}: no {'feasible ' if feasible_only else ''}ok points, nothing to refine")
             continue
         st.ref = reference_point(front[objectives].to_numpy())
         st.history.append({"level": 0, "points": int(len(rows_of(kind))), "new": 0, "front": int(len(front)),
@@ -455,7 +510,7 @@ def _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend,
                 remaining -= len(added)
             frame = pd.concat([frame, added], ignore_index=True)
             st.base[axis] = np.sort(np.append(vals, new))
-            front = _front(rows_of(kind), objectives)
+            front = _front_of(rows_of(kind))
             say(f"{kind}: extended {axis} to {new:g} ({len(added)} points)")
         if extend:  # ends still on a bound that no limit explains: the guard on extensions stopped them
             for end, axis, side, value in _end_reports(st, front, objectives):
@@ -465,16 +520,19 @@ def _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend,
     # refinement levels
     done = {k: False for k in states}
     for level in range(levels):
-        spent_all = False
+        plans = {}
         for kind, st in states.items():
             if done[kind] or st.ref is None:
                 continue
             rows = rows_of(kind)
-            front = _front(rows, objectives)
-            pts, dist = _candidates(st, front, _key(rows, st.axes), level)
-            if remaining is not None and len(pts) > remaining:
-                pts = pts[:remaining]
-                spent_all = True
+            plans[kind] = _candidates(st, _front_of(rows), _key(rows, st.axes), level)
+        spent_all = False
+        if remaining is not None:
+            chosen, spent_all = _share_budget(plans, remaining)
+        else:
+            chosen = {kind: pts for kind, (pts, _) in plans.items()}
+        for kind, pts in chosen.items():
+            st = states[kind]
             if pts:
                 given = {a: np.array([p[i] for p in pts]) for i, a in enumerate(st.axes)}
                 added = runner.run(kind, given, level + 1)
@@ -482,7 +540,7 @@ def _refine(df, meta, cfg, source_path, objectives, levels, budget, tol, extend,
                 if remaining is not None:
                     remaining -= len(added)
             rows = rows_of(kind)
-            front = _front(rows, objectives)
+            front = _front_of(rows)
             hv = hypervolume(front[objectives].to_numpy(), st.ref)
             prev = st.history[-1]["hypervolume"]
             st.history.append({"level": level + 1, "points": int(len(rows)), "new": len(pts), "front": int(len(front)),
