@@ -328,8 +328,36 @@ def test_info_on_fronts_timeseries_maps_and_tables(small_results, tmp_path):
                                "--out", str(js), "--table", str(csv)]).exit_code == 0
     assert "maps" in runner.invoke(app, ["info", str(js)]).output
     assert "maps table" in runner.invoke(app, ["info", str(csv)]).output
-    res = runner.invoke(app, ["info", str(small_results["cfg"])])
+    other = tmp_path / "notes.txt"
+    other.write_text("not a table\n")
+    res = runner.invoke(app, ["info", str(other)])
     assert res.exit_code == 2 and "not a readable Parquet file" in res.output
+
+
+def test_info_gives_rows_of_tables_runs_of_time_series_a_configs_plan_and_each_scenario(small_results, tmp_path):
+    """`info` on a CSV (rows, columns), a maps JSON (knots), a time series (model, parameters of
+    each run), a YAML config (what `run` would compute) and a scenario sweep (each scenario's values)."""
+    csv, js = tmp_path / "m.csv", tmp_path / "m.json"
+    assert runner.invoke(app, ["adapt", str(small_results["fronts"]), "--results", str(small_results["results"]),
+                               "--out", str(js), "--table", str(csv)]).exit_code == 0
+    out = runner.invoke(app, ["info", str(csv)]).output
+    assert f"{csv}: adaptation maps table, 41 rows" in out and "columns: q, qfdyn_fc_low," in out, out
+    out = runner.invoke(app, ["info", str(js)]).output
+    assert "model: type2; knots per parameter: fc_low " in out, out
+    ts = tmp_path / "runs.parquet"
+    assert runner.invoke(app, ["simulate", str(small_results["cfg"]), "--model", "type2", "--set", "fc_low=0.9,1.1",
+                               "--out", str(ts)]).exit_code == 0
+    out = runner.invoke(app, ["info", str(ts)]).output
+    assert "model: type2, 2 runs" in out and "fc_low=0.9: fc_low=0.9, Dc_low=" in out, out
+    res = runner.invoke(app, ["info", str(small_results["cfg"])])
+    assert res.exit_code == 0, res.output
+    assert f"{small_results['cfg']}: sweep config, 12 points" in res.output
+    assert "points: standard 4, type2 8" in res.output and "rk4, 4000 steps of 0.001 s per point" in res.output
+    scen_cfg = small_results["cfg"].with_name("s.yaml")
+    out = runner.invoke(app, ["info", str(scen_cfg)]).output
+    assert "sweep config, 24 points" in out and "    0: vehicle.mc=400\n    1: vehicle.mc=600" in out, out
+    out = runner.invoke(app, ["info", str(small_results["scen"])]).output
+    assert "scenarios: 2 over vehicle.mc" in out and "    1: vehicle.mc=600" in out, out
 
 
 def test_info_names_a_file_by_its_provenance_kind(small_results, tmp_path):

@@ -791,7 +791,8 @@ def compare_cmd(
 
 @app.command()
 def info(
-    file: Path = typer.Argument(..., help="A file suspsweep wrote: results, fronts, time series (Parquet), maps (JSON)."),
+    file: Path = typer.Argument(..., help="A file suspsweep wrote: results, fronts, time series (Parquet), maps (JSON), "
+                                "tables (CSV, Markdown); or a YAML config (what `run` would compute)."),
     as_json: bool = _flag("--json", "Print the summary and provenance as JSON."),
     config: bool = _flag("--config", "Print the YAML config that reproduces the file."),
 ) -> None:
@@ -801,7 +802,14 @@ def info(
     from .postprocess import describe_file, reproducing_config
 
     try:
-        summary = describe_file(file)
+        if file.suffix.lower() in (".yaml", ".yml"):
+            if config:
+                _fail(f"{file}: is a config already; --config prints the config of a file suspsweep wrote")
+            from .postprocess import describe_config
+
+            summary = describe_config(file)
+        else:
+            summary = describe_file(file)
         if config:
             import yaml
 
@@ -814,9 +822,25 @@ def info(
         return
     prov = summary.get("provenance", {})
     name = summary.get("name") or summary["kind"].replace("_", " ")
-    typer.echo(f"{file}: {name.removeprefix('a ').removeprefix('an ')}, {summary.get('rows', '-')} rows")
+    what = "points" if summary["kind"] == "config" else "rows"
+    typer.echo(f"{file}: {name.removeprefix('a ').removeprefix('an ')}, {summary.get('rows', '-')} {what}")
+    if summary["kind"] == "config":
+        _info_config(summary)
+        return
     for model, counts in summary.get("models", {}).items():
         typer.echo(f"  {model}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    if summary.get("columns"):
+        typer.echo("  columns: " + ", ".join(summary["columns"]))
+    if summary.get("knots"):
+        typer.echo(f"  model: {summary.get('model')}; knots per parameter: "
+                   + ", ".join(f"{k} {v}" for k, v in summary["knots"].items()))
+    if summary["kind"] == "timeseries":
+        runs = summary.get("runs", [])
+        typer.echo(f"  model: {summary.get('model')}, {len(runs)} run{'s' if len(runs) != 1 else ''}"
+                   + (f", {summary['duration_s']:g} s each" if "duration_s" in summary else ""))
+        for r in runs:
+            shown = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in r["params"].items())
+            typer.echo(f"    {r['run'] + ': ' if r['run'] else ''}{shown or 'passive values'}")
     for key in ("version", "fingerprint", "seed", "source"):
         if prov.get(key) is not None:
             typer.echo(f"  {key}: {prov[key]}")
@@ -825,6 +849,7 @@ def info(
     if prov.get("scenarios"):
         keys = list(prov["scenarios"][0].get("assignments", {}))
         typer.echo(f"  scenarios: {len(prov['scenarios'])} over {', '.join(keys)} (road below: scenario 0's)")
+        _info_scenarios(prov["scenarios"])
     if prov.get("refine"):
         ref = prov["refine"]
         typer.echo(f"  refined from: {ref['source']['path']} ({', '.join(f'{k} {len(v) - 1} levels' for k, v in ref['models'].items())})")
@@ -838,6 +863,29 @@ def info(
         sim = cfg["simulation"]
         typer.echo(f"  simulation: {sim.get('method')}, dt {sim.get('dt')} s, {sim.get('duration')} s "
                    f"(t_settle {sim.get('t_settle')} s)")
+
+
+def _info_scenarios(scenarios: list[dict], most: int = 50) -> None:
+    """One line per scenario: its id and values (the first ``most``)."""
+    for e in scenarios[:most]:
+        values = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                           for k, v in (e.get("assignments") or {}).items())
+        typer.echo(f"    {e.get('scenario_id')}: {values}")
+    if len(scenarios) > most:
+        typer.echo(f"    ... and {len(scenarios) - most} more (--json lists them all)")
+
+
+def _info_config(summary: dict) -> None:
+    """`info CONFIG.yaml`: what `run` would compute."""
+    per = ", ".join(f"{k} {v}" for k, v in summary["points_per_model"].items())
+    scen = summary["scenarios"]
+    typer.echo(f"  points: {per}" + (f" per scenario, {len(scen)} scenarios" if scen else ""))
+    steps = f", {summary['steps']} steps of {summary['dt']:g} s" if summary["steps"] else ""
+    typer.echo(f"  simulation: {summary['method']}{steps} per point; road {summary['road']}")
+    if scen:
+        typer.echo(f"  scenarios: {len(scen)} over {', '.join(scen[0]['assignments'])}")
+        _info_scenarios(scen)
+    typer.echo(f"  output: {summary['output'] or '(none: give --out to run)'}")
 
 
 class Terminated(KeyboardInterrupt):

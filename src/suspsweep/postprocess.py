@@ -237,8 +237,12 @@ def describe_file(path: str | Path) -> dict:
             raise StorageError(f"{path}: not a JSON file ({exc.__class__.__name__})") from None
         if not isinstance(d, dict) or "qfdyn" not in d:
             raise StorageError(f"{path}: not a suspsweep maps file")
+        prov = d.get("provenance", {})
+        if not isinstance(prov, dict):
+            raise StorageError(f"{path}: damaged file: its suspsweep provenance is not a JSON object")
+        knots = {name: len(k.get("q", [])) for name, k in d["qfdyn"].items()} if isinstance(d["qfdyn"], dict) else {}
         return {"kind": "maps", "name": kind_name("maps"), "model": d.get("kind", d.get("model")),
-                "provenance": d.get("provenance", {})}
+                "rows": sum(knots.values()), "knots": knots, "provenance": prov}
     if path.suffix.lower() in (".csv", ".md"):
         first = path.read_text(encoding="utf-8", errors="replace").split("\n", 1)[0]
         for tag in ("# suspsweep: ", "<!-- suspsweep: "):
@@ -250,8 +254,18 @@ def describe_file(path: str | Path) -> dict:
                 if not isinstance(prov, dict):
                     raise StorageError(f"{path}: damaged file: its suspsweep provenance is not a JSON object")
                 kind = str(prov.get("kind", "table"))
-                return {"kind": kind, "name": kind_name(kind) if kind in KIND_NAMES else kind.replace("_", " "),
-                        "provenance": prov}
+                out = {"kind": kind, "name": kind_name(kind) if kind in KIND_NAMES else kind.replace("_", " "),
+                       "provenance": prov}
+                if path.suffix.lower() == ".csv":
+                    try:
+                        table = pd.read_csv(path, comment="#")
+                    except Exception as exc:  # pandas raises many parser types
+                        raise StorageError(f"{path}: not a readable CSV file ({exc.__class__.__name__})") from None
+                    out.update(rows=int(len(table)), columns=[str(c) for c in table.columns])
+                else:
+                    out["rows"] = sum(1 for line in path.read_text(encoding="utf-8", errors="replace").splitlines()
+                                      if line.startswith("|") and not set(line) <= set("|-: "))
+                return out
         raise StorageError(f"{path}: no suspsweep provenance line")
     df, meta = _read_parquet(path, "suspsweep")
     kind = kind_of(df, meta)  # the provenance's kind; a table without provenance by its columns
@@ -259,10 +273,34 @@ def describe_file(path: str | Path) -> dict:
         raise StorageError(f"{path}: not a file suspsweep wrote (no provenance; columns: "
                            f"{', '.join(map(str, df.columns[:12]))})")
     out = {"kind": kind, "name": kind_name(kind), "rows": int(len(df)), "provenance": meta}
+    if kind == "timeseries":
+        runs = meta.get("runs") or [{"run": "", "params": meta.get("params", {})}]
+        out.update(model=meta.get("model"), runs=[{"run": r.get("run", ""), "params": r.get("params", {})}
+                                                  for r in runs if isinstance(r, dict)])
+        if "t" in df.columns and len(df):
+            out["duration_s"] = float(df["t"].max() - df["t"].min())
     if "model" in df.columns and "status" in df.columns:
         out["models"] = {str(m): {str(k): int(v) for k, v in g["status"].value_counts().items()}
                          for m, g in df.groupby(df["model"].astype(str), sort=False)}
     return out
+
+
+def describe_config(path: str | Path, overrides=()) -> dict:
+    """What ``suspsweep run`` would do with a YAML config: its points per model (and per scenario),
+    scenarios with their values, method, steps and output (validated as ``run`` validates it)."""
+    from .config import load_config, scenarios_of
+    from .points import sweep_size
+
+    cfg = load_config(path, list(overrides))
+    scen = scenarios_of(cfg)
+    size = sweep_size(cfg)
+    sim = cfg.simulation
+    return {"kind": "config", "name": "a sweep config", "rows": size["total"] * max(len(scen), 1),
+            "points_per_model": {k: v for k, v in size.items() if k != "total"},
+            "scenarios": [{"scenario_id": s.index, "assignments": s.assignments} for s in scen],
+            "method": sim.method, "steps": int(round(sim.duration / sim.dt)) if sim.method == "rk4" else None,
+            "dt": sim.dt, "duration": sim.duration, "road": cfg.road.kind,
+            "output": str(cfg.resolve_path(cfg.output)) if cfg.output else None}
 
 
 def reproducing_config(summary: dict) -> dict:
