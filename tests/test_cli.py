@@ -360,6 +360,11 @@ def test_info_gives_rows_of_tables_runs_of_time_series_a_configs_plan_and_each_s
     assert "scenarios: 2 over vehicle.mc" in out and "    1: vehicle.mc=600" in out, out
 
 
+def test_info_on_a_directory_says_it_is_one(tmp_path):
+    res = runner.invoke(app, ["info", str(tmp_path)])
+    assert res.exit_code == 2 and f"{tmp_path}: is a directory" in res.output, res.output
+
+
 def test_info_names_a_file_by_its_provenance_kind(small_results, tmp_path):
     """`info` goes by the provenance's kind, not the columns: refined results and `robust --out`
     tables are named as what they are; a table saved from pandas (no provenance) by its columns."""

@@ -241,3 +241,15 @@ def test_pareto_notes_front_ends_that_fail_the_safety_or_travel_limit(exact_resu
     extra = set(notes(bad)) - set(notes(exact_results))
     assert len(extra) == 1 and extra.pop().startswith("note: standard: the comfort-optimal end fails safety_ok (")
     assert not notes(bad, "--feasible-only")
+
+
+@pytest.mark.parametrize("args,want", [(["--by", ""], "--by '': give one or more column names"),
+                                       (["--by", " , "], "--by ' , ': give one or more column names")])
+def test_pareto_refuses_an_empty_by(exact_results, tmp_path, args, want):
+    _refused(["pareto", str(exact_results), *args], want, tmp_path)
+
+
+@pytest.mark.parametrize("objective", ["status", "model"])
+def test_refine_refuses_a_non_numeric_objective(exact_results, tmp_path, objective):
+    _refused(["refine", str(exact_results), "--out", str(tmp_path / "r.parquet"), "--x", objective],
+             f"column {objective!r} must be numeric", tmp_path)

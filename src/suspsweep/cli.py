@@ -357,6 +357,8 @@ def pareto(
 
     try:
         check_outputs([out, plot], force)
+        if by is not None and not by_columns(by):
+            _fail(f"--by {by!r}: give one or more column names, comma-separated")
         df, meta = load_results(results)
         by_cols = by_columns(by) if by is not None else ["model"] + (["scenario_id"] if "scenario_id" in df.columns else [])
         fronts, fmeta = make_fronts(df, meta, results, x=x, y=y, extra=objective, by=by_cols,

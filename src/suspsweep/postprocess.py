@@ -228,6 +228,8 @@ def describe_file(path: str | Path) -> dict:
     import json
 
     path = Path(path)
+    if path.is_dir():
+        raise StorageError(f"{path}: is a directory; give a file suspsweep wrote")
     if not path.is_file():
         raise StorageError(f"{path}: no such file")
     if path.suffix.lower() == ".json":
