@@ -3,6 +3,7 @@ plain loops, both objectives counted, and scenarios without a feasible point."""
 import pandas as pd
 import pytest
 import yaml
+from hypothesis import given, settings, strategies as st
 from typer.testing import CliRunner
 
 from suspsweep import load_config
@@ -94,3 +95,27 @@ def test_feasible_only_skips_a_scenario_without_a_feasible_point_and_says_so(sce
     out = CliRunner().invoke(app, ["robust", str(bad), "--model", "standard", "--feasible-only"])
     assert out.exit_code == 0, out.output
     assert "robust: scenario 1 has no feasible ok point of 'standard'; skipped" in out.output
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(1, 100), st.floats(1, 100)), min_size=2, max_size=40))
+def test_regret_is_nonnegative_monotone_and_one_at_either_end_of_the_front(points):
+    """The epsilon regret against a point set's own front: >= 0; a point dominated by another has
+    no smaller regret; each end of a front with a spread in both objectives has regret exactly 1."""
+    import numpy as np
+
+    from suspsweep.pareto import front_mask_2d
+    from suspsweep.robust import epsilon_regret
+
+    x, y = np.array([p[0] for p in points]), np.array([p[1] for p in points])
+    m = front_mask_2d(x, y)
+    regret = epsilon_regret(x, y, x[m], y[m])
+    assert np.all(regret >= 0)
+    for i in range(len(x)):
+        for j in range(len(x)):
+            if x[j] <= x[i] and y[j] <= y[i]:
+                assert regret[j] <= regret[i] + 1e-12
+    fx, fy = x[m], y[m]
+    if fx.max() > fx.min() and fy.max() > fy.min():
+        assert epsilon_regret(fx[[fy.argmin()]], fy[[fy.argmin()]], fx, fy)[0] == pytest.approx(1.0, abs=1e-12)
+        assert epsilon_regret(fx[[fx.argmin()]], fy[[fx.argmin()]], fx, fy)[0] == pytest.approx(1.0, abs=1e-12)

@@ -167,21 +167,3 @@ def test_a_grid_range_can_be_a_scenario_axis(tmp_path):
     p.write_text(yaml.safe_dump(bad, sort_keys=False))
     res = CliRunner().invoke(app, ["validate", str(p)])
     assert res.exit_code == 2 and "a scenario cannot set 'models' but for a grid range or bound" in res.output
-
-
-from hypothesis import given, settings, strategies as st  # noqa: E402
-
-
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.floats(1, 100), st.floats(1, 100)), min_size=1, max_size=40))
-def test_regret_is_zero_on_the_front_and_positive_off_it(points):
-    """The attainment staircase: a front point attains itself (regret 0); a dominated point has a
-    front point no worse in x and strictly better in y, or equal y at smaller x (regret >= 0)."""
-    from suspsweep.pareto import front_mask_2d
-    from suspsweep.robust import attainment
-
-    x, y = np.array([p[0] for p in points]), np.array([p[1] for p in points])
-    m = front_mask_2d(x, y)
-    regret = y / attainment(x[m], y[m], x) - 1.0
-    assert np.all(regret >= -1e-15)
-    np.testing.assert_allclose(regret[m], 0.0, atol=1e-15)
