@@ -353,7 +353,7 @@ def test_info_describes_a_results_file_and_its_config_reproduces_it(small_result
 
 
 def test_info_on_fronts_timeseries_maps_and_tables(small_results, tmp_path):
-    for key, kind in (("fronts", "fronts"), ("ts", "timeseries")):
+    for key, kind in (("fronts", "fronts file"), ("ts", "time series")):
         res = runner.invoke(app, ["info", str(small_results[key])])
         assert res.exit_code == 0 and f": {kind}," in res.output, res.output
     js, csv = tmp_path / "m.json", tmp_path / "m.csv"
@@ -361,8 +361,53 @@ def test_info_on_fronts_timeseries_maps_and_tables(small_results, tmp_path):
                                "--out", str(js), "--table", str(csv)]).exit_code == 0
     assert "maps" in runner.invoke(app, ["info", str(js)]).output
     assert "maps table" in runner.invoke(app, ["info", str(csv)]).output
-    res = runner.invoke(app, ["info", str(small_results["cfg"])])
+    other = tmp_path / "notes.txt"
+    other.write_text("not a table\n")
+    res = runner.invoke(app, ["info", str(other)])
     assert res.exit_code == 2 and "not a readable Parquet file" in res.output
+
+
+def test_info_gives_rows_of_tables_runs_of_time_series_a_configs_plan_and_each_scenario(small_results, tmp_path):
+    """`info` on a CSV (rows, columns), a maps JSON (knots), a time series (model, parameters of
+    each run), a YAML config (what `run` would compute) and a scenario sweep (each scenario's values)."""
+    csv, js = tmp_path / "m.csv", tmp_path / "m.json"
+    assert runner.invoke(app, ["adapt", str(small_results["fronts"]), "--results", str(small_results["results"]),
+                               "--out", str(js), "--table", str(csv)]).exit_code == 0
+    out = runner.invoke(app, ["info", str(csv)]).output
+    assert f"{csv}: adaptation maps table, 41 rows" in out and "columns: q, qfdyn_fc_low," in out, out
+    out = runner.invoke(app, ["info", str(js)]).output
+    assert "model: type2; knots per parameter: fc_low " in out, out
+    ts = tmp_path / "runs.parquet"
+    assert runner.invoke(app, ["simulate", str(small_results["cfg"]), "--model", "type2", "--set", "fc_low=0.9,1.1",
+                               "--out", str(ts)]).exit_code == 0
+    out = runner.invoke(app, ["info", str(ts)]).output
+    assert "model: type2, 2 runs" in out and "fc_low=0.9: fc_low=0.9, Dc_low=" in out, out
+    res = runner.invoke(app, ["info", str(small_results["cfg"])])
+    assert res.exit_code == 0, res.output
+    assert f"{small_results['cfg']}: sweep config, 12 points" in res.output
+    assert "points: standard 4, type2 8" in res.output and "rk4, 4000 steps of 0.001 s per point" in res.output
+    scen_cfg = small_results["cfg"].with_name("s.yaml")
+    out = runner.invoke(app, ["info", str(scen_cfg)]).output
+    assert "sweep config, 24 points" in out and "    0: vehicle.mc=400\n    1: vehicle.mc=600" in out, out
+    out = runner.invoke(app, ["info", str(small_results["scen"])]).output
+    assert "scenarios: 2 over vehicle.mc" in out and "    1: vehicle.mc=600" in out, out
+
+
+def test_info_names_a_file_by_its_provenance_kind(small_results, tmp_path):
+    """`info` goes by the provenance's kind, not the columns: refined results and `robust --out`
+    tables are named as what they are; a table saved from pandas (no provenance) by its columns."""
+    refined, regrets = tmp_path / "refined.parquet", tmp_path / "regrets.parquet"
+    assert runner.invoke(app, ["refine", str(small_results["results"]), "--levels", "1", "--out", str(refined),
+                               "-q"]).exit_code == 0
+    assert runner.invoke(app, ["robust", str(small_results["scen"]), "--model", "standard",
+                               "--out", str(regrets)]).exit_code == 0
+    for path, name in ((refined, "refined sweep results"), (regrets, "robust-settings table")):
+        res = runner.invoke(app, ["info", str(path)])
+        assert res.exit_code == 0 and f"{path}: {name}, " in res.output, res.output
+    plain = tmp_path / "plain.parquet"
+    pd.read_parquet(small_results["results"]).to_parquet(plain)
+    res = runner.invoke(app, ["info", str(plain)])
+    assert res.exit_code == 0 and f"{plain}: sweep results, 12 rows" in res.output, res.output
 
 
 def test_results_carry_units_in_the_arrow_schema(small_results):

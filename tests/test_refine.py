@@ -249,3 +249,174 @@ def test_refine_on_a_full_disk_leaves_no_part_directory(tmp_path, exact_cfg, mon
     with pytest.raises(EnvironmentFailure, match="no space left on device"):
         refine(src, objectives=OBJ, levels=1, out=out)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["src.parquet"]
+
+
+def _interrupted_refinement(tmp_path, src, out, monkeypatch, stop_at: int, **options):
+    """A refinement into ``out`` killed as its ``stop_at``-th batch starts (the earlier ones are kept)."""
+    from suspsweep import refine as refine_mod
+
+    real = refine_mod._Runner.run
+    calls = {"n": 0}
+
+    def failing(self, *args, **kw):
+        calls["n"] += 1
+        if calls["n"] == stop_at:
+            raise KeyboardInterrupt
+        return real(self, *args, **kw)
+
+    monkeypatch.setattr(refine_mod._Runner, "run", failing)
+    with pytest.raises(KeyboardInterrupt):
+        refine(src, out=out, **options)
+    monkeypatch.setattr(refine_mod._Runner, "run", real)
+
+
+def _damage_batch(batch: Path, how: str) -> None:
+    df = pd.read_parquet(batch)
+    if how == "halved metric":
+        df["zc_iso_rms"] = df["zc_iso_rms"] / 2
+    elif how == "unstable statuses":
+        df["status"] = "unstable"
+    elif how == "shifted ids":
+        df["point_id"] = df["point_id"] + 1
+    elif how == "dropped column":
+        df = df.drop(columns=["fdyn_rms"])
+    df.to_parquet(batch)
+
+
+def _rerecord(pdir: Path, batch: Path) -> None:
+    """Forge the part log too: the damaged batch's checksum and ids recorded as if it were written so."""
+    import json
+
+    from suspsweep.parts import CHUNK_LOG
+    from suspsweep.storage import sha256_of
+
+    log = pdir / CHUNK_LOG
+    recs = [json.loads(line) for line in log.read_text().splitlines()]
+    for r in recs:
+        if r["file"] == batch.name:
+            r["sha256"] = sha256_of(batch)
+            r["point_ids"] = pd.read_parquet(batch)["point_id"].tolist()
+    log.write_text("".join(json.dumps(r) + "\n" for r in recs))
+
+
+@pytest.mark.parametrize("how,forged", [("halved metric", False), ("unstable statuses", False), ("shifted ids", False),
+                                        ("dropped column", False), ("shifted ids", True), ("dropped column", True)])
+def test_resume_recomputes_a_damaged_batch_and_says_so(tmp_path, exact_cfg, monkeypatch, how, forged):
+    """`refine --resume` checks its batches as `run --resume` checks its chunks: a batch damaged
+    between the kill and the resume is recomputed (and said), and the result equals an
+    uninterrupted refinement."""
+    src = _source(tmp_path, exact_cfg([TYPE2]))
+    out = tmp_path / "rr.parquet"
+    options = {"objectives": OBJ, "levels": 3, "tol": 0}
+    clean = refine(src, **options)
+    _interrupted_refinement(tmp_path, src, out, monkeypatch, 3, **options)
+    pdir = tmp_path / "rr.parquet.parts"
+    batch = pdir / "batch-0002.parquet"
+    n_damaged = len(pd.read_parquet(batch))
+    _damage_batch(batch, how)
+    if forged:
+        _rerecord(pdir, batch)
+    said = []
+    resumed = refine(src, out=out, resume=True, log=said.append, **options)
+    pd.testing.assert_frame_equal(pd.read_parquet(out), clean.frame, check_exact=True)
+    damaged = [m for m in said if "damaged batch" in m]
+    assert len(damaged) == 1 and str(batch) in damaged[0] and f"its {n_damaged} points are recomputed" in damaged[0]
+    # batch 1 is reused; batch 2 (damaged) and batch 3 (never written) are computed
+    assert resumed.simulated == clean.simulated - clean.models["type2"][1]["new"]
+
+
+def test_resume_recomputes_a_batch_written_but_not_recorded(tmp_path, exact_cfg, monkeypatch):
+    from suspsweep.parts import CHUNK_LOG
+
+    src = _source(tmp_path, exact_cfg([TYPE2]))
+    out = tmp_path / "rr.parquet"
+    options = {"objectives": OBJ, "levels": 3, "tol": 0}
+    clean = refine(src, **options)
+    _interrupted_refinement(tmp_path, src, out, monkeypatch, 3, **options)
+    log = tmp_path / "rr.parquet.parts" / CHUNK_LOG
+    log.write_text(log.read_text().splitlines(keepends=True)[0])  # the kill came before batch 2's line
+    said = []
+    resumed = refine(src, out=out, resume=True, log=said.append, **options)
+    pd.testing.assert_frame_equal(pd.read_parquet(out), clean.frame, check_exact=True)
+    assert any("batch-0002.parquet: written just before the interruption but not recorded" in m for m in said)
+    assert resumed.simulated == clean.simulated - clean.models["type2"][1]["new"]
+
+
+SOFT = {"kind": "standard", "grid": {"fc": {"start": 0.4, "stop": 1.6, "step": 0.2}, "Dc": [0.05, 0.1, 0.2, 0.3, 0.4, 0.5]}}
+
+
+def _near_feasible_front(frame: pd.DataFrame, axes: list[str]) -> np.ndarray:
+    """For each level-1 point: whether a feasible level-0 front point lies in a cell it splits
+    (within one level-0 grid step on every axis, in lattice indices)."""
+    base = frame[frame["level"] == 0]
+    ok = base[(base["status"] == "ok") & base["safety_ok"] & base["travel_ok"]]
+    front = ok[front_mask(ok[OBJ].to_numpy())]
+    fine = {a: np.unique(base[a].to_numpy()) for a in axes}
+    fine = {a: np.sort(np.r_[v, 0.5 * (v[:-1] + v[1:])]) for a, v in fine.items()}
+
+    def idx(values, a):
+        return np.searchsorted(fine[a], values)
+    new = frame[frame["level"] == 1]
+    near = np.zeros(len(new), dtype=bool)
+    for _, f in front.iterrows():
+        near |= np.all([np.abs(idx(new[a].to_numpy(), a) - idx(np.array([f[a]]), a)[0]) <= 2 for a in axes], axis=0)
+    return near
+
+
+def test_feasible_only_refines_the_front_of_feasible_points(tmp_path, exact_cfg):
+    """On a grid whose softest corner fails safety_ok, `--feasible-only` puts the new points only
+    around the feasible front, and `--extend` does not follow the infeasible end outward."""
+    src = _source(tmp_path, exact_cfg([SOFT]))
+    every = refine(src, objectives=OBJ, levels=1)
+    feasible = refine(src, objectives=OBJ, levels=1, feasible_only=True)
+    assert not _near_feasible_front(every.frame, ["fc", "Dc"]).all()  # the test can tell them apart
+    assert _near_feasible_front(feasible.frame, ["fc", "Dc"]).all()
+    # the infeasible comfort end (fc 0.4, Dc 0.05) sits on Dc's lower bound; the feasible one does not
+    on_bound = "comfort-optimal end lies on Dc = 0.05, the lower bound"
+    assert any(on_bound in r for r in refine(src, objectives=OBJ, levels=1, extend=True).reports)
+    assert not any(on_bound in r for r in refine(src, objectives=OBJ, levels=1, extend=True, feasible_only=True).reports)
+
+
+def test_budget_is_shared_across_models_nearest_first(tmp_path, exact_cfg):
+    """`--budget` is not spent on the first model: both get new points, and no candidate left out
+    is nearer to its front than one taken."""
+    from suspsweep import refine as refine_mod
+
+    src = _source(tmp_path, exact_cfg([TYPE2, STANDARD]))
+    seen = {}
+    real = refine_mod._candidates
+
+    def spy(state, front, evaluated, level):
+        pts, dist = real(state, front, evaluated, level)
+        seen[state.kind] = dict(zip(pts, dist))
+        return pts, dist
+
+    import pytest as _pytest
+    mp = _pytest.MonkeyPatch()
+    mp.setattr(refine_mod, "_candidates", spy)
+    try:
+        res = refine(src, objectives=OBJ, levels=1, budget=40)
+    finally:
+        mp.undo()
+    new = {k: res.models[k][1]["new"] for k in ("type2", "standard")}
+    assert sum(new.values()) == 40 and min(new.values()) > 0, new
+    taken = {k: set(map(tuple, res.frame[(res.frame["level"] == 1) & (res.frame["model"] == k)][
+        ["fc_low", "Dc_low", "Dc_high"] if k == "type2" else ["fc", "Dc"]].to_numpy().tolist())) for k in new}
+    d_taken = max(d for k in new for p, d in seen[k].items() if p in taken[k])
+    d_left = min(d for k in new for p, d in seen[k].items() if p not in taken[k])
+    assert d_taken <= d_left
+
+
+@pytest.mark.parametrize("args,want", [
+    (["--levels", "60", "--tol", "0"], "--levels must be at most 16, got 60"),
+    (["--levels", "12"], "--levels 12: the refinement may plan up to"),
+    (["--tol", "-1"], "--tol must be a relative change from 0 to below 1, got -1"),
+    (["--tol", "nan"], "--tol must be a relative change from 0 to below 1, got nan"),
+    (["--budget", "20000000"], "--budget 20,000,000 is more than execution.max_points = 10,000,000"),
+])
+def test_levels_tol_and_planned_points_are_bounded_up_front(tmp_path, exact_cfg, args, want):
+    src = _source(tmp_path, exact_cfg([STANDARD]))
+    res = CliRunner().invoke(app, ["refine", str(src), "--out", str(tmp_path / "r.parquet"), *args])
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert res.exit_code == 2 and len(lines) == 1 and want in lines[0], res.output
+    assert not (tmp_path / "r.parquet").exists() and not (tmp_path / "r.parquet.parts").exists()

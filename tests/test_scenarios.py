@@ -1,5 +1,5 @@
 """Scenario studies: expansion, seeds, equality with plain runs, fronts per scenario, robust
-settings against brute force, bad keys."""
+settings (tests/test_robust.py), bad keys."""
 import itertools
 
 import numpy as np
@@ -12,7 +12,6 @@ from suspsweep import load_config
 from suspsweep.cli import app
 from suspsweep.config import ConfigError, scenarios_of
 from suspsweep.pareto import pareto_fronts
-from suspsweep.robust import regret_table
 from suspsweep.sweep import run_sweep
 
 MODELS = [{"kind": "standard", "grid": {"fc": [0.9, 1.2, 1.5], "Dc": [0.2, 0.35, 0.5]}},
@@ -82,32 +81,6 @@ def test_fronts_per_scenario_equal_brute_force(tmp_path):
             a = got[got["model"] == kind][["zc_iso_rms", "fdyn_rms"]].to_numpy()
             b = want[want["model"] == kind][["zc_iso_rms", "fdyn_rms"]].to_numpy()
             np.testing.assert_array_equal(a, b)
-
-
-def test_robust_equals_brute_force_min_max(tmp_path):
-    """Regret by its definition, with plain loops: y over the best y of a front point with no larger
-    x, in every scenario; the robust setting minimises the largest."""
-    cfg = _cfg(tmp_path, _raw({"vehicle.mc": [400, 500, 600]}, method="exact",
-                              road={"kind": "white_velocity", "iso_class": "B", "speed_kmh": 100, "seed": 7}))
-    res = run_sweep(cfg)
-    table = regret_table(res, "standard")
-    rows = res[res["model"] == "standard"]
-    brute = {}
-    for (fc, dc), _ in rows.groupby(["fc", "Dc"]):
-        worst = 0.0
-        for _, g in rows.groupby("scenario_id"):
-            pts = list(zip(g["fdyn_rms"], g["zc_iso_rms"]))
-            front = [p for p in pts if not any(q[0] <= p[0] and q[1] <= p[1] and q != p for q in pts)]
-            me = g[(g["fc"] == fc) & (g["Dc"] == dc)].iloc[0]
-            best = min(y for x, y in front if x <= me["fdyn_rms"])
-            worst = max(worst, me["zc_iso_rms"] / best - 1)
-        brute[(fc, dc)] = worst
-    got = {(r.fc, r.Dc): r.worst_regret for r in table.itertuples()}
-    assert got.keys() == brute.keys()
-    for k in got:
-        assert got[k] == pytest.approx(brute[k], abs=1e-12)
-    assert min(brute, key=brute.get) == (table.iloc[0]["fc"], table.iloc[0]["Dc"]) or \
-        brute[(table.iloc[0]["fc"], table.iloc[0]["Dc"])] == min(brute.values())
 
 
 @pytest.mark.parametrize("key, value, want", [
@@ -196,24 +169,6 @@ def test_a_grid_range_can_be_a_scenario_axis(tmp_path):
     assert res.exit_code == 2 and "a scenario cannot set 'models' but for a grid range (" in res.output
 
 
-from hypothesis import given, settings, strategies as st  # noqa: E402
-
-
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.tuples(st.floats(1, 100), st.floats(1, 100)), min_size=1, max_size=40))
-def test_regret_is_zero_on_the_front_and_positive_off_it(points):
-    """The attainment staircase: a front point attains itself (regret 0); a dominated point has a
-    front point no worse in x and strictly better in y, or equal y at smaller x (regret >= 0)."""
-    from suspsweep.pareto import front_mask_2d
-    from suspsweep.robust import attainment
-
-    x, y = np.array([p[0] for p in points]), np.array([p[1] for p in points])
-    m = front_mask_2d(x, y)
-    regret = y / attainment(x[m], y[m], x) - 1.0
-    assert np.all(regret >= -1e-15)
-    np.testing.assert_allclose(regret[m], 0.0, atol=1e-15)
-
-
 def test_fingerprint_follows_the_written_order_of_the_scenario_axes(tmp_path):
     from suspsweep.sweep import fingerprint
 
@@ -299,3 +254,4 @@ def test_scenario_columns_carry_their_config_keys_units_in_the_parquet_schema(tm
     # the dotted names as docs/outputs.md quotes them for pandas' query
     df = pd.read_parquet(out)
     assert set(df.query("`vehicle.mc` == 400 and `road.iso_class` == 'C'")["scenario_id"]) == {1, 3}
+

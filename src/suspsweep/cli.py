@@ -521,6 +521,21 @@ def _default_png(src: Path, suffix: str) -> Path:
     return src.with_name(f"{src.stem}_{suffix}.png")
 
 
+def _infeasible_ends(fronts, by_cols: list[str], x: str, y: str) -> list[str]:
+    """A note for each front end (comfort- or safety-optimal) that fails ``safety_ok`` or ``travel_ok``."""
+    from .pareto import front_extremes
+
+    notes = []
+    label = _group_label(by_cols)
+    for key, g in fronts.groupby(by_cols if len(by_cols) > 1 else by_cols[0], sort=False):
+        for end, row in zip(("comfort-optimal", "safety-optimal"), front_extremes(g, x, y)):
+            failed = [c for c in ("safety_ok", "travel_ok") if not bool(row[c])]
+            if failed:
+                notes.append(f"note: {label(key)}: the {end} end fails {' and '.join(failed)} ({x}={row[x]:.4g}, "
+                             f"{y}={row[y]:.4g}); --feasible-only leaves the infeasible points out")
+    return notes
+
+
 @app.command()
 def pareto(
     results: Path = typer.Argument(..., help="Results Parquet of a sweep."),
@@ -542,6 +557,8 @@ def pareto(
 
     try:
         _outputs(force, ("--out", out, TABLE), ("--plot", plot, IMAGE))
+        if by is not None and not by_columns(by):
+            _fail(f"--by {by!r}: give one or more column names, comma-separated")
         df, meta = load_results(results)
         by_cols = by_columns(by) if by is not None else ["model"] + (["scenario_id"] if "scenario_id" in df.columns else [])
         if not by_cols:
@@ -569,6 +586,9 @@ def pareto(
             fmt = lambda r: ", ".join(f"{k}={v:g}" for k, v in params_of_row(r).items()) if "model" in r else ""
             typer.echo(f"{name}: comfort-optimal {y}={c[y]:.4g} at {x}={c[x]:.4g} ({fmt(c)}); "
                        f"safety-optimal {x}={s_[x]:.4g} at {y}={s_[y]:.4g} ({fmt(s_)})")
+    if not feasible_only and {"safety_ok", "travel_ok"} <= set(fronts.columns):
+        for line in _infeasible_ends(fronts, by_cols, x, y):
+            typer.echo(line)
     by = by_cols
     from .pareto import front_hypervolumes
 
@@ -599,13 +619,17 @@ def pareto(
 def refine(
     results: Path = typer.Argument(..., help="Results Parquet of a sweep (`suspsweep run`)."),
     out: Path = typer.Option(..., "--out", help="Refined results Parquet (the source rows plus the new ones, with a level column)."),
-    levels: int = typer.Option(2, "--levels", help="Refinement levels (each bisects the grid around the front)."),
-    budget: Optional[int] = typer.Option(None, "--budget", help="Most new points in all (nearest to the front first)."),
+    levels: int = typer.Option(2, "--levels", help="Refinement levels, 1 to 16 (each bisects the grid around the front)."),
+    budget: Optional[int] = typer.Option(None, "--budget", help="Most new points in all, shared by the models "
+                                         "(nearest to a front first)."),
     x: str = typer.Option("fdyn_rms", "--x", help="First objective (minimised)."),
     y: str = typer.Option("zc_iso_rms", "--y", help="Second objective (minimised)."),
     objective: list[str] = typer.Option([], "--objective", help="Further objectives, e.g. zcw_rms."),
-    tol: float = typer.Option(1e-4, "--tol", help="Stop a model once its front's hypervolume changes by less (relative)."),
+    tol: float = typer.Option(1e-4, "--tol", help="Stop a model once its front's hypervolume changes by less "
+                              "(relative, 0 to below 1)."),
     extend: bool = _flag("--extend", "Move grid bounds that a front end lies on outward, one grid step at a time."),
+    feasible_only: bool = _flag("--feasible-only", "Refine (and extend) the front of the points that pass safety_ok "
+                                "and travel_ok only."),
     jobs: Optional[int] = typer.Option(None, "--jobs", min=1, help="Parallel workers (default: execution.jobs or all cores)."),
     resume: bool = _flag("--resume", "Continue an interrupted refinement: reuse its finished levels."),
     force: bool = _force(),
@@ -621,11 +645,11 @@ def refine(
         with Progress("refine", quiet, header=f"refine: {results} -> {out}, {levels} levels") as progress:
             res = refine_results(results, objectives=objectives, levels=levels, budget=budget, tol=tol, extend=extend,
                                  jobs=jobs, out=out, resume=resume, force=force, progress=progress,
-                                 log=lambda message: _say(f"refine: {message}", quiet))
+                                 log=lambda message: _say(f"refine: {message}", quiet), feasible_only=feasible_only)
     except KeyboardInterrupt as exc:
         _stopped(exc, _refine_kept(out), ["suspsweep", "refine", results, "--out", out, "--resume"] + _options(
             {"--levels": levels, "--budget": budget, "--x": x, "--y": y, "--objective": objective, "--tol": tol,
-             "--extend": extend, "--jobs": jobs, "--quiet": quiet},
+             "--extend": extend, "--feasible-only": feasible_only, "--jobs": jobs, "--quiet": quiet},
             {"--levels": 2, "--x": "fdyn_rms", "--y": "zc_iso_rms", "--objective": [], "--tol": 1e-4}))
     except BAD_INPUT as exc:
         _fail(str(exc))
@@ -678,14 +702,16 @@ def robust(
     results: Path = typer.Argument(..., help="Results Parquet of a scenario sweep."),
     model: ReferenceKind = typer.Option("type2", "--model", help="Model whose settings to rank."),
     x: str = typer.Option("fdyn_rms", "--x", help="Safety objective (minimised)."),
-    y: str = typer.Option("zc_iso_rms", "--y", help="Comfort objective (minimised); the regret is taken in it."),
-    feasible_only: bool = _flag("--feasible-only", "Only settings that pass safety_ok and travel_ok everywhere."),
+    y: str = typer.Option("zc_iso_rms", "--y", help="Comfort objective (minimised)."),
+    feasible_only: bool = _flag("--feasible-only", "Only settings that pass safety_ok and travel_ok everywhere; "
+                                "a scenario without a feasible point is skipped."),
     top: int = typer.Option(5, "--top", min=1, help="How many of the most robust settings to print."),
     out: Optional[Path] = typer.Option(None, "--out", help="Every setting's regrets as Parquet (or .csv)."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Regret against the settings (PNG/SVG/PDF)."),
     force: bool = _force(),
 ) -> None:
-    """Robust settings: each setting's worst comfort regret (at equal fdyn_rms) over the scenarios."""
+    """Robust settings: each setting's worst regret over the scenarios (additive epsilon indicator
+    against each scenario's front, in units of that front's ranges: docs/sweep.md)."""
     from .postprocess import load_results
     from .robust import own_optimum_regrets, regret_table
 
@@ -693,7 +719,7 @@ def robust(
     try:
         _outputs(force, ("--out", out, TABLE + (".csv",)), ("--plot", plot, IMAGE))
         df, meta = load_results(results)
-        table = regret_table(df, kind, x, y, feasible_only)
+        table = regret_table(df, kind, x, y, feasible_only, log=lambda message: _say(f"robust: {message}"))
         own = own_optimum_regrets(df, table, kind, x, y)
     except BAD_INPUT as exc:
         _fail(str(exc))
@@ -703,18 +729,20 @@ def robust(
     _echo_json({"model": kind, "scenarios": labels, "most_robust": table.head(top).to_dict("records"),
                 "own_optima": own.to_dict("records")})
     typer.echo(f"{kind}: {len(table)} settings in {len(labels) or df['scenario_id'].nunique()} scenarios; "
-               f"most robust (worst comfort regret at equal {x}):")
+               f"most robust (worst regret: what a setting gives away in {x} or {y} to the best of a scenario's "
+               "front, in units of that front's range):")
     for _, r in table.head(top).iterrows():
-        typer.echo(f"  {', '.join(f'{p}={r[p]:g}' for p in params)}: worst regret {r['worst_regret']:.2%} "
+        typer.echo(f"  {', '.join(f'{p}={r[p]:g}' for p in params)}: worst regret {r['worst_regret']:.3f} "
                    f"(scenario {int(r['worst_scenario'])}: {labels.get(int(r['worst_scenario']), '')})")
     typer.echo("each scenario's own optimum elsewhere:")
     for _, r in own.iterrows():
         typer.echo(f"  scenario {int(r['scenario_id'])} {r['end']}-optimal ({', '.join(f'{p}={r[p]:g}' for p in params)}): "
-                   f"worst regret elsewhere {r['worst_regret_elsewhere']:.2%} (scenario {int(r['in_scenario'])})")
+                   f"worst regret elsewhere {r['worst_regret_elsewhere']:.3f} (scenario {int(r['in_scenario'])})")
     if out is not None:
         from .storage import provenance_stamp, write_csv_atomic, write_parquet_atomic
 
         prov = {**provenance_stamp("robust"), "results": str(results), "model": kind, "objectives": [x, y],
+                "regret": "additive epsilon indicator against each scenario's front, in units of its ranges",
                 "feasible_only": feasible_only, "scenarios": meta.get("scenarios")}
         if out.suffix.lower() == ".csv":
             write_csv_atomic(table, out, prov)
@@ -897,6 +925,9 @@ def plot_freqresp_cmd(
             df, _ = select_scenario(*load_results(results), scenario, results)
             nonlinear = [str(m) for m in df["model"].unique() if m not in LINEAR_KINDS]
             lin = df[df["model"].isin(LINEAR_KINDS)]
+            if not (lin["status"] == "ok").any():
+                _fail(f"{results}: no ok points of a linear model ({', '.join(LINEAR_KINDS)}) to take the "
+                      "q=0 / q=2 settings from")
             settings = {m: {k: v for k, v in s.items() if k in ("comfort", "safety")}
                         for m, s in optimal_settings(pareto_fronts(lin)).items()}
         manual: dict[str, dict] = {}
@@ -1078,7 +1109,7 @@ def adapt(
     if plot is not None:
         from .plots import plot_maps
 
-        fr, _ = load_results(fronts)
+        fr, _ = load_results(fronts, kinds=("fronts",), what="fronts")
         if scenario is not None and "scenario_id" in fr.columns:
             fr = fr[fr["scenario_id"] == scenario]
         caption = ""
@@ -1126,7 +1157,8 @@ def compare_cmd(
 
 @app.command()
 def info(
-    file: Path = typer.Argument(..., help="A file suspsweep wrote: results, fronts, time series (Parquet), maps (JSON)."),
+    file: Path = typer.Argument(..., help="A file suspsweep wrote: results, fronts, time series (Parquet), maps (JSON), "
+                                "tables (CSV, Markdown); or a YAML config (what `run` would compute)."),
     as_json: bool = _flag("--json", "Print the summary and provenance as JSON."),
     config: bool = _flag("--config", "Print the YAML config that reproduces the file."),
     matches: Optional[Path] = typer.Option(None, "--matches", help="Exit 0 if the results file is what this config "
@@ -1140,7 +1172,14 @@ def info(
     try:
         if file.is_dir():
             _fail(f"{file}: is a directory, not a file suspsweep wrote")
-        summary = describe_file(file)
+        if file.suffix.lower() in (".yaml", ".yml"):
+            if config or matches is not None:
+                _fail(f"{file}: is a config already; --config and --matches take a file suspsweep wrote")
+            from .postprocess import describe_config
+
+            summary = describe_config(file)
+        else:
+            summary = describe_file(file)
         if matches is not None:
             from .sweep import sweep_fingerprint
 
@@ -1163,9 +1202,26 @@ def info(
         typer.echo(json.dumps(summary, indent=2, default=str))
         return
     prov = summary.get("provenance", {})
-    typer.echo(f"{file}: {summary['kind'].replace('_', ' ')}, {summary.get('rows', '-')} rows")
+    name = summary.get("name") or summary["kind"].replace("_", " ")
+    what = "points" if summary["kind"] == "config" else "rows"
+    typer.echo(f"{file}: {name.removeprefix('a ').removeprefix('an ')}, {summary.get('rows', '-')} {what}")
+    if summary["kind"] == "config":
+        _info_config(summary)
+        return
     for model, counts in summary.get("models", {}).items():
         typer.echo(f"  {model}: " + ", ".join(f"{k} {v}" for k, v in counts.items()))
+    if summary.get("columns"):
+        typer.echo("  columns: " + ", ".join(summary["columns"]))
+    if summary.get("knots"):
+        typer.echo(f"  model: {summary.get('model')}; knots per parameter: "
+                   + ", ".join(f"{k} {v}" for k, v in summary["knots"].items()))
+    if summary["kind"] == "timeseries":
+        runs = summary.get("runs", [])
+        typer.echo(f"  model: {summary.get('model')}, {len(runs)} run{'s' if len(runs) != 1 else ''}"
+                   + (f", {summary['duration_s']:g} s each" if "duration_s" in summary else ""))
+        for r in runs:
+            shown = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in r["params"].items())
+            typer.echo(f"    {r['run'] + ': ' if r['run'] else ''}{shown or 'passive values'}")
     for key in ("version", "fingerprint", "seed", "source"):
         if prov.get(key) is not None:
             typer.echo(f"  {key}: {prov[key]}")
@@ -1174,6 +1230,7 @@ def info(
     if prov.get("scenarios"):
         keys = list(prov["scenarios"][0].get("assignments", {}))
         typer.echo(f"  scenarios: {len(prov['scenarios'])} over {', '.join(keys)} (road below: scenario 0's)")
+        _info_scenarios(prov["scenarios"])
     if prov.get("refine"):
         ref = prov["refine"]
         typer.echo(f"  refined from: {ref['source']['path']} ({', '.join(f'{k} {len(v) - 1} levels' for k, v in ref['models'].items())})")
@@ -1187,6 +1244,29 @@ def info(
         sim = cfg["simulation"]
         typer.echo(f"  simulation: {sim.get('method')}, dt {sim.get('dt')} s, {sim.get('duration')} s "
                    f"(t_settle {sim.get('t_settle')} s)")
+
+
+def _info_scenarios(scenarios: list[dict], most: int = 50) -> None:
+    """One line per scenario: its id and values (the first ``most``)."""
+    for e in scenarios[:most]:
+        values = ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                           for k, v in (e.get("assignments") or {}).items())
+        typer.echo(f"    {e.get('scenario_id')}: {values}")
+    if len(scenarios) > most:
+        typer.echo(f"    ... and {len(scenarios) - most} more (--json lists them all)")
+
+
+def _info_config(summary: dict) -> None:
+    """`info CONFIG.yaml`: what `run` would compute."""
+    per = ", ".join(f"{k} {v}" for k, v in summary["points_per_model"].items())
+    scen = summary["scenarios"]
+    typer.echo(f"  points: {per}" + (f" per scenario, {len(scen)} scenarios" if scen else ""))
+    steps = f", {summary['steps']} steps of {summary['dt']:g} s" if summary["steps"] else ""
+    typer.echo(f"  simulation: {summary['method']}{steps} per point; road {summary['road']}")
+    if scen:
+        typer.echo(f"  scenarios: {len(scen)} over {', '.join(scen[0]['assignments'])}")
+        _info_scenarios(scen)
+    typer.echo(f"  output: {summary['output'] or '(none: give --out to run)'}")
 
 
 #: one example per command, shown at the end of its --help
