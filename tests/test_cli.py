@@ -804,17 +804,17 @@ SHORT = ["--set", "simulation.duration=3", "--set", "simulation.t_settle=1"]
     (["validate", QUICK, "--set", "road.seed=-5"], "road.seed: must be greater than or equal to 0, got -5"),
     (["refine", "{results}", "--out", "x.parquet", "--objective", "status"], "column 'status' is not numeric"),
     (["refine", "{results}", "--out", "x.parquet", "--x", "model"], "column 'model' is not numeric"),
-    (["pareto", "{results}", "--by", ""], "--by '': no column names"),
+    (["pareto", "{results}", "--by", ""], "--by '': give one or more column names"),
     (["pareto", "{results}", "--plot", "p.xyz"], "p.xyz: --plot writes an image"),
     (["plot", "freqresp", QUICK, "--set", "type2.fc_low=abc", "--out", "f.png"],
-     "--set type2.fc_low: expected a finite number, got 'abc'"),
+     "--set type2.fc_low: expected a number or numbers (0.8, 0.8,1.2 or [0.8, 1.2]), got 'abc'"),
     (["simulate", QUICK, "--model", "type2", "--set", "fc_low=inf", *SHORT], "--set fc_low: expected a finite number"),
     (["simulate", QUICK, "--model", "standard", "--set", "Dc=-0.5", "--out", "u.parquet", *SHORT],
      "standard (fc=1.1, Dc=-0.5) is unstable: a mode does not decay"),
     (["report", QUICK, "--results", "{empty}", "--out", "rep/r.md", "--no-sensitivity"],
-     "empty.parquet: no ok points to report on (0 rows)"),
+     "empty.parquet: no ok points to work on (0 rows)"),
     (["report", QUICK, "--results", "{unstable}", "--out", "rep/r.md", "--no-sensitivity"],
-     "u.parquet: no ok points to report on (12 rows: unstable 12)"),
+     "u.parquet: no ok points to work on (12 rows: unstable 12)"),
 ])
 def test_bad_arguments_are_one_line_exit_2_and_write_nothing(small_results, all_unstable, tmp_path, args, message):
     """Each of these was an internal error (exit 1); now exit 2, one line naming the value, no

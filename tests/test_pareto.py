@@ -252,4 +252,4 @@ def test_pareto_refuses_an_empty_by(exact_results, tmp_path, args, want):
 @pytest.mark.parametrize("objective", ["status", "model"])
 def test_refine_refuses_a_non_numeric_objective(exact_results, tmp_path, objective):
     _refused(["refine", str(exact_results), "--out", str(tmp_path / "r.parquet"), "--x", objective],
-             f"column {objective!r} must be numeric", tmp_path)
+             f"column {objective!r} is not numeric", tmp_path)

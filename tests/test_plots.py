@@ -181,7 +181,7 @@ def test_post_processors_check_the_schema_of_what_they_read(quick_results, tmp_p
     no_params = tmp_path / "noparams.parquet"
     df.drop(columns=["fc_low", "fc"]).to_parquet(no_params)
     res = runner.invoke(app, ["plot", "carpet", str(no_params), "--model", "type2", "--out", str(tmp_path / "c.png")])
-    assert res.exit_code == 2 and f"{no_params}: no column 'fc_low' (columns: point_id, model," in res.output
+    assert res.exit_code == 2 and f"{no_params}: no column 'fc_low'; did you mean 'Dc_low'? (columns: point_id, model," in res.output
     strings = tmp_path / "strings.parquet"
     df.assign(fdyn_rms=df["fdyn_rms"].astype(str)).to_parquet(strings)
     res = runner.invoke(app, ["pareto", str(strings)])
@@ -393,7 +393,7 @@ def test_plot_freqresp_writes_beside_the_results_and_labels_the_curves_with_thei
                           "not drawn\n")
     assert (tmp_path / "results" / "whitlock_semiactive_freqresp.png").is_file()
     res = runner.invoke(app, ["plot", "freqresp", str(quick), "--set", "type2.fc_low=abc", "--out", str(tmp_path / "x.png")])
-    assert res.exit_code == 2 and "--set type2.fc_low: expected a number, got 'abc'" in res.stderr
+    assert res.exit_code == 2 and "--set type2.fc_low: expected a number or numbers (0.8, 0.8,1.2 or [0.8, 1.2]), got 'abc'" in res.stderr
 
 
 def test_titles_and_legends_say_what_is_drawn(shipped_runs, tmp_path, figures):

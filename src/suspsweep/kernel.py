@@ -579,6 +579,16 @@ def _forward_without_remarks(read_fd: int, write_fd: int) -> None:
         os.write(write_fd, pending)
 
 
+#: the real standard error while :func:`_lane_vector_width` pipes descriptor 2 (empty otherwise)
+_STDERR_WHILE_PIPED: list[int] = []
+
+
+def real_stderr_fd() -> int:
+    """The descriptor of the process's real standard error: while the lane kernel compiles or
+    loads, descriptor 2 is a pipe whose pump thread would not outlive an ``os._exit``."""
+    return _STDERR_WHILE_PIPED[0] if _STDERR_WHILE_PIPED else 2
+
+
 @contextmanager
 def _lane_vector_width():
     """LLVM's loop vectoriser forced to :data:`LANE_WIDTH` while the lane kernel compiles, and
@@ -591,6 +601,7 @@ def _lane_vector_width():
         _flush_stderr()
         read_fd, write_fd = os.pipe()
         saved = os.dup(2)
+        _STDERR_WHILE_PIPED[:] = [saved]
         os.dup2(write_fd, 2)
         os.close(write_fd)
         pump = threading.Thread(target=_forward_without_remarks, args=(read_fd, saved), daemon=True,
@@ -604,6 +615,7 @@ def _lane_vector_width():
         if piped:
             _flush_stderr()
             os.dup2(saved, 2)  # the pipe's last write end closes: the pump reads to its end
+            _STDERR_WHILE_PIPED[:] = []
             pump.join()
             os.close(read_fd)
             os.close(saved)

@@ -72,7 +72,8 @@ class OutputLock:
     def _acquire(self) -> int:
         import fcntl
 
-        tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.{os.urandom(4).hex()}")
+        # a short name of its own (not the output's): an output name near the file system's limit still locks
+        tmp = self.path.with_name(f".suspsweep-lock.{os.getpid()}.{os.urandom(4).hex()}")
         fd = os.open(tmp, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, _file_mode())
         try:
             os.write(fd, f"{os.getpid()} {self.owner}\n".encode())
