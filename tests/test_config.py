@@ -3,7 +3,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from suspsweep.config import ConfigError, axis_values, load_config, RangeNum, RangeStep
+from suspsweep.config import ConfigError, axis_values, config_from_dict, load_config, RangeNum, RangeStep
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -360,3 +360,23 @@ def test_make_run_rebuilds_results_whose_fingerprint_is_not_the_configs():
     text = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
     assert "$(OUT).parquet: $(CONFIG) $(SRC) $(STAMP) $(CHECK)" in text
     assert "info $(OUT).parquet --matches $(CONFIG) >/dev/null 2>&1 || touch $@" in text
+
+
+@pytest.mark.parametrize("value, why", [
+    (0, r"simulation\.replicates: must be greater than or equal to 1"), (1.5, r"simulation\.replicates: "), ("two", r"simulation\.replicates: "),
+    (33, r"simulation\.replicates: must be less than or equal to 32")])
+def test_replicates_must_be_a_whole_number_from_1_to_32(base_raw, value, why):
+    base_raw["simulation"]["replicates"] = value
+    with pytest.raises(ConfigError, match=why) as exc:
+        config_from_dict(base_raw, source="c.yaml")
+    assert "\n" not in str(exc.value)
+
+
+@pytest.mark.parametrize("edit, what", [
+    (lambda raw: raw["simulation"].update(method="exact"), "the exact method has no road realisation"),
+    (lambda raw: raw.update(road={"kind": "sine", "amplitude": 0.01, "frequency": 1.0}), "a sine road is deterministic")])
+def test_replicates_are_refused_where_there_is_one_realisation(base_raw, edit, what):
+    edit(base_raw)
+    base_raw["simulation"]["replicates"] = 3
+    with pytest.raises(ConfigError, match=rf"c\.yaml: simulation\.replicates: {what}"):
+        config_from_dict(base_raw, source="c.yaml")

@@ -769,3 +769,58 @@ def test_the_resume_hint_keeps_the_options_and_escapes_a_newline():
     words = subprocess.run(["bash", "-c", "printf '%s\\0' " + cmd], capture_output=True, text=True).stdout.split("\0")[:-1]
     assert words == ["suspsweep", "run", "c.yaml", "--resume", "--out", "odd\nname.parquet", "--jobs", "2",
                      "--set", "road.seed=2", "--quiet"]
+
+
+def test_replicates_combine_independent_road_seeds_as_mean_squares(small_cfg):
+    """`simulation.replicates: 3` equals three one-replicate runs on seeds 1, 2, 3: rms the root
+    of the mean of the mean squares, `_se` the delta-method standard error of that root, maxima the
+    largest and minima the smallest; the same bits whatever the chunking and the jobs."""
+    from suspsweep.simulate import RMS_METRICS
+
+    rep = run_sweep(small_cfg(simulation={"dt": 0.001, "duration": 6, "t_settle": 1, "replicates": 3}))
+    singles = [run_sweep(small_cfg(road={"kind": "white_velocity", "iso_class": "B", "speed_kmh": 180, "seed": s}))
+               for s in (1, 2, 3)]
+    assert list(rep.point_id) == list(singles[0].point_id)
+    assert [c for c in rep.columns if c.endswith("_se")] == [f"{m}_se" for m in RMS_METRICS]
+    ok = (rep.status == "ok").to_numpy()
+    assert ok.sum() >= 10
+    for m in ("zc_iso_rms", "fdyn_rms", "zcw_rms"):
+        ms = np.stack([s[m].to_numpy() ** 2 for s in singles])[:, ok]
+        np.testing.assert_allclose(rep[m].to_numpy()[ok], np.sqrt(ms.mean(axis=0)), rtol=1e-14)
+        se = ms.std(axis=0, ddof=1) / np.sqrt(3) / (2 * np.sqrt(ms.mean(axis=0)))
+        np.testing.assert_allclose(rep[f"{m}_se"].to_numpy()[ok], se, rtol=1e-12)
+        assert (rep[f"{m}_se"].to_numpy()[ok] > 0).all()
+    np.testing.assert_array_equal(rep.zcw_max[ok], np.max([s.zcw_max[ok] for s in singles], axis=0))
+    np.testing.assert_array_equal(rep.fdyn_min[ok], np.min([s.fdyn_min[ok] for s in singles], axis=0))
+    other = run_sweep(small_cfg(simulation={"dt": 0.001, "duration": 6, "t_settle": 1, "replicates": 3},
+                                execution={"jobs": 2, "backend": "threads", "chunk_size": 5}))
+    pd.testing.assert_frame_equal(rep, other, check_exact=True)
+
+
+def test_one_replicate_adds_no_column_and_more_change_the_fingerprint(small_cfg):
+    """`replicates: 1` (the default) is today's run, without `_se` columns; 2 is another sweep
+    (its parts are not resumed into a one-replicate run)."""
+    from suspsweep.sweep import fingerprint
+
+    base = small_cfg()
+    one = small_cfg(simulation={"dt": 0.001, "duration": 6, "t_settle": 1, "replicates": 1})
+    two = small_cfg(simulation={"dt": 0.001, "duration": 6, "t_settle": 1, "replicates": 2})
+    assert fingerprint(one) == fingerprint(base) != fingerprint(two)
+    assert not [c for c in run_sweep(one).columns if c.endswith("_se")]
+
+
+def test_workers_get_every_replicate_road_as_a_file_with_the_same_numbers(tmp_path, small_cfg):
+    from suspsweep.points import preflight
+    from suspsweep.worker import STABLE, make_context, run_chunk, share_road
+
+    cfg = small_cfg(simulation={"dt": 0.001, "duration": 6, "t_settle": 1, "replicates": 3})
+    pre = preflight(cfg)
+    assert len(pre.replicas) == 2
+    ctx = make_context("rk4", cfg.vehicle_obj, 1.0, None, pre.road, pre.replicas)
+    shared = share_road(ctx, tmp_path)
+    assert len(shared.replica_files) == 2 and all(r.stages.size == 0 for r in shared.replicas)
+    chunk = {**pre.columns, STABLE: pre.stable}
+    a, b = run_chunk(ctx, chunk), run_chunk(shared, chunk)
+    assert "zc_iso_rms_se" in a
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name])

@@ -33,6 +33,10 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "safety_ok": ("", "fdyn_rms <= static tire load / 3"),
     "travel_ok": ("", "deflection inside the travel limits"),
     "status": ("", "ok, unstable, diverged or unsettled"),
+    **{f"{m}_se": (unit, f"simulation.replicates > 1: standard error of {m} over the replicates")
+       for m, unit in (("zc_acc_rms", "m/s^2"), ("zc_iso_rms", "m/s^2"), ("fdyn_rms", "N"), ("zcw_rms", "m"),
+                        ("fa_rms", "N"), ("zc_rms", "m"), ("vc_rms", "m/s"), ("zw_rms", "m"),
+                        ("vw_rms", "m/s"), ("vcw_rms", "m/s"))},
     "scenario_id": ("", "scenario sweeps: index of the scenario (the scenario's keys follow as columns named by their dotted key)"),
     "level": ("", "refined results: 0 for the source grid (and its extensions), l for points added at refinement level l"),
     "front_index": ("", "position along the Pareto front, 0 at the comfort end"),

@@ -16,7 +16,7 @@ from .config import SweepConfig, axis_values
 from .errors import SuspsweepError
 from .models import ALL_PARAMS, MODEL_PARAMS, resolve_columns
 from .roads import Road
-from .simulate import StepSizeError, build_road, check_columns
+from .simulate import StepSizeError, build_road, check_columns, replicate_roads
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -86,11 +86,13 @@ def resolved_of(points, kind: str, idx: np.ndarray) -> dict[str, np.ndarray]:
 @dataclass
 class Preflight:
     """Everything a sweep checks before it creates a file: its points (:func:`point_columns`), its
-    road, each point's stability (RK4: the step-size check has passed for every point)."""
+    road, each point's stability (RK4: the step-size check has passed for every point), and the
+    roads of replicates 1 .. N-1 (``simulation.replicates``; empty for one)."""
 
     columns: dict[str, np.ndarray]
     road: Road | None
     stable: np.ndarray
+    replicas: tuple[Road, ...] = ()
 
     @property
     def points(self) -> pd.DataFrame:
@@ -120,4 +122,4 @@ def preflight(cfg: SweepConfig) -> Preflight:
             stable[idx] = check_columns(vehicle, kind, resolved_of(columns, kind, idx), len(idx), road.dt)
         except StepSizeError as exc:
             raise SweepError(f"{cfg.source}: {exc}") from None
-    return Preflight(columns, road, stable)
+    return Preflight(columns, road, stable, replicate_roads(cfg))

@@ -115,7 +115,7 @@ class _Runner:
 
     def __init__(self, cfg: SweepConfig, source: pd.DataFrame, jobs: int | None, pdir: Path | None,
                  progress: Callable[[int, int], None] | None = None):
-        from .simulate import build_road
+        from .simulate import build_road, replicate_roads
         from .sweep import white_velocity_q
         from .worker import make_context
 
@@ -126,7 +126,8 @@ class _Runner:
         exact = cfg.simulation.method == "exact"
         self.road = None if exact else build_road(cfg)
         self.ctx = make_context(cfg.simulation.method, self.vehicle, cfg.simulation.t_settle,
-                                white_velocity_q(cfg) if exact else None, self.road)
+                                white_velocity_q(cfg) if exact else None, self.road,
+                                () if exact else replicate_roads(cfg))
         self.batch = 0
         self.simulated = 0
         self.progress = progress

@@ -35,8 +35,9 @@ class StepSizeError(SuspsweepError):
     :data:`suspsweep.linear.RK4_RMS_TOL` of their exact rms (or outside its stability region)."""
 
 
-def build_road(cfg: SweepConfig) -> roads.Road:
-    """The one road realisation of a config (shared by all its points)."""
+def build_road(cfg: SweepConfig, replicate: int = 0) -> roads.Road:
+    """The road realisation of a config shared by all its points; ``replicate`` k > 0 (of
+    ``simulation.replicates``) is the same road with seed ``road.seed + k``."""
     sim, rc = cfg.simulation, cfg.road
     n = int(round(sim.duration / sim.dt))
     if rc.kind == "sine":
@@ -49,14 +50,59 @@ def build_road(cfg: SweepConfig) -> roads.Road:
         except roads.RoadError as exc:
             raise ConfigError(f"{cfg.source}: road.file: {exc}") from None
     gd = rc.gd_n0 if rc.gd_n0 is not None else roads.iso8608_gd(rc.iso_class)
+    seed = rc.seed + replicate
     if rc.kind == "white_velocity":
-        return roads.white_velocity(n, sim.dt, rc.speed, gd, rc.seed)
+        return roads.white_velocity(n, sim.dt, rc.speed, gd, seed)
     try:
         if rc.kind == "iso8608":
-            return roads.iso8608(n, sim.dt, rc.speed, gd, rc.seed, rc.n_min, rc.n_max, rc.waviness)
-        return roads.redfield_karnopp(n, sim.dt, rc.speed, gd, rc.seed, rc.step_length, rc.f_flat, rc.waviness)
+            return roads.iso8608(n, sim.dt, rc.speed, gd, seed, rc.n_min, rc.n_max, rc.waviness)
+        return roads.redfield_karnopp(n, sim.dt, rc.speed, gd, seed, rc.step_length, rc.f_flat, rc.waviness)
     except roads.RoadError as exc:
         raise ConfigError(f"{cfg.source}: road: {exc}") from None
+
+
+def replicate_roads(cfg: SweepConfig) -> tuple[roads.Road, ...]:
+    """The roads of replicates 1 .. ``simulation.replicates - 1`` (replicate 0 is :func:`build_road`'s)."""
+    return tuple(build_road(cfg, k) for k in range(1, cfg.simulation.replicates))
+
+
+#: rms metrics that a run over replicates gives a standard error: column ``<name>_se``
+RMS_METRICS = tuple(m for m in METRICS if m.endswith("_rms"))
+
+
+def combine_replicates(vehicle: Vehicle, runs: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """One point's metrics over independent road replicates (each a :data:`METRICS` dict of the same
+    points): rms as the root of the mean of the mean squares, with ``<rms>_se`` the standard error of
+    that root (delta method: SE of the mean square over replicates / (2 rms)); maxima the largest,
+    minima the smallest, ``p_plus`` the mean; the limit flags from the combined metrics; ``status``
+    ``ok`` where every replicate is, else the first replicate's other status."""
+    n_rep = len(runs)
+    out: dict[str, np.ndarray] = {}
+    for name in METRICS:
+        if name in ("safety_ok", "travel_ok", "status"):
+            continue
+        stack = np.stack([r[name] for r in runs])
+        if name in RMS_METRICS:
+            ms = stack ** 2
+            rms = np.sqrt(ms.mean(axis=0))
+            out[name] = rms
+            with np.errstate(invalid="ignore", divide="ignore"):
+                out[f"{name}_se"] = ms.std(axis=0, ddof=1) / math.sqrt(n_rep) / (2.0 * rms)
+        elif name.endswith("_max"):
+            out[name] = stack.max(axis=0)
+        elif name.endswith("_min"):
+            out[name] = stack.min(axis=0)
+        else:
+            out[name] = stack.mean(axis=0)
+    status = runs[0]["status"].copy()
+    for r in runs[1:]:
+        status = np.where(status == "ok", r["status"], status).astype(object)
+    ok = status == "ok"
+    with np.errstate(invalid="ignore"):
+        out["safety_ok"] = ok & (out["fdyn_rms"] <= vehicle.fdyn_limit)
+        out["travel_ok"] = ok & (vehicle.zcw_min <= out["zcw_min"]) & (out["zcw_max"] <= vehicle.zcw_max)
+    out["status"] = status
+    return {**{m: out[m] for m in METRICS}, **{f"{m}_se": out[f"{m}_se"] for m in RMS_METRICS}}
 
 
 def _step_error(vehicle: Vehicle, kind: str, params: dict, dt: float, limit: linear.StepError) -> StepSizeError:

@@ -33,7 +33,7 @@ from . import __version__
 from .config import SweepConfig
 from .roads import Road, iso8608_gd, white_velocity_intensity
 from .points import SweepError, expand_points, preflight, sweep_size  # noqa: F401  (expand_points: re-exported)
-from .simulate import METRICS
+from .simulate import METRICS, RMS_METRICS
 from .worker import STABLE, ChunkContext, empty_metrics, make_context, run_chunk, run_chunk_marked, share_road, warm_up
 from .nomenclature import units_of
 from .storage import (EnvironmentFailure, OutputLock, check_output, display_path, provenance_stamp, sha256_of,
@@ -64,10 +64,13 @@ def provenance(cfg: SweepConfig, road: Road | None, digests: dict | None = None)
     ``digests``: the input files' digests taken when the run started (default: hash them now)."""
     info = dict(road.info) if road is not None else {"q": white_velocity_q(cfg), "speed_m_s": cfg.road.speed}
     digests = input_digests(cfg) if digests is None else digests
-    return {**provenance_stamp("sweep_results", cfg), "fingerprint": fingerprint(cfg, digests),
-            "source_sha256": source_digest(), "inputs": digests,
-            "road": {"kind": cfg.road.kind, **info,
-                     "units": {k: u for k, u in ROAD_INFO_UNITS.items() if k in info}}}
+    out = {**provenance_stamp("sweep_results", cfg), "fingerprint": fingerprint(cfg, digests),
+           "source_sha256": source_digest(), "inputs": digests,
+           "road": {"kind": cfg.road.kind, **info,
+                    "units": {k: u for k, u in ROAD_INFO_UNITS.items() if k in info}}}
+    if cfg.simulation.replicates > 1:
+        out["replicates"] = {"n": cfg.simulation.replicates, "seeds": "road.seed + k for k = 0 .. n-1 (each scenario's own seed)"}
+    return out
 
 
 def _numeric_config(cfg: SweepConfig) -> dict:
@@ -230,6 +233,8 @@ def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: Map
     import pyarrow.parquet as pq
 
     expected_cols = None if points is None else [c for c in points if c != STABLE] + list(METRICS)
+    if expected_cols is not None and cfg is not None and cfg.simulation.replicates > 1:
+        expected_cols += [f"{m}_se" for m in RMS_METRICS]
     valid_ids = None if points is None else set(points["point_id"].tolist())
     frames, kept, unrecorded = [], [], 0
     for f in sorted(pdir.glob("chunk-*.parquet")):
@@ -335,7 +340,8 @@ def sweep_work(cfg: SweepConfig, n_points: int) -> float:
     """Estimated single-core work of ``n_points`` points of ``cfg`` [s]."""
     if cfg.simulation.method == "exact":
         return n_points * COST_EXACT_POINT
-    return n_points * round(cfg.simulation.duration / cfg.simulation.dt) * COST_RK4_STEP
+    return (n_points * cfg.simulation.replicates * round(cfg.simulation.duration / cfg.simulation.dt)
+            * COST_RK4_STEP)
 
 
 def chunk_size_for(cfg: SweepConfig, n_points: int, n_workers: int) -> int:
@@ -905,7 +911,7 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
     executor = _Executor(cfg, jobs, sum(sweep_size(u.config)["total"] for u in units))
     with executor:  # workers start now and warm up while the points and the road are built
         executor.warm_up(ChunkContext(cfg.simulation.method, cfg.vehicle_obj, cfg.simulation.t_settle))
-        points, roads = _scenario_points(units)  # everything that can be checked, before anything is created
+        points, roads, replicas = _scenario_points(units)  # everything that can be checked, before anything is created
         total = len(points["point_id"])
         digests = _unit_digests(cfg, units)
         fp = fingerprint(cfg, digests)
@@ -922,7 +928,7 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
                                                            "config": _numeric_config(cfg), "inputs": digests,
                                                            "source": source_digest()}))
         try:
-            return _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, progress, digests)
+            return _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, progress, digests, replicas)
         except WorkerLost:
             raise  # the command line says what is kept and how to resume
         except EnvironmentFailure as exc:
@@ -944,10 +950,10 @@ def _units(cfg: SweepConfig) -> list[_Unit]:
     return [_Unit(s.config, s) for s in scen] if scen else [_Unit(cfg)]
 
 
-def _scenario_points(units: list[_Unit]) -> tuple[dict[str, np.ndarray], dict[int, Road | None]]:
+def _scenario_points(units: list[_Unit]) -> tuple[dict[str, np.ndarray], dict[int, Road | None], dict[int, tuple]]:
     """The points of every unit (numbered across all), with the stability flags; the road of each
-    scenario (key -1 without scenarios)."""
-    frames, roads, offset = [], {}, 0
+    scenario (key -1 without scenarios) and the roads of its replicates 1 .. N-1."""
+    frames, roads, replicas, offset = [], {}, {}, 0
     for u in units:
         pre = preflight(u.config)
         cols = dict(pre.columns)
@@ -961,7 +967,8 @@ def _scenario_points(units: list[_Unit]) -> tuple[dict[str, np.ndarray], dict[in
                 extra[k] = np.full(n, v, dtype=float if isinstance(v, float) else object)
         frames.append({"point_id": cols.pop("point_id"), **extra, **cols, STABLE: np.asarray(pre.stable, dtype=bool)})
         roads[u.scenario.index if u.scenario is not None else -1] = pre.road
-    return {c: np.concatenate([f[c] for f in frames]) for c in frames[0]}, roads
+        replicas[u.scenario.index if u.scenario is not None else -1] = pre.replicas
+    return {c: np.concatenate([f[c] for f in frames]) for c in frames[0]}, roads, replicas
 
 
 def _unit_digests(cfg: SweepConfig, units: list[_Unit]) -> dict:
@@ -974,7 +981,7 @@ def _unit_digests(cfg: SweepConfig, units: list[_Unit]) -> dict:
     return out
 
 
-def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, progress, digests) -> SweepResult:
+def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, progress, digests, replicas) -> SweepResult:
     total = len(points["point_id"])
     done_ids = set()
     for f in done_frames:
@@ -1006,7 +1013,7 @@ def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, pro
         if not mask.any():
             continue
         ctx = make_context(c.simulation.method, c.vehicle_obj, c.simulation.t_settle,
-                           white_velocity_q(c) if c.simulation.method == "exact" else None, roads[key])
+                           white_velocity_q(c) if c.simulation.method == "exact" else None, roads[key], replicas[key])
         t_run = time.perf_counter()
         executor.run(ctx, _chunks({k: v[mask] for k, v in points.items()}, executor.chunk_size), on_chunk)
         simulating += time.perf_counter() - t_run

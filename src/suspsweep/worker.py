@@ -19,7 +19,7 @@ import numpy as np
 
 from .points import model_blocks, resolved_of
 from .roads import Road
-from .simulate import METRICS, exact_columns, simulate_columns
+from .simulate import METRICS, combine_replicates, exact_columns, simulate_columns
 from .vehicle import Vehicle
 
 #: preflight's stability flag, carried with a chunk's columns, never written
@@ -31,7 +31,8 @@ class ChunkContext:
     """What every chunk of a sweep shares: method, vehicle, settling time [s], white-road intensity
     ``q`` [m^2/s] (exact), the road (RK4; its ``stages`` left empty when ``road_file`` holds them),
     the Wk biquads for ``road.dt`` and the analogue Wk filter's eigenbasis (designed once, in the
-    parent)."""
+    parent), and the roads of replicates 1 .. N-1 (``simulation.replicates``; their files in
+    ``replica_files`` when shared)."""
 
     method: str
     vehicle: Vehicle
@@ -41,15 +42,18 @@ class ChunkContext:
     road_file: str | None = None
     sos: np.ndarray | None = None
     wk_modal: tuple | None = None
+    replicas: tuple[Road, ...] = ()
+    replica_files: tuple[str, ...] = ()
 
 
-def make_context(method: str, vehicle: Vehicle, t_settle: float, q: float | None, road: Road | None) -> ChunkContext:
+def make_context(method: str, vehicle: Vehicle, t_settle: float, q: float | None, road: Road | None,
+                 replicas: tuple[Road, ...] = ()) -> ChunkContext:
     """The context of a sweep, built in the parent (the filters are computed here, once)."""
     from . import iso2631, linear
 
     if method == "exact":
         return ChunkContext(method, vehicle, t_settle, q=q, wk_modal=linear.wk_modal())
-    return ChunkContext(method, vehicle, t_settle, road=road, sos=iso2631.digital_sos(road.dt))
+    return ChunkContext(method, vehicle, t_settle, road=road, sos=iso2631.digital_sos(road.dt), replicas=tuple(replicas))
 
 
 def share_road(ctx: ChunkContext, folder: str | Path) -> ChunkContext:
@@ -57,27 +61,35 @@ def share_road(ctx: ChunkContext, folder: str | Path) -> ChunkContext:
     carry only the file name, and each worker maps the file once."""
     if ctx.road is None:
         return ctx
-    fd, name = tempfile.mkstemp(prefix="road-", suffix=".npy", dir=folder)
-    with os.fdopen(fd, "wb") as fh:
-        np.save(fh, np.ascontiguousarray(ctx.road.stages))
-    empty = dataclasses.replace(ctx.road, stages=np.empty((0, 4)))
-    return dataclasses.replace(ctx, road=empty, road_file=name)
+
+    def saved(road: Road) -> tuple[Road, str]:
+        fd, name = tempfile.mkstemp(prefix="road-", suffix=".npy", dir=folder)
+        with os.fdopen(fd, "wb") as fh:
+            np.save(fh, np.ascontiguousarray(road.stages))
+        return dataclasses.replace(road, stages=np.empty((0, 4))), name
+
+    empty, name = saved(ctx.road)
+    replicas = [saved(r) for r in ctx.replicas]
+    return dataclasses.replace(ctx, road=empty, road_file=name, replicas=tuple(r for r, _ in replicas),
+                               replica_files=tuple(f for _, f in replicas))
 
 
-_ROADS: dict[str, Road] = {}  # per worker process: road file -> the road with its samples mapped
+_ROADS: dict[tuple[str, ...], list[Road]] = {}  # per worker process: road files -> the roads with their samples mapped
 
 
-def _road_of(ctx: ChunkContext) -> Road | None:
+def _roads_of(ctx: ChunkContext) -> list[Road | None]:
+    """The road of every replicate of ``ctx`` (replicate 0 first), mapped from their files once."""
     if ctx.road_file is None:
-        return ctx.road
-    road = _ROADS.get(ctx.road_file)
-    if road is None:
+        return [ctx.road, *ctx.replicas]
+    key = (ctx.road_file, *ctx.replica_files)
+    roads = _ROADS.get(key)
+    if roads is None:
         # copy-on-write map: a plain writeable float64 array to numba (same compiled signature)
-        stages = np.load(ctx.road_file, mmap_mode="c")
-        road = dataclasses.replace(ctx.road, stages=stages)
+        roads = [dataclasses.replace(r, stages=np.load(f, mmap_mode="c"))
+                 for r, f in zip([ctx.road, *ctx.replicas], key)]
         _ROADS.clear()  # one sweep at a time per worker
-        _ROADS[ctx.road_file] = road
-    return road
+        _ROADS[key] = roads
+    return roads
 
 
 def empty_metrics(n: int) -> dict[str, np.ndarray]:
@@ -91,19 +103,23 @@ def empty_metrics(n: int) -> dict[str, np.ndarray]:
 def run_chunk(ctx: ChunkContext, chunk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The results columns of a chunk of points (:func:`suspsweep.points.point_columns`, plus the
     optional :data:`STABLE` flags): the chunk's own columns followed by :data:`METRICS`, one batch
-    per model kind."""
+    per model kind. With replicates (``ctx.replicas``) every point runs on each replicate's road and
+    the metrics are combined (:func:`suspsweep.simulate.combine_replicates`, ``_se`` columns added)."""
     n = len(chunk["point_id"])
     stable = chunk.get(STABLE)
     metrics = empty_metrics(n)
-    road = _road_of(ctx)
+    roads = _roads_of(ctx)
+    if len(roads) > 1:
+        metrics.update({f"{name}_se": np.full(n, math.nan) for name in METRICS if name.endswith("_rms")})
     for kind, idx in model_blocks(chunk["model"]):
         p = resolved_of(chunk, kind, idx)
         if ctx.method == "exact":
             cols = exact_columns(ctx.vehicle, kind, p, len(idx), ctx.q, wk_modal=ctx.wk_modal)
         else:
-            cols = simulate_columns(ctx.vehicle, road, ctx.t_settle, kind, p, len(idx),
-                                    None if stable is None else stable[idx], sos=ctx.sos)
-        for name in METRICS:
+            runs = [simulate_columns(ctx.vehicle, road, ctx.t_settle, kind, p, len(idx),
+                                     None if stable is None else stable[idx], sos=ctx.sos) for road in roads]
+            cols = runs[0] if len(runs) == 1 else combine_replicates(ctx.vehicle, runs)
+        for name in metrics:
             metrics[name][idx] = cols[name]
     return {**{c: v for c, v in chunk.items() if c != STABLE}, **metrics}
 
