@@ -779,3 +779,30 @@ def test_bad_arguments_are_one_line_exit_2_and_write_nothing(small_results, all_
     assert res.returncode == 2, res.stderr
     assert res.stderr.count("\n") == 1 and "Traceback" not in res.stderr and message in res.stderr, res.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_pareto_shows_and_keeps_the_standard_errors_of_a_replicated_run(tmp_path):
+    """A `simulation.replicates: 3` run: `pareto` prints each front end's objectives as
+    `value ± se unit`, its JSON and its fronts file carry the `_se` columns; a one-replicate run's
+    lines have no `±`."""
+    import json as _json
+
+    cfg = tmp_path / "c.yaml"
+    raw = {"name": "rep", "road": {"kind": "white_velocity", "iso_class": "B", "speed_kmh": 180, "seed": 1},
+           "simulation": {"dt": 0.001, "duration": 4, "t_settle": 1, "replicates": 3},
+           "models": [{"kind": "standard", "grid": {"fc": [0.9, 1.2], "Dc": [0.2, 0.4]}}], "execution": {"jobs": 1}}
+    cfg.write_text(yaml.safe_dump(raw))
+    res, fronts = tmp_path / "r.parquet", tmp_path / "f.parquet"
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(res), "--quiet"]).exit_code == 0
+    out = runner.invoke(app, ["pareto", str(res), "--out", str(fronts)])
+    assert out.exit_code == 0, out.output
+    assert re.search(r"comfort-optimal  zc_iso_rms=[\d.]+ ± [\d.e-]+ m/s\^2  fdyn_rms=[\d.]+ ± [\d.e-]+ N", out.output)
+    f = pd.read_parquet(fronts)
+    assert {"zc_iso_rms_se", "fdyn_rms_se"} <= set(f.columns) and (f["zc_iso_rms_se"] > 0).all()
+    js = runner.invoke(app, ["pareto", str(res), "--json"])
+    assert js.exit_code == 0, js.output
+    assert _json.loads(js.stdout)["fronts"][0]["comfort_optimal"]["zc_iso_rms_se"] > 0
+    raw["simulation"]["replicates"] = 1
+    cfg.write_text(yaml.safe_dump(raw))
+    assert runner.invoke(app, ["run", str(cfg), "--out", str(res), "--quiet", "--force"]).exit_code == 0
+    assert "±" not in runner.invoke(app, ["pareto", str(res)]).output

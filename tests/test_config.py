@@ -372,11 +372,12 @@ def test_replicates_must_be_a_whole_number_from_1_to_32(base_raw, value, why):
     assert "\n" not in str(exc.value)
 
 
-@pytest.mark.parametrize("edit, what", [
-    (lambda raw: raw["simulation"].update(method="exact"), "the exact method has no road realisation"),
-    (lambda raw: raw.update(road={"kind": "sine", "amplitude": 0.01, "frequency": 1.0}), "a sine road is deterministic")])
-def test_replicates_are_refused_where_there_is_one_realisation(base_raw, edit, what):
-    edit(base_raw)
+def test_replicates_are_refused_on_a_deterministic_road_and_ignored_by_the_exact_path(base_raw):
     base_raw["simulation"]["replicates"] = 3
-    with pytest.raises(ConfigError, match=rf"c\.yaml: simulation\.replicates: {what}"):
+    base_raw["road"] = {"kind": "sine", "amplitude": 0.01, "frequency": 1.0}
+    with pytest.raises(ConfigError, match=r"c\.yaml: simulation\.replicates: a sine road is deterministic"):
         config_from_dict(base_raw, source="c.yaml")
+    base_raw["road"] = {"kind": "white_velocity", "iso_class": "B", "speed_kmh": 180, "seed": 1}
+    assert config_from_dict(base_raw, source="c.yaml").simulation.road_replicates == 3
+    base_raw["simulation"]["method"] = "exact"
+    assert config_from_dict(base_raw, source="c.yaml").simulation.road_replicates == 1

@@ -824,3 +824,12 @@ def test_workers_get_every_replicate_road_as_a_file_with_the_same_numbers(tmp_pa
     assert "zc_iso_rms_se" in a
     for name in a:
         np.testing.assert_array_equal(a[name], b[name])
+
+
+def test_the_exact_path_ignores_replicates(small_cfg):
+    """The exact rms has no sampling error: `replicates: 3` on the exact path gives the
+    one-replicate columns and bits."""
+    models = [SMALL_MODELS[0]]
+    one = run_sweep(small_cfg(models=models, simulation={"method": "exact"}))
+    three = run_sweep(small_cfg(models=models, simulation={"method": "exact", "replicates": 3}))
+    pd.testing.assert_frame_equal(one, three, check_exact=True)

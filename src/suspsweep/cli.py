@@ -431,7 +431,11 @@ def run(
         # said once the sweep is set up (checked, output locked), before the first chunk
         header = (f"sweep: {size['total']} points (" + ", ".join(f"{k} {v}" for k, v in size.items() if k != "total")
                   + (f"; {n_scen} scenarios" if n_scen else "")
-                  + f"), {cfg.simulation.method}, {n_jobs} job{'s' if n_jobs != 1 else ''} -> {_shown(os.path.abspath(target))}")
+                  + f"), {cfg.simulation.method}"
+                  + (f" x {cfg.simulation.replicates} road replicates" if cfg.simulation.road_replicates > 1
+                     else " (simulation.replicates ignored: the exact path has no road realisation)"
+                     if cfg.simulation.replicates > 1 else "")
+                  + f", {n_jobs} job{'s' if n_jobs != 1 else ''} -> {_shown(os.path.abspath(target))}")
         progress = Progress("sweep", quiet, header=header)
         _compile_notice(["lanes"] if cfg.simulation.method == "rk4" else [], quiet)
         before = _identity(Path(target))
@@ -540,7 +544,8 @@ def pareto(
     force: bool = _force(),
 ) -> None:
     """Pareto fronts per model; prints comfort- and safety-optimal points and gains vs standard."""
-    from .postprocess import format_summary, load_results, make_fronts, optimal_settings, summary_table, write_fronts
+    from .postprocess import (format_summary, load_results, make_fronts, optimal_settings, summary_table, with_se,
+                              write_fronts)
 
     from .models import params_of_row
     from .pareto import by_columns, front_extremes
@@ -572,8 +577,9 @@ def pareto(
             c, s_ = front_extremes(g, x, y)
             name = ", ".join(f"{b}={v}" for b, v in zip(by_cols, key if isinstance(key, tuple) else (key,)))
             fmt = lambda r: ", ".join(f"{k}={v:g}" for k, v in params_of_row(r).items()) if "model" in r else ""
-            typer.echo(f"{name}: comfort-optimal {y}={c[y]:.4g} at {x}={c[x]:.4g} ({fmt(c)}); "
-                       f"safety-optimal {x}={s_[x]:.4g} at {y}={s_[y]:.4g} ({fmt(s_)})")
+            se = lambda r, col: r.get(f"{col}_se")  # noqa: E731  (replicated runs only)
+            typer.echo(f"{name}: comfort-optimal {with_se(y, c[y], se(c, y))} at {with_se(x, c[x], se(c, x))} ({fmt(c)}); "
+                       f"safety-optimal {with_se(x, s_[x], se(s_, x))} at {with_se(y, s_[y], se(s_, y))} ({fmt(s_)})")
     by = by_cols
     from .pareto import front_hypervolumes
 
@@ -581,8 +587,9 @@ def pareto(
     ref, hvs = front_hypervolumes(fronts, objectives, by)
     _echo_json({"points": len(df), "reference": dict(zip(objectives, ref)), "fronts": [
         {"group": _group_label(by_cols)(k), "points": len(g), "hypervolume": hvs.get(k),
-         **{f"{end}_optimal": {**params_of_row(r), x: r[x], y: r[y]} for end, r in zip(("comfort", "safety"),
-                                                                              front_extremes(g, x, y))}}
+         **{f"{end}_optimal": {**params_of_row(r), x: r[x], y: r[y],
+                               **{f"{c}_se": r[f"{c}_se"] for c in (x, y) if f"{c}_se" in r}}
+            for end, r in zip(("comfort", "safety"), front_extremes(g, x, y))}}
         for k, g in groups]})
     typer.echo(f"hypervolume (reference {', '.join(f'{o}={r:.4g}' for o, r in zip(objectives, ref))}): "
                + ", ".join(f"{k} {v:.6g}" for k, v in hvs.items()))

@@ -117,7 +117,14 @@ class SimulationConfig(_Frozen):
     duration: float = Field(200.0, gt=0, le=1e6, description="simulated time, settling included [s]")
     t_settle: float = Field(5.0, ge=0, description="time before metrics accumulate [s]")
     replicates: int = Field(1, ge=1, le=32, description="independent road realisations per point (RK4 on a random road): "
-                            "seeds road.seed, road.seed + 1, ...; rms metrics averaged as mean squares, <metric>_se columns")
+                            "seeds road.seed, road.seed + 1, ...; rms metrics averaged as mean squares, <metric>_se "
+                            "columns; N times the work; ignored by the exact method")
+
+    @property
+    def road_replicates(self) -> int:
+        """The road realisations a point runs on: ``replicates`` for RK4, 1 on the exact path (its rms
+        has no sampling error, so replicates would repeat one result)."""
+        return self.replicates if self.method == "rk4" else 1
 
 
 class RangeStep(_Frozen):
@@ -466,10 +473,9 @@ def _check_semantics(cfg: SweepConfig) -> None:
     if sim.method == "rk4" and samples < 100:
         raise ConfigError(f"{src}: simulation.dt: {sim.dt:g} s leaves {samples:.3g} samples after settling "
                           f"(duration {sim.duration:g} s - t_settle {sim.t_settle:g} s); need at least 100")
-    if sim.replicates > 1 and (sim.method == "exact" or not isinstance(road, _StochasticRoad)):
-        what = "the exact method has no road realisation" if sim.method == "exact" else f"a {road.kind} road is deterministic"
-        raise ConfigError(f"{src}: simulation.replicates: {what}, so {sim.replicates} replicates would repeat one "
-                          "result; use 1")
+    if sim.replicates > 1 and sim.method == "rk4" and not isinstance(road, _StochasticRoad):
+        raise ConfigError(f"{src}: simulation.replicates: a {road.kind} road is deterministic, so {sim.replicates} "
+                          "replicates would repeat one result; use 1")
     if isinstance(road, SineRoad) and road.frequency * sim.dt > 0.1:
         raise ConfigError(f"{src}: road.frequency: {road.frequency:g} Hz needs dt <= {0.1 / road.frequency:.3g} s "
                           f"(10 steps a period), got dt = {sim.dt:g} s")

@@ -197,7 +197,22 @@ def optimal_settings(fronts: pd.DataFrame, x: str = DEFAULT_X, y: str = DEFAULT_
         out[model] = {"comfort": params_of_row(c), "safety": params_of_row(s),
                       "comfort_point": {x: float(c[x]), y: float(c[y])},
                       "safety_point": {x: float(s[x]), y: float(s[y])}}
+        if f"{x}_se" in g.columns and f"{y}_se" in g.columns:  # replicated runs: the standard errors too
+            out[model]["comfort_se"] = {x: float(c[f"{x}_se"]), y: float(c[f"{y}_se"])}
+            out[model]["safety_se"] = {x: float(s[f"{x}_se"]), y: float(s[f"{y}_se"])}
     return out
+
+
+def with_se(name: str, value: float, se: float | None = None) -> str:
+    """``name=value``, and `` ± se unit`` when a standard error is known (a replicated run's
+    ``<name>_se``; units from :mod:`suspsweep.nomenclature`)."""
+    from .nomenclature import COLUMNS
+
+    if se is None or not math.isfinite(se):
+        return f"{name}={value:.4g}"
+    unit = COLUMNS.get(name, ("",))[0]
+    shown = f"{float(f'{se:.2g}'):g}"  # two significant digits, no exponent below 1e6 (120, not 1.2e+02)
+    return f"{name}={value:.4g} ± {shown}" + (f" {unit}" if unit and unit != "-" else "")
 
 
 def make_fronts(results: pd.DataFrame, meta: dict, source: str | Path, *, x: str = DEFAULT_X,
@@ -258,8 +273,10 @@ def format_summary(table: pd.DataFrame, settings: dict[str, dict], x: str = DEFA
         s = settings[model]
         fmt = lambda p: ", ".join(f"{k}={v:g}" for k, v in p.items()) or "passive values"
         lines.append(f"{model}:")
-        lines.append(f"  comfort-optimal  {y}={row[f'comfort_{y}']:.4g}  {x}={row[f'comfort_{x}']:.4g}  ({fmt(s['comfort'])})")
-        lines.append(f"  safety-optimal   {y}={row[f'safety_{y}']:.4g}  {x}={row[f'safety_{x}']:.4g}  ({fmt(s['safety'])})")
+        for end, pad in (("comfort", "  "), ("safety", "   ")):
+            se = s.get(f"{end}_se", {})
+            lines.append(f"  {end}-optimal{pad}{with_se(y, row[f'{end}_{y}'], se.get(y))}  "
+                         f"{with_se(x, row[f'{end}_{x}'], se.get(x))}  ({fmt(s[end])})")
         if "comfort_gain" in table.columns and model != "standard" and not math.isnan(row["comfort_gain"]):
             lines.append(f"  vs standard: comfort-optimal {y} {-row['comfort_gain']:+.1%}, "
                          f"safety-optimal {x} {-row['safety_gain']:+.1%}")

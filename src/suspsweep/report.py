@@ -32,6 +32,8 @@ def _variant(cfg: SweepConfig, label: str, vehicle: dict | None = None, lower: f
              method: str = "exact", road: dict | None = None) -> tuple[str, SweepConfig]:
     def edit(raw):
         raw["simulation"]["method"] = method
+        if method == "exact":
+            raw["simulation"]["replicates"] = 1  # no road realisation to replicate
         raw["vehicle"].update(vehicle or {})
         if road is not None:
             raw["road"] = {k: v for k, v in raw["road"].items() if k in ("iso_class", "gd_n0", "speed_kmh", "seed")}
@@ -182,9 +184,17 @@ def _build_report(cfg, out, final, figures, jobs, sensitivity, closed_loop, say,
           "| model | comfort-optimal zc_iso_rms (m/s²) | at fdyn_rms (N) | safety-optimal fdyn_rms (N) | at zc_iso_rms (m/s²) | front points |",
           "|---|---:|---:|---:|---:|---:|"]
     sizes = fronts.groupby("model").size()
+
+    def pm(r, end, col, f):  # a replicated run's standard error after the value
+        e = settings[r["model"]].get(f"{end}_se", {}).get(col)
+        return f"{r[f'{end}_{col}']:{f}}" + (f" ± {e:{f}}" if e is not None and math.isfinite(e) else "")
+
     for _, r in table.iterrows():
-        L.append(f"| {r['model']} | {r['comfort_zc_iso_rms']:.4f} | {r['comfort_fdyn_rms']:.0f} | "
-                 f"{r['safety_fdyn_rms']:.0f} | {r['safety_zc_iso_rms']:.4f} | {sizes[r['model']]} |")
+        L.append(f"| {r['model']} | {pm(r, 'comfort', 'zc_iso_rms', '.4f')} | {pm(r, 'comfort', 'fdyn_rms', '.0f')} | "
+                 f"{pm(r, 'safety', 'fdyn_rms', '.0f')} | {pm(r, 'safety', 'zc_iso_rms', '.4f')} | {sizes[r['model']]} |")
+    if any("comfort_se" in s for s in settings.values()):
+        L += ["", f"± : standard error over the {cfg.simulation.replicates} road replicates "
+              "(`simulation.replicates`, docs/sweep.md)."]
     L += ["", "Parameters along the fronts (from the comfort-optimal end, share of the front's `fdyn_rms` span "
           "walked towards the safety-optimal end):", "",
           "| model | position | fc / fc_low (Hz) | Dc / Dc_low | Dc_high | zc_iso_rms | fdyn_rms |",

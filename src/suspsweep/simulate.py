@@ -63,7 +63,7 @@ def build_road(cfg: SweepConfig, replicate: int = 0) -> roads.Road:
 
 def replicate_roads(cfg: SweepConfig) -> tuple[roads.Road, ...]:
     """The roads of replicates 1 .. ``simulation.replicates - 1`` (replicate 0 is :func:`build_road`'s)."""
-    return tuple(build_road(cfg, k) for k in range(1, cfg.simulation.replicates))
+    return tuple(build_road(cfg, k) for k in range(1, cfg.simulation.road_replicates))
 
 
 #: rms metrics that a run over replicates gives a standard error: column ``<name>_se``

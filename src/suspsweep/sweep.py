@@ -68,7 +68,7 @@ def provenance(cfg: SweepConfig, road: Road | None, digests: dict | None = None)
            "source_sha256": source_digest(), "inputs": digests,
            "road": {"kind": cfg.road.kind, **info,
                     "units": {k: u for k, u in ROAD_INFO_UNITS.items() if k in info}}}
-    if cfg.simulation.replicates > 1:
+    if cfg.simulation.road_replicates > 1:
         out["replicates"] = {"n": cfg.simulation.replicates, "seeds": "road.seed + k for k = 0 .. n-1 (each scenario's own seed)"}
     return out
 
@@ -233,7 +233,7 @@ def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: Map
     import pyarrow.parquet as pq
 
     expected_cols = None if points is None else [c for c in points if c != STABLE] + list(METRICS)
-    if expected_cols is not None and cfg is not None and cfg.simulation.replicates > 1:
+    if expected_cols is not None and cfg is not None and cfg.simulation.road_replicates > 1:
         expected_cols += [f"{m}_se" for m in RMS_METRICS]
     valid_ids = None if points is None else set(points["point_id"].tolist())
     frames, kept, unrecorded = [], [], 0
@@ -340,7 +340,7 @@ def sweep_work(cfg: SweepConfig, n_points: int) -> float:
     """Estimated single-core work of ``n_points`` points of ``cfg`` [s]."""
     if cfg.simulation.method == "exact":
         return n_points * COST_EXACT_POINT
-    return (n_points * cfg.simulation.replicates * round(cfg.simulation.duration / cfg.simulation.dt)
+    return (n_points * cfg.simulation.road_replicates * round(cfg.simulation.duration / cfg.simulation.dt)
             * COST_RK4_STEP)
 
 
