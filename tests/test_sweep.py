@@ -833,3 +833,26 @@ def test_the_exact_path_ignores_replicates(small_cfg):
     one = run_sweep(small_cfg(models=models, simulation={"method": "exact"}))
     three = run_sweep(small_cfg(models=models, simulation={"method": "exact", "replicates": 3}))
     pd.testing.assert_frame_equal(one, three, check_exact=True)
+
+
+def test_exact_rms_lies_within_three_standard_errors_of_the_replicate_mean(small_cfg):
+    """Physics check of the `_se` columns on a linear sweep (6 points, 10 s measured per replicate):
+    the exact (Lyapunov) rms of 5 metrics lies within 3 standard errors of the mean over 32 road
+    replicates for at least 90 % of the 30 (point, metric) pairs (3 SE: a normal replicate mean
+    misses it 0.3 % of the time; the points share their roads, so misses come together and the
+    bar is a share, not every pair; RK4's own step bias at dt = 1 ms is far below 1 SE), and the
+    standard error shrinks as 1/sqrt(N): the median SE(8) / SE(32) over the pairs is sqrt(4) = 2
+    within [1.5, 2.7] (an SE from 8 replicates scatters by about 25 %; seeds 1, 5 and 9 gave
+    1.6-2.2)."""
+    models = [{"kind": "standard", "grid": {"fc": [0.9, 1.3], "Dc": [0.25, 0.5]}},
+              {"kind": "type2", "grid": {"fc_low": [0.9], "Dc_low": [0.3], "Dc_high": [0.0, 0.4]}}]
+    sim = {"dt": 0.001, "duration": 12, "t_settle": 2}
+    exact = run_sweep(small_cfg(models=models, simulation={**sim, "method": "exact"}))
+    r8 = run_sweep(small_cfg(models=models, simulation={**sim, "replicates": 8}))
+    r32 = run_sweep(small_cfg(models=models, simulation={**sim, "replicates": 32}))
+    assert (r32.status == "ok").all()
+    metrics = ["zc_iso_rms", "fdyn_rms", "zcw_rms", "zc_acc_rms", "vcw_rms"]
+    z = np.concatenate([((r32[m] - exact[m]) / r32[f"{m}_se"]).to_numpy() for m in metrics])
+    assert np.mean(np.abs(z) <= 3.0) >= 0.9, np.round(z, 2)
+    ratio = np.concatenate([(r8[f"{m}_se"] / r32[f"{m}_se"]).to_numpy() for m in metrics])
+    assert 1.5 <= np.median(ratio) <= 2.7, np.round(ratio, 2)
