@@ -381,3 +381,12 @@ def test_replicates_are_refused_on_a_deterministic_road_and_ignored_by_the_exact
     assert config_from_dict(base_raw, source="c.yaml").simulation.road_replicates == 3
     base_raw["simulation"]["method"] = "exact"
     assert config_from_dict(base_raw, source="c.yaml").simulation.road_replicates == 1
+
+
+@pytest.mark.parametrize("sim, why", [
+    ({"batches": 1}, "needs at least 2 batches"), ({"batches": 4, "replicates": 2}, "not both"),
+    ({"batches": 100}, "need at least 100 a batch")])
+def test_batches_are_refused_when_they_cannot_give_an_error(base_raw, sim, why):
+    base_raw["simulation"].update(duration=3, t_settle=1, **sim)
+    with pytest.raises(ConfigError, match=rf"c\.yaml: simulation\.batches: .*{why}"):
+        config_from_dict(base_raw, source="c.yaml")

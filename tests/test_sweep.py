@@ -856,3 +856,27 @@ def test_exact_rms_lies_within_three_standard_errors_of_the_replicate_mean(small
     assert np.mean(np.abs(z) <= 3.0) >= 0.9, np.round(z, 2)
     ratio = np.concatenate([(r8[f"{m}_se"] / r32[f"{m}_se"]).to_numpy() for m in metrics])
     assert 1.5 <= np.median(ratio) <= 2.7, np.round(ratio, 2)
+
+
+def test_batch_means_keep_the_metric_bits_and_agree_with_replicates(small_cfg):
+    """`simulation.batches: 8` on one 40 s road: every metric keeps the bits of a run without it
+    (the kernel copies its running sums at the batch ends, the sums themselves are not touched);
+    the exact rms lies within 3 batch-means standard errors for at least 90 % of the 30
+    (point, metric) pairs (one shared road: the pairs miss together, hence a share; seeds 1, 5, 9
+    gave 30, 30 and 29 of 30); and the error equals the replicate error from the same amount of
+    road (8 replicates of 5 s) within [0.6, 1.5] in the median (seeds 1, 5, 9: 0.82, 0.88, 1.14;
+    batches slightly correlated, so a little below 1)."""
+    models = [{"kind": "standard", "grid": {"fc": [0.9, 1.3], "Dc": [0.25, 0.5]}},
+              {"kind": "type2", "grid": {"fc_low": [0.9], "Dc_low": [0.3], "Dc_high": [0.0, 0.4]}}]
+    sim = {"dt": 0.001, "duration": 42, "t_settle": 2}
+    plain = run_sweep(small_cfg(models=models, simulation=sim))
+    batched = run_sweep(small_cfg(models=models, simulation={**sim, "batches": 8}))
+    pd.testing.assert_frame_equal(batched[plain.columns], plain, check_exact=True)
+    exact = run_sweep(small_cfg(models=models, simulation={**sim, "method": "exact"}))
+    short = run_sweep(small_cfg(models=models, simulation={**sim, "duration": 7, "replicates": 8}))
+    metrics = ["zc_iso_rms", "fdyn_rms", "zcw_rms", "zc_acc_rms", "vcw_rms"]
+    assert (batched.status == "ok").all() and all((batched[f"{m}_se"] > 0).all() for m in metrics)
+    z = np.concatenate([((batched[m] - exact[m]) / batched[f"{m}_se"]).to_numpy() for m in metrics])
+    assert np.mean(np.abs(z) <= 3.0) >= 0.9, np.round(z, 2)
+    ratio = np.concatenate([(batched[f"{m}_se"] / short[f"{m}_se"]).to_numpy() for m in metrics])
+    assert 0.6 <= np.median(ratio) <= 1.5, np.round(ratio, 2)

@@ -435,6 +435,7 @@ def run(
                   + (f" x {cfg.simulation.replicates} road replicates" if cfg.simulation.road_replicates > 1
                      else " (simulation.replicates ignored: the exact path has no road realisation)"
                      if cfg.simulation.replicates > 1 else "")
+                  + (f", errors from {cfg.simulation.batches} batches" if cfg.simulation.road_batches else "")
                   + f", {n_jobs} job{'s' if n_jobs != 1 else ''} -> {_shown(os.path.abspath(target))}")
         progress = Progress("sweep", quiet, header=header)
         _compile_notice(["lanes"] if cfg.simulation.method == "rk4" else [], quiet)

@@ -119,12 +119,19 @@ class SimulationConfig(_Frozen):
     replicates: int = Field(1, ge=1, le=32, description="independent road realisations per point (RK4 on a random road): "
                             "seeds road.seed, road.seed + 1, ...; rms metrics averaged as mean squares, <metric>_se "
                             "columns; N times the work; ignored by the exact method")
+    batches: int = Field(0, ge=0, le=100, description="one road: cut the measured window into this many batches "
+                         "(at least 2; 0: none) for a batch-means <metric>_se per rms metric; ignored by the exact method")
 
     @property
     def road_replicates(self) -> int:
         """The road realisations a point runs on: ``replicates`` for RK4, 1 on the exact path (its rms
         has no sampling error, so replicates would repeat one result)."""
         return self.replicates if self.method == "rk4" else 1
+
+    @property
+    def road_batches(self) -> int:
+        """Batches of the measured window for batch-means errors: ``batches`` for RK4, 0 on the exact path."""
+        return self.batches if self.method == "rk4" else 0
 
 
 class RangeStep(_Frozen):
@@ -476,6 +483,12 @@ def _check_semantics(cfg: SweepConfig) -> None:
     if sim.replicates > 1 and sim.method == "rk4" and not isinstance(road, _StochasticRoad):
         raise ConfigError(f"{src}: simulation.replicates: a {road.kind} road is deterministic, so {sim.replicates} "
                           "replicates would repeat one result; use 1")
+    if sim.batches == 1 or (sim.batches and sim.replicates > 1):
+        raise ConfigError(f"{src}: simulation.batches: " + ("needs at least 2 batches (0: none)" if sim.batches == 1 else
+                          f"give either batches (errors from one road) or replicates ({sim.replicates}), not both"))
+    if sim.batches and samples < 100 * sim.batches:
+        raise ConfigError(f"{src}: simulation.batches: {sim.batches} batches of {samples / sim.batches:.3g} samples; "
+                          "need at least 100 a batch")
     if isinstance(road, SineRoad) and road.frequency * sim.dt > 0.1:
         raise ConfigError(f"{src}: road.frequency: {road.frequency:g} Hz needs dt <= {0.1 / road.frequency:.3g} s "
                           f"(10 steps a period), got dt = {sim.dt:g} s")

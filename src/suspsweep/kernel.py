@@ -61,7 +61,7 @@ WIDE_VECTORS = _prefer_512_bit_vectors()
 # the layout of the arrays the kernels write (importable without numba)
 from .kernel_layout import (DIVERGED_BOUND, M_ACC_MAX, M_ACC_MS, M_FA_MAX, M_FA_MS, M_FDYN_MIN,  # noqa: E402,F401
                             M_FDYN_MS, M_ISO_MS, M_PPLUS_SUM, M_SAMPLES, M_STATUS, M_VC_MS, M_VCW_MS, M_VW_MS,
-                            M_ZC_MS, M_ZCW_MAX, M_ZCW_MIN, M_ZCW_MS, M_ZW_MS, N_METRICS, REC_CHANNELS,
+                            M_ZC_MS, M_ZCW_MAX, M_ZCW_MIN, M_ZCW_MS, M_ZW_MS, N_BATCH_SUMS, N_METRICS, REC_CHANNELS,
                             STATUS_DIVERGED, STATUS_NAMES, STATUS_OK, STATUS_UNSTABLE)
 
 
@@ -421,76 +421,89 @@ def _lanes(law, symmetric, coefs, veh, road, dt, n_settle, sos, out):
     # the accumulators reset to their start values and the measured steps. Same numbers as adding
     # the settling steps' terms times 0, with 16 fewer operations per point-step (13 weights, 3 offsets)
     n_first = min(max(n_settle, 0), n)
+    n_batch = (out.shape[1] - N_METRICS) // N_BATCH_SUMS
     for phase in range(2):
         _reset_accumulators(acc_ms, iso_ms, fdyn_ms, zcw_ms, p_sum, fa_ms, fa_max, zc_ms, vc_ms, zw_ms, vw_ms,
                             vcw_ms, acc_max, fdyn_min, zcw_min, zcw_max)
-        for k in range(0 if phase == 0 else n_first, n_first if phase == 0 else n):
-            u0 = road[k, 0]
-            um = road[k, 1]
-            u1 = road[k, 2]
-            zg = road[k, 3]
-            for j in range(p):
-                x0, x1, x2, x3, x4 = zcw[j], vc[j], zwg[j], vw[j], zl[j]
-                g0, g1, g2, g3, g4, g5, g6, g7 = k0[j], k1[j], k2[j], k3[j], k4[j], k5[j], k6[j], k7[j]
-                # stage 1 (also the sample at t_k)
-                d0, d1, d2, d3, d4, _, fd = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
-                                                   x0, x1, x2, x3, x4, u0, symmetric)
-                # Wk: the four biquads with their coefficients in registers
-                y, wa1[j], wa2[j] = biquad(d1, sa0, sa1, sa2, sa4, sa5, wa1[j], wa2[j])
-                y, wb1[j], wb2[j] = biquad(y, sb0, sb1, sb2, sb4, sb5, wb1[j], wb2[j])
-                y, wc1[j], wc2[j] = biquad(y, sc0, sc1, sc2, sc4, sc5, wc1[j], wc2[j])
-                iso, wd1[j], wd2[j] = biquad(y, sd0, sd1, sd2, sd4, sd5, wd1[j], wd2[j])
-                fdyn = -cw * x2
-                if linear:
-                    fs = -(g6 + g4) * x0 - g5 * x4
-                    p_act = fs * (-(g4 * d0 + g5 * d4) / g6)
-                    fa = 0.0
-                else:
-                    p_act = -fd * d0
-                    fa = fd - g1 * d0
-                # Running extremes use np.maximum/np.minimum, not max(a[j], x): LLVM turns that select of
-                # the stored value into a masked store, which AMD CPUs execute slowly (about 20 % of the
-                # loop there). Same bits for a finite point: ties keep the stored value, as max() does;
-                # the two differ only where a NaN enters, and such a point ends 'diverged' (no metrics).
-                acc_ms[j] += d1 * d1
-                iso_ms[j] += iso * iso
-                fdyn_ms[j] += fdyn * fdyn
-                zcw_ms[j] += x0 * x0
-                p_sum[j] += max(p_act, 0.0)
-                if not linear:  # a linear law's fa is 0: its sums keep their start value, 0
-                    fa_ms[j] += fa * fa
-                    fa_max[j] = np.maximum(fa_max[j], abs(fa))
-                zw_abs = x2 + zg
-                zc_abs = x0 + zw_abs
-                zc_ms[j] += zc_abs * zc_abs
-                vc_ms[j] += x1 * x1
-                zw_ms[j] += zw_abs * zw_abs
-                vw_ms[j] += x3 * x3
-                vcw_ms[j] += d0 * d0
-                acc_max[j] = np.maximum(acc_max[j], abs(d1))
-                fdyn_min[j] = np.minimum(fdyn_min[j], fdyn)
-                zcw_min[j] = np.minimum(zcw_min[j], x0)
-                zcw_max[j] = np.maximum(zcw_max[j], x0)
-                a0, a1, a2, a3, a4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
-                                                   x0 + h2 * d0,
-                                                    x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4, um, symmetric)
-                b0, b1, b2, b3, b4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
-                                                   x0 + h2 * a0,
-                                                    x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4, um, symmetric)
-                c0, c1, c2, c3, c4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
-                                                   x0 + dt * b0,
-                                                    x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4, u1, symmetric)
-                x0 += h6 * (d0 + 2.0 * (a0 + b0) + c0)
-                x1 += h6 * (d1 + 2.0 * (a1 + b1) + c1)
-                x2 += h6 * (d2 + 2.0 * (a2 + b2) + c2)
-                x3 += h6 * (d3 + 2.0 * (a3 + b3) + c3)
-                x4 += h6 * (d4 + 2.0 * (a4 + b4) + c4)
-                zcw[j], vc[j], zwg[j], vw[j] = x0, x1, x2, x3
-                if linear:  # a damper law does not read zl: its rows are left out of the loop
-                    zl[j] = x4
-                # running max of the state size; NaN, once in, stays (the states stay NaN too)
-                size = abs(x0) + abs(x2) + abs(x1) + abs(x3)
-                bad[j] = np.maximum(bad[j], size)
+        # batch sums (extra columns of out): the measured pass cut into n_batch runs of the same loop,
+        # the running mean-square sums copied after each, so the totals keep their bits
+        n_seg = 1 if phase == 0 or n_batch == 0 else n_batch
+        for seg in range(n_seg):
+            k_lo = 0 if phase == 0 else n_first + (n - n_first) * seg // n_seg
+            k_hi = n_first if phase == 0 else n_first + (n - n_first) * (seg + 1) // n_seg
+            for k in range(k_lo, k_hi):
+                u0 = road[k, 0]
+                um = road[k, 1]
+                u1 = road[k, 2]
+                zg = road[k, 3]
+                for j in range(p):
+                    x0, x1, x2, x3, x4 = zcw[j], vc[j], zwg[j], vw[j], zl[j]
+                    g0, g1, g2, g3, g4, g5, g6, g7 = k0[j], k1[j], k2[j], k3[j], k4[j], k5[j], k6[j], k7[j]
+                    # stage 1 (also the sample at t_k)
+                    d0, d1, d2, d3, d4, _, fd = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                                       x0, x1, x2, x3, x4, u0, symmetric)
+                    # Wk: the four biquads with their coefficients in registers
+                    y, wa1[j], wa2[j] = biquad(d1, sa0, sa1, sa2, sa4, sa5, wa1[j], wa2[j])
+                    y, wb1[j], wb2[j] = biquad(y, sb0, sb1, sb2, sb4, sb5, wb1[j], wb2[j])
+                    y, wc1[j], wc2[j] = biquad(y, sc0, sc1, sc2, sc4, sc5, wc1[j], wc2[j])
+                    iso, wd1[j], wd2[j] = biquad(y, sd0, sd1, sd2, sd4, sd5, wd1[j], wd2[j])
+                    fdyn = -cw * x2
+                    if linear:
+                        fs = -(g6 + g4) * x0 - g5 * x4
+                        p_act = fs * (-(g4 * d0 + g5 * d4) / g6)
+                        fa = 0.0
+                    else:
+                        p_act = -fd * d0
+                        fa = fd - g1 * d0
+                    # Running extremes use np.maximum/np.minimum, not max(a[j], x): LLVM turns that select of
+                    # the stored value into a masked store, which AMD CPUs execute slowly (about 20 % of the
+                    # loop there). Same bits for a finite point: ties keep the stored value, as max() does;
+                    # the two differ only where a NaN enters, and such a point ends 'diverged' (no metrics).
+                    acc_ms[j] += d1 * d1
+                    iso_ms[j] += iso * iso
+                    fdyn_ms[j] += fdyn * fdyn
+                    zcw_ms[j] += x0 * x0
+                    p_sum[j] += max(p_act, 0.0)
+                    if not linear:  # a linear law's fa is 0: its sums keep their start value, 0
+                        fa_ms[j] += fa * fa
+                        fa_max[j] = np.maximum(fa_max[j], abs(fa))
+                    zw_abs = x2 + zg
+                    zc_abs = x0 + zw_abs
+                    zc_ms[j] += zc_abs * zc_abs
+                    vc_ms[j] += x1 * x1
+                    zw_ms[j] += zw_abs * zw_abs
+                    vw_ms[j] += x3 * x3
+                    vcw_ms[j] += d0 * d0
+                    acc_max[j] = np.maximum(acc_max[j], abs(d1))
+                    fdyn_min[j] = np.minimum(fdyn_min[j], fdyn)
+                    zcw_min[j] = np.minimum(zcw_min[j], x0)
+                    zcw_max[j] = np.maximum(zcw_max[j], x0)
+                    a0, a1, a2, a3, a4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                                       x0 + h2 * d0,
+                                                        x1 + h2 * d1, x2 + h2 * d2, x3 + h2 * d3, x4 + h2 * d4, um, symmetric)
+                    b0, b1, b2, b3, b4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                                       x0 + h2 * a0,
+                                                        x1 + h2 * a1, x2 + h2 * a2, x3 + h2 * a3, x4 + h2 * a4, um, symmetric)
+                    c0, c1, c2, c3, c4, _, _ = _rhs_s(law, g0, g1, g2, g3, g4, g5, g7, at, ac, inv_mc, inv_mw, cw, dw, inv_t,
+                                                       x0 + dt * b0,
+                                                        x1 + dt * b1, x2 + dt * b2, x3 + dt * b3, x4 + dt * b4, u1, symmetric)
+                    x0 += h6 * (d0 + 2.0 * (a0 + b0) + c0)
+                    x1 += h6 * (d1 + 2.0 * (a1 + b1) + c1)
+                    x2 += h6 * (d2 + 2.0 * (a2 + b2) + c2)
+                    x3 += h6 * (d3 + 2.0 * (a3 + b3) + c3)
+                    x4 += h6 * (d4 + 2.0 * (a4 + b4) + c4)
+                    zcw[j], vc[j], zwg[j], vw[j] = x0, x1, x2, x3
+                    if linear:  # a damper law does not read zl: its rows are left out of the loop
+                        zl[j] = x4
+                    # running max of the state size; NaN, once in, stays (the states stay NaN too)
+                    size = abs(x0) + abs(x2) + abs(x1) + abs(x3)
+                    bad[j] = np.maximum(bad[j], size)
+            if phase == 1 and n_batch > 0:
+                col = N_METRICS + seg * N_BATCH_SUMS
+                for j in range(p):
+                    out[j, col], out[j, col + 1], out[j, col + 2] = acc_ms[j], iso_ms[j], fdyn_ms[j]
+                    out[j, col + 3], out[j, col + 4], out[j, col + 5] = zcw_ms[j], fa_ms[j], zc_ms[j]
+                    out[j, col + 6], out[j, col + 7], out[j, col + 8], out[j, col + 9] = vc_ms[j], zw_ms[j], vw_ms[j], vcw_ms[j]
     m = max(n - n_settle, 1)
     for j in range(p):
         if out[j, M_STATUS] == STATUS_UNSTABLE:

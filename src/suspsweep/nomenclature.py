@@ -33,7 +33,8 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "safety_ok": ("", "fdyn_rms <= static tire load / 3"),
     "travel_ok": ("", "deflection inside the travel limits"),
     "status": ("", "ok, unstable, diverged or unsettled"),
-    **{f"{m}_se": (unit, f"simulation.replicates > 1: standard error of {m} over the replicates")
+    **{f"{m}_se": (unit, f"standard error of {m}: over the road replicates (simulation.replicates > 1) or the "
+                         "batches of one road (simulation.batches)")
        for m, unit in (("zc_acc_rms", "m/s^2"), ("zc_iso_rms", "m/s^2"), ("fdyn_rms", "N"), ("zcw_rms", "m"),
                         ("fa_rms", "N"), ("zc_rms", "m"), ("vc_rms", "m/s"), ("zw_rms", "m"),
                         ("vw_rms", "m/s"), ("vcw_rms", "m/s"))},

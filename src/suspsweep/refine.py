@@ -127,7 +127,7 @@ class _Runner:
         self.road = None if exact else build_road(cfg)
         self.ctx = make_context(cfg.simulation.method, self.vehicle, cfg.simulation.t_settle,
                                 white_velocity_q(cfg) if exact else None, self.road,
-                                () if exact else replicate_roads(cfg))
+                                () if exact else replicate_roads(cfg), cfg.simulation.road_batches)
         self.batch = 0
         self.simulated = 0
         self.progress = progress

@@ -193,8 +193,10 @@ def _build_report(cfg, out, final, figures, jobs, sensitivity, closed_loop, say,
         L.append(f"| {r['model']} | {pm(r, 'comfort', 'zc_iso_rms', '.4f')} | {pm(r, 'comfort', 'fdyn_rms', '.0f')} | "
                  f"{pm(r, 'safety', 'fdyn_rms', '.0f')} | {pm(r, 'safety', 'zc_iso_rms', '.4f')} | {sizes[r['model']]} |")
     if any("comfort_se" in s for s in settings.values()):
-        L += ["", f"± : standard error over the {cfg.simulation.replicates} road replicates "
-              "(`simulation.replicates`, docs/sweep.md)."]
+        how = (f"the batch means of {cfg.simulation.batches} batches of one road (`simulation.batches`"
+               if cfg.simulation.road_batches else
+               f"the {cfg.simulation.replicates} road replicates (`simulation.replicates`")
+        L += ["", f"± : standard error over {how}, docs/sweep.md)."]
     L += ["", "Parameters along the fronts (from the comfort-optimal end, share of the front's `fdyn_rms` span "
           "walked towards the safety-optimal end):", "",
           "| model | position | fc / fc_low (Hz) | Dc / Dc_low | Dc_high | zc_iso_rms | fdyn_rms |",

@@ -187,12 +187,14 @@ def metric_columns(vehicle: Vehicle, rows: np.ndarray, stationary_height: bool =
 
 
 def simulate_columns(vehicle: Vehicle, road: roads.Road, t_settle: float, kind: str, p: dict[str, np.ndarray],
-                     n: int, stable: np.ndarray | None = None, sos: np.ndarray | None = None) -> dict[str, np.ndarray]:
+                     n: int, stable: np.ndarray | None = None, sos: np.ndarray | None = None,
+                     batches: int = 0) -> dict[str, np.ndarray]:
     """Simulate ``n`` points of one kind (resolved columns ``p``) over ``road`` with RK4 in the
     lane kernel; returns the results columns (:func:`metric_columns`). A point's numbers equal the
     scalar kernel's, whatever else is in its batch. ``stable`` (:func:`check_columns`, computed
     before) skips the step check [t_settle in s]; ``sos``: the Wk biquads for ``road.dt``
-    (:func:`suspsweep.iso2631.digital_sos`, computed here when left out)."""
+    (:func:`suspsweep.iso2631.digital_sos`, computed here when left out). ``batches`` >= 2 adds the
+    batch-means standard error ``<rms>_se`` of every rms metric (:func:`batch_means_se`)."""
     if stable is None:
         stable = check_columns(vehicle, kind, p, n, road.dt)
     from . import kernel
@@ -203,12 +205,32 @@ def simulate_columns(vehicle: Vehicle, road: roads.Road, t_settle: float, kind: 
 
         sos = iso2631.digital_sos(dt)
     law, coefs = kernel_coefficient_rows(vehicle, kind, p, n)
-    rows = np.zeros((n, layout.N_METRICS))
+    rows = np.zeros((n, layout.N_METRICS + layout.N_BATCH_SUMS * batches))
     rows[~stable, layout.M_STATUS] = layout.STATUS_UNSTABLE
+    n_settle = int(round(t_settle / dt))
     # the linear laws share one force form, hence one lane kernel
     kernel.simulate_lanes(LAW_STANDARD if law < LAW_FIRST_DAMPER else law, coefs, vehicle_vector(vehicle),
-                          road.stages, dt, int(round(t_settle / dt)), sos, rows)
-    return mark_unsettled(metric_columns(vehicle, rows, road.stationary_height), vehicle, kind, p, n, road, t_settle)
+                          road.stages, dt, n_settle, sos, rows)
+    cols = mark_unsettled(metric_columns(vehicle, rows, road.stationary_height), vehicle, kind, p, n, road, t_settle)
+    if batches:
+        cols.update(batch_means_se(rows, cols, batches, min(max(n_settle, 0), road.n_steps), road.n_steps))
+    return cols
+
+
+def batch_means_se(rows: np.ndarray, cols: dict[str, np.ndarray], batches: int, n_first: int,
+                   n_steps: int) -> dict[str, np.ndarray]:
+    """``<rms>_se`` of every rms metric from one road: the measured steps ``n_first .. n_steps`` cut
+    into ``batches`` runs (the kernel's running sums after each, ``rows[:, N_METRICS:]``), each
+    batch's mean square, and the standard error of their mean, ``s / sqrt(B)`` (``ddof = 1``),
+    divided by ``2 rms`` (delta method). Batches shorter than a few decay times of the slowest
+    mode are correlated and give too small an error (docs/sweep.md)."""
+    snaps = rows[:, layout.N_METRICS:].reshape(len(rows), batches, layout.N_BATCH_SUMS)
+    sums = np.diff(snaps, axis=1, prepend=0.0)
+    edges = n_first + (n_steps - n_first) * np.arange(batches + 1) // batches
+    ms = sums / np.diff(edges)[None, :, None]
+    se_ms = ms.std(axis=1, ddof=1) / math.sqrt(batches)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return {f"{name}_se": se_ms[:, i] / (2.0 * cols[name]) for i, name in enumerate(RMS_METRICS)}
 
 
 def mark_unsettled(columns: dict[str, np.ndarray], vehicle: Vehicle, kind: str, p: dict[str, np.ndarray], n: int,

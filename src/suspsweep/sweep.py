@@ -70,6 +70,8 @@ def provenance(cfg: SweepConfig, road: Road | None, digests: dict | None = None)
                     "units": {k: u for k, u in ROAD_INFO_UNITS.items() if k in info}}}
     if cfg.simulation.road_replicates > 1:
         out["replicates"] = {"n": cfg.simulation.replicates, "seeds": "road.seed + k for k = 0 .. n-1 (each scenario's own seed)"}
+    if cfg.simulation.road_batches:
+        out["batches"] = {"n": cfg.simulation.batches, "se": "batch means over the measured window of one road"}
     return out
 
 
@@ -233,7 +235,7 @@ def _read_parts(pdir: Path, fp: str, cfg: SweepConfig | None = None, points: Map
     import pyarrow.parquet as pq
 
     expected_cols = None if points is None else [c for c in points if c != STABLE] + list(METRICS)
-    if expected_cols is not None and cfg is not None and cfg.simulation.road_replicates > 1:
+    if expected_cols is not None and cfg is not None and (cfg.simulation.road_replicates > 1 or cfg.simulation.road_batches):
         expected_cols += [f"{m}_se" for m in RMS_METRICS]
     valid_ids = None if points is None else set(points["point_id"].tolist())
     frames, kept, unrecorded = [], [], 0
@@ -1013,7 +1015,8 @@ def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, pro
         if not mask.any():
             continue
         ctx = make_context(c.simulation.method, c.vehicle_obj, c.simulation.t_settle,
-                           white_velocity_q(c) if c.simulation.method == "exact" else None, roads[key], replicas[key])
+                           white_velocity_q(c) if c.simulation.method == "exact" else None, roads[key], replicas[key],
+                           c.simulation.road_batches)
         t_run = time.perf_counter()
         executor.run(ctx, _chunks({k: v[mask] for k, v in points.items()}, executor.chunk_size), on_chunk)
         simulating += time.perf_counter() - t_run

@@ -44,16 +44,19 @@ class ChunkContext:
     wk_modal: tuple | None = None
     replicas: tuple[Road, ...] = ()
     replica_files: tuple[str, ...] = ()
+    #: batches of the measured window for batch-means errors (``simulation.batches``; 0: none)
+    batches: int = 0
 
 
 def make_context(method: str, vehicle: Vehicle, t_settle: float, q: float | None, road: Road | None,
-                 replicas: tuple[Road, ...] = ()) -> ChunkContext:
+                 replicas: tuple[Road, ...] = (), batches: int = 0) -> ChunkContext:
     """The context of a sweep, built in the parent (the filters are computed here, once)."""
     from . import iso2631, linear
 
     if method == "exact":
         return ChunkContext(method, vehicle, t_settle, q=q, wk_modal=linear.wk_modal())
-    return ChunkContext(method, vehicle, t_settle, road=road, sos=iso2631.digital_sos(road.dt), replicas=tuple(replicas))
+    return ChunkContext(method, vehicle, t_settle, road=road, sos=iso2631.digital_sos(road.dt), replicas=tuple(replicas),
+                        batches=batches)
 
 
 def share_road(ctx: ChunkContext, folder: str | Path) -> ChunkContext:
@@ -109,7 +112,7 @@ def run_chunk(ctx: ChunkContext, chunk: dict[str, np.ndarray]) -> dict[str, np.n
     stable = chunk.get(STABLE)
     metrics = empty_metrics(n)
     roads = _roads_of(ctx)
-    if len(roads) > 1:
+    if len(roads) > 1 or ctx.batches:
         metrics.update({f"{name}_se": np.full(n, math.nan) for name in METRICS if name.endswith("_rms")})
     for kind, idx in model_blocks(chunk["model"]):
         p = resolved_of(chunk, kind, idx)
@@ -117,7 +120,8 @@ def run_chunk(ctx: ChunkContext, chunk: dict[str, np.ndarray]) -> dict[str, np.n
             cols = exact_columns(ctx.vehicle, kind, p, len(idx), ctx.q, wk_modal=ctx.wk_modal)
         else:
             runs = [simulate_columns(ctx.vehicle, road, ctx.t_settle, kind, p, len(idx),
-                                     None if stable is None else stable[idx], sos=ctx.sos) for road in roads]
+                                     None if stable is None else stable[idx], sos=ctx.sos, batches=ctx.batches)
+                    for road in roads]
             cols = runs[0] if len(runs) == 1 else combine_replicates(ctx.vehicle, runs)
         for name in metrics:
             metrics[name][idx] = cols[name]
