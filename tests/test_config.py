@@ -3,7 +3,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from suspsweep.config import ConfigError, axis_values, load_config, RangeNum, RangeStep
+from suspsweep.config import ConfigError, axis_values, config_from_dict, load_config, RangeNum, RangeStep
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
@@ -360,3 +360,33 @@ def test_make_run_rebuilds_results_whose_fingerprint_is_not_the_configs():
     text = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
     assert "$(OUT).parquet: $(CONFIG) $(SRC) $(STAMP) $(CHECK)" in text
     assert "info $(OUT).parquet --matches $(CONFIG) >/dev/null 2>&1 || touch $@" in text
+
+
+@pytest.mark.parametrize("value, why", [
+    (0, r"simulation\.replicates: must be greater than or equal to 1"), (1.5, r"simulation\.replicates: "), ("two", r"simulation\.replicates: "),
+    (33, r"simulation\.replicates: must be less than or equal to 32")])
+def test_replicates_must_be_a_whole_number_from_1_to_32(base_raw, value, why):
+    base_raw["simulation"]["replicates"] = value
+    with pytest.raises(ConfigError, match=why) as exc:
+        config_from_dict(base_raw, source="c.yaml")
+    assert "\n" not in str(exc.value)
+
+
+def test_replicates_are_refused_on_a_deterministic_road_and_ignored_by_the_exact_path(base_raw):
+    base_raw["simulation"]["replicates"] = 3
+    base_raw["road"] = {"kind": "sine", "amplitude": 0.01, "frequency": 1.0}
+    with pytest.raises(ConfigError, match=r"c\.yaml: simulation\.replicates: a sine road is deterministic"):
+        config_from_dict(base_raw, source="c.yaml")
+    base_raw["road"] = {"kind": "white_velocity", "iso_class": "B", "speed_kmh": 180, "seed": 1}
+    assert config_from_dict(base_raw, source="c.yaml").simulation.road_replicates == 3
+    base_raw["simulation"]["method"] = "exact"
+    assert config_from_dict(base_raw, source="c.yaml").simulation.road_replicates == 1
+
+
+@pytest.mark.parametrize("sim, why", [
+    ({"batches": 1}, "needs at least 2 batches"), ({"batches": 4, "replicates": 2}, "not both"),
+    ({"batches": 100}, "need at least 100 a batch")])
+def test_batches_are_refused_when_they_cannot_give_an_error(base_raw, sim, why):
+    base_raw["simulation"].update(duration=3, t_settle=1, **sim)
+    with pytest.raises(ConfigError, match=rf"c\.yaml: simulation\.batches: .*{why}"):
+        config_from_dict(base_raw, source="c.yaml")

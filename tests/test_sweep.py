@@ -769,3 +769,114 @@ def test_the_resume_hint_keeps_the_options_and_escapes_a_newline():
     words = subprocess.run(["bash", "-c", "printf '%s\\0' " + cmd], capture_output=True, text=True).stdout.split("\0")[:-1]
     assert words == ["suspsweep", "run", "c.yaml", "--resume", "--out", "odd\nname.parquet", "--jobs", "2",
                      "--set", "road.seed=2", "--quiet"]
+
+
+def test_replicates_combine_independent_road_seeds_as_mean_squares(small_cfg):
+    """`simulation.replicates: 3` equals three one-replicate runs on seeds 1, 2, 3: rms the root
+    of the mean of the mean squares, `_se` the delta-method standard error of that root, maxima the
+    largest and minima the smallest; the same bits whatever the chunking and the jobs."""
+    from suspsweep.simulate import RMS_METRICS
+
+    rep = run_sweep(small_cfg(simulation={"dt": 0.001, "duration": 6, "t_settle": 1, "replicates": 3}))
+    singles = [run_sweep(small_cfg(road={"kind": "white_velocity", "iso_class": "B", "speed_kmh": 180, "seed": s}))
+               for s in (1, 2, 3)]
+    assert list(rep.point_id) == list(singles[0].point_id)
+    assert [c for c in rep.columns if c.endswith("_se")] == [f"{m}_se" for m in RMS_METRICS]
+    ok = (rep.status == "ok").to_numpy()
+    assert ok.sum() >= 10
+    for m in ("zc_iso_rms", "fdyn_rms", "zcw_rms"):
+        ms = np.stack([s[m].to_numpy() ** 2 for s in singles])[:, ok]
+        np.testing.assert_allclose(rep[m].to_numpy()[ok], np.sqrt(ms.mean(axis=0)), rtol=1e-14)
+        se = ms.std(axis=0, ddof=1) / np.sqrt(3) / (2 * np.sqrt(ms.mean(axis=0)))
+        np.testing.assert_allclose(rep[f"{m}_se"].to_numpy()[ok], se, rtol=1e-12)
+        assert (rep[f"{m}_se"].to_numpy()[ok] > 0).all()
+    np.testing.assert_array_equal(rep.zcw_max[ok], np.max([s.zcw_max[ok] for s in singles], axis=0))
+    np.testing.assert_array_equal(rep.fdyn_min[ok], np.min([s.fdyn_min[ok] for s in singles], axis=0))
+    other = run_sweep(small_cfg(simulation={"dt": 0.001, "duration": 6, "t_settle": 1, "replicates": 3},
+                                execution={"jobs": 2, "backend": "threads", "chunk_size": 5}))
+    pd.testing.assert_frame_equal(rep, other, check_exact=True)
+
+
+def test_one_replicate_adds_no_column_and_more_change_the_fingerprint(small_cfg):
+    """`replicates: 1` (the default) is today's run, without `_se` columns; 2 is another sweep
+    (its parts are not resumed into a one-replicate run)."""
+    from suspsweep.sweep import fingerprint
+
+    base = small_cfg()
+    one = small_cfg(simulation={"dt": 0.001, "duration": 6, "t_settle": 1, "replicates": 1})
+    two = small_cfg(simulation={"dt": 0.001, "duration": 6, "t_settle": 1, "replicates": 2})
+    assert fingerprint(one) == fingerprint(base) != fingerprint(two)
+    assert not [c for c in run_sweep(one).columns if c.endswith("_se")]
+
+
+def test_workers_get_every_replicate_road_as_a_file_with_the_same_numbers(tmp_path, small_cfg):
+    from suspsweep.points import preflight
+    from suspsweep.worker import STABLE, make_context, run_chunk, share_road
+
+    cfg = small_cfg(simulation={"dt": 0.001, "duration": 6, "t_settle": 1, "replicates": 3})
+    pre = preflight(cfg)
+    assert len(pre.replicas) == 2
+    ctx = make_context("rk4", cfg.vehicle_obj, 1.0, None, pre.road, pre.replicas)
+    shared = share_road(ctx, tmp_path)
+    assert len(shared.replica_files) == 2 and all(r.stages.size == 0 for r in shared.replicas)
+    chunk = {**pre.columns, STABLE: pre.stable}
+    a, b = run_chunk(ctx, chunk), run_chunk(shared, chunk)
+    assert "zc_iso_rms_se" in a
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name])
+
+
+def test_the_exact_path_ignores_replicates(small_cfg):
+    """The exact rms has no sampling error: `replicates: 3` on the exact path gives the
+    one-replicate columns and bits."""
+    models = [SMALL_MODELS[0]]
+    one = run_sweep(small_cfg(models=models, simulation={"method": "exact"}))
+    three = run_sweep(small_cfg(models=models, simulation={"method": "exact", "replicates": 3}))
+    pd.testing.assert_frame_equal(one, three, check_exact=True)
+
+
+def test_exact_rms_lies_within_three_standard_errors_of_the_replicate_mean(small_cfg):
+    """Physics check of the `_se` columns on a linear sweep (6 points, 10 s measured per replicate):
+    the exact (Lyapunov) rms of 5 metrics lies within 3 standard errors of the mean over 32 road
+    replicates for at least 90 % of the 30 (point, metric) pairs (3 SE: a normal replicate mean
+    misses it 0.3 % of the time; the points share their roads, so misses come together and the
+    bar is a share, not every pair; RK4's own step bias at dt = 1 ms is far below 1 SE), and the
+    standard error shrinks as 1/sqrt(N): the median SE(8) / SE(32) over the pairs is sqrt(4) = 2
+    within [1.5, 2.7] (an SE from 8 replicates scatters by about 25 %; seeds 1, 5 and 9 gave
+    1.6-2.2)."""
+    models = [{"kind": "standard", "grid": {"fc": [0.9, 1.3], "Dc": [0.25, 0.5]}},
+              {"kind": "type2", "grid": {"fc_low": [0.9], "Dc_low": [0.3], "Dc_high": [0.0, 0.4]}}]
+    sim = {"dt": 0.001, "duration": 12, "t_settle": 2}
+    exact = run_sweep(small_cfg(models=models, simulation={**sim, "method": "exact"}))
+    r8 = run_sweep(small_cfg(models=models, simulation={**sim, "replicates": 8}))
+    r32 = run_sweep(small_cfg(models=models, simulation={**sim, "replicates": 32}))
+    assert (r32.status == "ok").all()
+    metrics = ["zc_iso_rms", "fdyn_rms", "zcw_rms", "zc_acc_rms", "vcw_rms"]
+    z = np.concatenate([((r32[m] - exact[m]) / r32[f"{m}_se"]).to_numpy() for m in metrics])
+    assert np.mean(np.abs(z) <= 3.0) >= 0.9, np.round(z, 2)
+    ratio = np.concatenate([(r8[f"{m}_se"] / r32[f"{m}_se"]).to_numpy() for m in metrics])
+    assert 1.5 <= np.median(ratio) <= 2.7, np.round(ratio, 2)
+
+
+def test_batch_means_keep_the_metric_bits_and_agree_with_replicates(small_cfg):
+    """`simulation.batches: 8` on one 40 s road: every metric keeps the bits of a run without it
+    (the kernel copies its running sums at the batch ends, the sums themselves are not touched);
+    the exact rms lies within 3 batch-means standard errors for at least 90 % of the 30
+    (point, metric) pairs (one shared road: the pairs miss together, hence a share; seeds 1, 5, 9
+    gave 30, 30 and 29 of 30); and the error equals the replicate error from the same amount of
+    road (8 replicates of 5 s) within [0.6, 1.5] in the median (seeds 1, 5, 9: 0.82, 0.88, 1.14;
+    batches slightly correlated, so a little below 1)."""
+    models = [{"kind": "standard", "grid": {"fc": [0.9, 1.3], "Dc": [0.25, 0.5]}},
+              {"kind": "type2", "grid": {"fc_low": [0.9], "Dc_low": [0.3], "Dc_high": [0.0, 0.4]}}]
+    sim = {"dt": 0.001, "duration": 42, "t_settle": 2}
+    plain = run_sweep(small_cfg(models=models, simulation=sim))
+    batched = run_sweep(small_cfg(models=models, simulation={**sim, "batches": 8}))
+    pd.testing.assert_frame_equal(batched[plain.columns], plain, check_exact=True)
+    exact = run_sweep(small_cfg(models=models, simulation={**sim, "method": "exact"}))
+    short = run_sweep(small_cfg(models=models, simulation={**sim, "duration": 7, "replicates": 8}))
+    metrics = ["zc_iso_rms", "fdyn_rms", "zcw_rms", "zc_acc_rms", "vcw_rms"]
+    assert (batched.status == "ok").all() and all((batched[f"{m}_se"] > 0).all() for m in metrics)
+    z = np.concatenate([((batched[m] - exact[m]) / batched[f"{m}_se"]).to_numpy() for m in metrics])
+    assert np.mean(np.abs(z) <= 3.0) >= 0.9, np.round(z, 2)
+    ratio = np.concatenate([(batched[f"{m}_se"] / short[f"{m}_se"]).to_numpy() for m in metrics])
+    assert 0.6 <= np.median(ratio) <= 1.5, np.round(ratio, 2)
