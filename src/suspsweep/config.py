@@ -332,25 +332,27 @@ def axis_values(axis: AxisConfig) -> np.ndarray:
 _INF_ALLOWED = ("B_max", "F_max", "bandwidth_hz")
 
 
-def _non_finite(raw, path: str = ""):
-    """Key path and value of the first NaN or infinite number in a raw config (``None`` if none);
-    infinity is allowed where it means "no limit"."""
+def _first_leaf(raw, bad, path: str = ""):
+    """Key path and value of the first leaf of a raw config for which ``bad(value, key)`` holds
+    (``None`` if none); ``key`` is the leaf's last key name, list indices stripped."""
     if isinstance(raw, dict):
         items = raw.items()
     elif isinstance(raw, list):
         items = ((f"[{i}]", v) for i, v in enumerate(raw))
     else:
-        if isinstance(raw, float) and not math.isfinite(raw):
-            last = re.sub(r"(\[\d+\])+$", "", path).split(".")[-1]
-            if math.isnan(raw) or last not in _INF_ALLOWED or raw < 0:
-                return path, raw
-        return None
+        return (path, raw) if bad(raw, re.sub(r"(\[\d+\])+$", "", path).split(".")[-1]) else None
     for k, v in items:
-        sub = f"{path}{k}" if str(k).startswith("[") else (f"{path}.{k}" if path else str(k))
-        found = _non_finite(v, sub)
+        found = _first_leaf(v, bad, f"{path}{k}" if str(k).startswith("[") else (f"{path}.{k}" if path else str(k)))
         if found:
             return found
     return None
+
+
+def _non_finite(raw):
+    """Key path and value of the first NaN or infinite number in a raw config (``None`` if none);
+    infinity is allowed where it means "no limit"."""
+    return _first_leaf(raw, lambda v, key: isinstance(v, float) and not math.isfinite(v)
+                       and (math.isnan(v) or key not in _INF_ALLOWED or v < 0))
 
 
 #: the keys whose value is a boolean, and those holding text (pydantic names a boolean there itself)
@@ -358,24 +360,11 @@ _BOOL_KEYS = ("unlimited", "zip")
 _TEXT_KEYS = ("name", "output", "kind", "method", "backend", "scheduler", "file", "iso_class", "d_high_ref", "sweep")
 
 
-def _boolean_number(raw, path: str = ""):
+def _boolean_number(raw):
     """Key path and value of the first boolean where a number is expected (``None`` if none):
     YAML reads ``false``, ``no`` and ``off`` as booleans, which would otherwise pass as 0 and 1."""
-    if isinstance(raw, dict):
-        items = raw.items()
-    elif isinstance(raw, list):
-        items = ((f"[{i}]", v) for i, v in enumerate(raw))
-    else:
-        last = re.sub(r"(\[\d+\])+$", "", path).split(".")[-1]
-        if isinstance(raw, bool) and last not in _BOOL_KEYS + _TEXT_KEYS:
-            return path, raw
-        return None
-    for k, v in items:
-        sub = f"{path}{k}" if str(k).startswith("[") else (f"{path}.{k}" if path else str(k))
-        found = _boolean_number(v, sub)
-        if found:
-            return found
-    return None
+    return _first_leaf(raw, lambda v, key: isinstance(v, bool) and key not in _BOOL_KEYS + _TEXT_KEYS)
+
 
 
 def _key_path(loc: tuple) -> str:
