@@ -775,6 +775,13 @@ def test_one_file_for_two_outputs_is_refused(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_simulate_refuses_a_parameter_outside_the_bounds_a_grid_axis_has(tmp_path):
+    """`simulate --set fc_low=-1` ran as fc_low = 1 and exited 0; `run` refuses the same value."""
+    res = runner.invoke(app, ["simulate", QUICK, "--model", "type2", "--set", "fc_low=-1", *SHORT])
+    assert res.exit_code == 2 and res.output.count("\n") == 1, res.output
+    assert "--set fc_low: must be > 0 and <= " in res.output and "got -1" in res.output
+
+
 def test_info_on_a_directory_says_it_is_one(tmp_path):
     res = runner.invoke(app, ["info", str(tmp_path)])
     assert res.exit_code == 2
@@ -810,7 +817,7 @@ SHORT = ["--set", "simulation.duration=3", "--set", "simulation.t_settle=1"]
      "--set type2.fc_low: expected a number or numbers (0.8, 0.8,1.2 or [0.8, 1.2]), got 'abc'"),
     (["simulate", QUICK, "--model", "type2", "--set", "fc_low=inf", *SHORT], "--set fc_low: expected a finite number"),
     (["simulate", QUICK, "--model", "standard", "--set", "Dc=-0.5", "--out", "u.parquet", *SHORT],
-     "standard (fc=1.1, Dc=-0.5) is unstable: a mode does not decay"),
+     "--set Dc: must be >= 0 and <= "),
     (["report", QUICK, "--results", "{empty}", "--out", "rep/r.md", "--no-sensitivity"],
      "empty.parquet: no ok points to work on (0 rows)"),
     (["report", QUICK, "--results", "{unstable}", "--out", "rep/r.md", "--no-sensitivity"],

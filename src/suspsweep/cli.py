@@ -231,6 +231,12 @@ def _split_sets(sets: list[str]) -> tuple[list[str], dict[str, float], tuple[str
         values = parse_numbers(value, f"--set {key}")
         if not all(math.isfinite(v) for v in values):
             _fail(f"--set {key}: expected a finite number, got {value!r}")
+        from .models import PARAMS  # the same bounds as a grid axis of `run` (a negative fc ran as |fc|)
+
+        spec = PARAMS.get(key)
+        for v in values if spec is not None else []:
+            if (v <= spec.low if spec.low_open else v < spec.low) or v > spec.high:
+                _fail(f"--set {key}: must be {'>' if spec.low_open else '>='} {spec.low:g} and <= {spec.high:g}, got {v:g}")
         if len(values) > 1:
             if sweep is not None:
                 _fail(f"--set {key}: only one parameter may take several values ({sweep[0]} does already)")
