@@ -123,7 +123,8 @@ def _fail(message: str, code: int = 2) -> None:
 
 
 def _say(message: str, quiet: bool = False) -> None:
-    if not quiet:
+    """A notice on stderr, silenced by the command's or the common ``--quiet``."""
+    if not (quiet or COMMON["quiet"]):
         typer.echo(message, err=True)
 
 
@@ -616,7 +617,7 @@ def pareto(
                        f"safety-optimal {with_se(x, s_[x], se(s_, x))} at {with_se(y, s_[y], se(s_, y))} ({fmt(s_)})")
     if not feasible_only and {"safety_ok", "travel_ok"} <= set(fronts.columns):
         for line in _infeasible_ends(fronts, by_cols, x, y):
-            typer.echo(line)
+            _say(line)  # a notice: stderr, and --quiet silences it
     by = by_cols
     from .pareto import front_hypervolumes
 
