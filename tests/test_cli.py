@@ -782,6 +782,14 @@ def test_simulate_refuses_a_parameter_outside_the_bounds_a_grid_axis_has(tmp_pat
     assert "--set fc_low: must be > 0 and <= " in res.output and "got -1" in res.output
 
 
+def test_compare_refuses_an_output_prefix_with_a_file_suffix(tmp_path):
+    """`compare --out t.csv` wrote t.csv.csv, t.csv.md and t.csv_fig6.png; a prefix has no suffix."""
+    res = runner.invoke(app, ["compare", str(ROOT / "configs/table1_country_road.yaml"), "--out", str(tmp_path / "t.csv")])
+    assert res.exit_code == 2 and res.output.count("\n") == 1, res.output
+    assert "compare writes PREFIX.md, PREFIX.csv and PREFIX_fig6.png" in res.output
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_info_on_a_directory_says_it_is_one(tmp_path):
     res = runner.invoke(app, ["info", str(tmp_path)])
     assert res.exit_code == 2

@@ -1167,6 +1167,10 @@ def compare_cmd(
         prefix = out if out is not None else (cfg.resolve_path(cfg.compare.output) if cfg.compare.output else None)
         if prefix is None:
             _fail(f"{config}: compare.output: no output prefix; give --out or set compare.output")
+        if Path(prefix).suffix.lower() in (".md", ".csv", ".png", ".svg", ".pdf", ".json", ".parquet", ".pq"):
+            # a prefix, not a file: results/t.csv would write t.csv.csv, t.csv.md and t.csv_fig6.png
+            _fail(f"--out {_shown(prefix)}: compare writes PREFIX.md, PREFIX.csv and PREFIX_fig6.png; "
+                  f"give the prefix without a suffix ({_shown(Path(prefix).with_suffix(''))})")
         _outputs(force, *(("--out", p, None) for p in output_paths(prefix).values()))
         _compile_notice(["closed_loop"] + (["lanes"] if cfg.hybrid.adaptation.method == "rk4" else []), quiet)
         with progress:
