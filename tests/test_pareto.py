@@ -243,6 +243,23 @@ def test_pareto_notes_front_ends_that_fail_the_safety_or_travel_limit(exact_resu
     assert not notes(bad, "--feasible-only")
 
 
+def test_pareto_feasible_only_says_which_group_has_no_front(exact_results, tmp_path):
+    """A model (or scenario) with no feasible point drops out of `--feasible-only` fronts: said, not silent."""
+    from typer.testing import CliRunner
+
+    from suspsweep.cli import app
+
+    def type1_infeasible(df):
+        df.loc[df["model"] == "type1", "safety_ok"] = False
+        return df
+    bad = _rewrite(exact_results, tmp_path / "t1.parquet", type1_infeasible)
+    res = CliRunner().invoke(app, ["pareto", str(bad), "--feasible-only"])
+    assert res.exit_code == 0, res.output
+    assert "note: model=type1: no feasible ok point; no front" in res.output
+    res = CliRunner().invoke(app, ["pareto", str(exact_results), "--feasible-only"])
+    assert "no feasible ok point" not in res.output
+
+
 @pytest.mark.parametrize("args,want", [(["--by", ""], "--by '': give one or more column names"),
                                        (["--by", " , "], "--by ' , ': give one or more column names")])
 def test_pareto_refuses_an_empty_by(exact_results, tmp_path, args, want):

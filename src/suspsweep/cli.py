@@ -598,6 +598,11 @@ def pareto(
     if fronts.empty:
         _fail(f"{results}: no {'feasible ' if feasible_only else ''}ok points to build a front from")
     groups = fronts.groupby(by_cols if len(by_cols) > 1 else by_cols[0], sort=False)
+    if feasible_only and set(by_cols) <= set(df.columns):  # a group with no feasible point has no front: say so
+        drawn = set(map(tuple, fronts[by_cols].drop_duplicates().to_numpy().tolist()))
+        for key in df[df["status"] == "ok"][by_cols].drop_duplicates().to_numpy().tolist():
+            if tuple(key) not in drawn:
+                _say(f"note: {', '.join(f'{c}={v}' for c, v in zip(by_cols, key))}: no feasible ok point; no front")
     typer.echo(f"{len(fronts)} front points of {len(df)} ({', '.join(f'{_group_label(by_cols)(k)}: {len(g)}' for k, g in groups)})")
     unsettled = int((df["status"] == "unsettled").sum()) if "status" in df.columns else 0
     if unsettled:
