@@ -255,3 +255,16 @@ def test_scenario_columns_carry_their_config_keys_units_in_the_parquet_schema(tm
     df = pd.read_parquet(out)
     assert set(df.query("`vehicle.mc` == 400 and `road.iso_class` == 'C'")["scenario_id"]) == {1, 3}
 
+
+
+def test_the_road_entry_of_an_exact_scenario_sweep_is_scenario_zeros(tmp_path):
+    """The file's `road` says it is scenario 0's; on the exact path it was the base config's (180 km/h)."""
+    from suspsweep.storage import read_metadata
+
+    cfg = _cfg(tmp_path, _raw({"road.speed_kmh": [50.0, 100.0]}, method="exact",
+                              road={"kind": "white_velocity", "iso_class": "B", "speed_kmh": 180, "seed": 7}))
+    out = tmp_path / "s.parquet"
+    run_sweep(cfg, out=out)
+    meta = read_metadata(out)
+    assert meta["road"]["speed_m_s"] == pytest.approx(50 / 3.6)
+    assert meta["road"]["q"] == pytest.approx(meta["scenarios"][0]["road"]["q"])

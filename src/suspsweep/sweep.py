@@ -60,10 +60,14 @@ ROAD_INFO_UNITS = {"q": "m^2/s", "speed_m_s": "m/s", "gd_n0": "m^3", "step_lengt
                    "n_max": "1/m", "f_flat": "Hz"}
 
 
-def provenance(cfg: SweepConfig, road: Road | None, digests: dict | None = None) -> dict:
+def provenance(cfg: SweepConfig, road: Road | None, digests: dict | None = None,
+               road_cfg: SweepConfig | None = None) -> dict:
     """What a results file says about where it came from (no timestamps: reruns stay identical).
-    ``digests``: the input files' digests taken when the run started (default: hash them now)."""
-    info = dict(road.info) if road is not None else {"q": white_velocity_q(cfg), "speed_m_s": cfg.road.speed}
+    ``digests``: the input files' digests taken when the run started (default: hash them now);
+    ``road_cfg``: the config whose road ``road`` is (a scenario's; default ``cfg``), for the exact
+    path, which builds no road."""
+    rc = road_cfg or cfg
+    info = dict(road.info) if road is not None else {"q": white_velocity_q(rc), "speed_m_s": rc.road.speed}
     digests = input_digests(cfg) if digests is None else digests
     out = {**provenance_stamp("sweep_results", cfg), "fingerprint": fingerprint(cfg, digests),
            "source_sha256": source_digest(), "inputs": digests,
@@ -996,7 +1000,7 @@ def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, pro
     if table.num_rows != total:  # pragma: no cover - would be a bug
         raise RuntimeError(f"sweep produced {table.num_rows} of {total} points")
     if path is not None:
-        meta = provenance(cfg, roads[min(roads)], digests)
+        meta = provenance(cfg, roads[min(roads)], digests, units[0].config)  # the road entry: the first unit's
         if units[0].scenario is not None:  # the road entry is scenario 0's; each scenario's own below
             meta["scenarios"] = [{"scenario_id": u.scenario.index, "assignments": u.scenario.assignments,
                                   "road_seed": getattr(u.config.road, "seed", None),
