@@ -790,6 +790,13 @@ def test_compare_refuses_an_output_prefix_with_a_file_suffix(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_the_plot_group_takes_quiet_and_debug_and_shows_an_example():
+    res = runner.invoke(app, ["plot", "--help"])
+    assert res.exit_code == 0 and "--quiet" in res.output and "Example: suspsweep plot carpet" in res.output
+    res = runner.invoke(app, ["plot", "--quiet", "carpet", "missing.parquet", "--model", "type1"])
+    assert res.exit_code == 2 and "No such option" not in res.output, res.output
+
+
 def test_info_on_a_directory_says_it_is_one(tmp_path):
     res = runner.invoke(app, ["info", str(tmp_path)])
     assert res.exit_code == 2

@@ -791,8 +791,17 @@ def robust(
         typer.echo(f"plot: {plot}")
 
 
-plot_app = typer.Typer(no_args_is_help=True, help="Carpet plots, front comparisons, frequency responses, time series.")
+plot_app = typer.Typer(no_args_is_help=True, help="Carpet plots, front comparisons, frequency responses, time series.",
+                       epilog="Example: suspsweep plot carpet results/paper_fig4.parquet --model type1 --out results/carpet_type1.png")
 app.add_typer(plot_app, name="plot")
+
+
+@plot_app.callback()
+def _plot_group(quiet: bool = typer.Option(False, "--quiet", "-q", metavar="", help=QUIET_HELP),
+                debug: bool = typer.Option(False, "--debug", metavar="", help=DEBUG_HELP)) -> None:
+    """Carpet plots, front comparisons, frequency responses, time series."""
+    # `suspsweep plot --quiet carpet ...` as `suspsweep --quiet plot carpet ...`
+    COMMON.update(quiet=COMMON["quiet"] or quiet, debug=COMMON["debug"] or debug)
 
 
 @plot_app.command("carpet")
