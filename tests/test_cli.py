@@ -44,9 +44,9 @@ def test_simulate_prints_metrics_and_writes_timeseries(cfg_file, tmp_path):
 
 
 def test_simulate_config_override(cfg_file):
-    res = runner.invoke(app, ["simulate", str(cfg_file), "--set", "simulation.duration=3"])
+    res = runner.invoke(app, ["simulate", str(cfg_file), "--set", "simulation.duration=3", "--set", "simulation.t_settle=1"])
     assert res.exit_code == 0, res.output
-    assert "3 s" in res.output
+    assert "2 s measured after 1 s settling" in res.output  # duration includes the settling
 
 
 @pytest.mark.parametrize("args, message", [

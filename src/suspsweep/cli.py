@@ -316,7 +316,8 @@ def simulate(
             shown = ", ".join(f"{k}={v:g}" for k, v in result.params.items())
             _fail(f"{config}: {kind} ({shown}) is unstable: a mode does not decay (docs/model.md section 3), "
                   "so there is nothing to simulate")
-    where = f"{kind} on {cfg.road.kind} road, {cfg.simulation.duration:g} s (after {cfg.simulation.t_settle:g} s settling)"
+    sim = cfg.simulation  # duration counts the settling time too: the metrics cover the rest
+    where = f"{kind} on {cfg.road.kind} road, {sim.duration - sim.t_settle:g} s measured after {sim.t_settle:g} s settling"
     _echo_json({"model": kind, "road": cfg.road.kind, "duration_s": cfg.simulation.duration,
                 "runs": [{"run": label or "", "params": r.params, "metrics": r.metrics} for r, label in results]})
     for result, label in results:
