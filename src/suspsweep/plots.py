@@ -525,18 +525,19 @@ def plot_regret(table: pd.DataFrame, path: str | Path, model: str, scenario_labe
     for i, col in enumerate(cols):
         sid = int(col.split("_")[1])
         if len(cols) <= 6:  # few scenarios: each its colour and name
-            ax.plot(rank, 100 * table[col], ".", ms=2, alpha=0.5, color=f"C{i % 10}",
+            ax.plot(rank, table[col], ".", ms=2, alpha=0.5, color=f"C{i % 10}",
                     label=f"scenario {sid}: {scenario_labels.get(sid, '')}")
         else:  # many: one grey cloud (their names are in the printed table)
-            ax.plot(rank, 100 * table[col], ".", ms=1.5, alpha=0.3, color="0.55",
+            ax.plot(rank, table[col], ".", ms=1.5, alpha=0.3, color="0.55",
                     label=f"each of the {len(cols)} scenarios" if i == 0 else None)
-    ax.plot(rank, 100 * table["worst_regret"], "k-", lw=1.8, label="worst over the scenarios")
+    ax.plot(rank, table["worst_regret"], "k-", lw=1.8, label="worst over the scenarios")
     ax.set_xlabel(f"settings of {label_of(model)}, by worst regret (-)")
-    ax.set_ylabel("regret: additive epsilon against the scenario's front (% of its ranges)")
-    ax.set_yscale("symlog", linthresh=1.0)
+    # the same unit as the printed table and the CSV: a fraction of the front's ranges, linear
+    ax.set_ylabel("regret: additive epsilon against the scenario's front\n(fraction of its objective ranges, -)")
+    ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
     best = table.iloc[0]
-    ax.set_title(f"Robust settings, {label_of(model)}: smallest worst regret {100 * best['worst_regret']:.2f} %"
+    ax.set_title(f"Robust settings, {label_of(model)}: smallest worst regret {best['worst_regret']:.3f}"
                  + (f"\n{caption}" if caption else ""), fontsize=10)
     return _save(fig, Path(path))
