@@ -448,7 +448,7 @@ def freqresp_curves(vehicle: Vehicle, settings: dict[str, dict], f_max: float = 
             acc = np.abs(linear.frequency_response(vehicle, kind, params, freq, "zc_acc"))
             fdyn = np.abs(linear.frequency_response(vehicle, kind, params, freq, "fdyn"))
             units = {k: PARAMS[k].unit if k in PARAMS and PARAMS[k].unit != "-" else "" for k in params}
-            shown = ", ".join(f"{k}={v:g}{' ' + units[k] if units[k] else ''}" for k, v in params.items())
+            shown = ", ".join(f"{k}={v:.3g}{' ' + units[k] if units[k] else ''}" for k, v in params.items())
             curves.append({"label": f"{label(kind)}" + (f", q={q}" if q is not None else "") + f" ({shown})",
                            "freq": freq, "acc": acc, "fdyn": fdyn, "color": color, "ls": ls, "q": q})
     return curves
