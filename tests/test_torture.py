@@ -486,3 +486,64 @@ def test_a_signal_at_the_last_chunk_leaves_a_whole_output_or_a_resumable_one(tmp
 def test_signals_near_the_end_never_leave_parts_beside_a_complete_output(tmp_path, case):
     rng = random.Random(100 + case)
     signal_near_the_end(tmp_path, rng.choice([signal.SIGTERM, signal.SIGINT]), rng.randint(17, 20))
+
+
+# --- issue-32 cases: refine batches damaged between kill and resume; threads runs that must stop ---
+
+@pytest.mark.torture
+@pytest.mark.parametrize("case", range(6))
+def test_refine_resume_after_random_damage_equals_an_uninterrupted_refine(tmp_path, make_config, monkeypatch, case):
+    """A refinement stopped at a random batch, a random kept batch damaged in a random way (its
+    checksum forged or not): the resume recomputes it, says so, and gives the clean result."""
+    from test_refine import OBJ, TYPE2, _damage_batch, _interrupted_refinement, _rerecord, _source
+
+    from suspsweep.refine import refine
+
+    rng = random.Random(case)
+    cfg = make_config(models=[TYPE2], simulation={"method": "exact", "dt": 0.001, "duration": 10}, execution={"jobs": 1})
+    src = _source(tmp_path, cfg)
+    options = {"objectives": OBJ, "levels": 3, "tol": 0}
+    clean = refine(src, **options)
+    out = tmp_path / "rr.parquet"
+    _interrupted_refinement(tmp_path, src, out, monkeypatch, rng.choice([2, 3]), **options)  # 3 levels: 3 batches
+    pdir = tmp_path / "rr.parquet.parts"
+    batch = rng.choice(sorted(pdir.glob("batch-*.parquet")))
+    how = rng.choice(["halved metric", "unstable statuses", "shifted ids", "dropped column"])
+    _damage_batch(batch, how)
+    if how in ("shifted ids", "dropped column") and rng.random() < 0.5:
+        _rerecord(pdir, batch)  # a forged checksum: only a structural check can catch these (values cannot be)
+    said = []
+    refine(src, out=out, resume=True, log=said.append, **options)
+    pd.testing.assert_frame_equal(pd.read_parquet(out), clean.frame, check_exact=True)
+    assert any("damaged batch" in m and str(batch) in m for m in said), said
+
+
+@pytest.mark.torture
+@pytest.mark.parametrize("case", range(4))
+def test_a_threads_run_stops_within_seconds_of_a_signal_at_a_random_moment(tmp_path, case):
+    """SIGINT or SIGTERM at a random moment of a threads run whose chunks hold long kernels: the
+    process ends within 10 s with 130/143 and the resume line, and the resume gives the same bytes."""
+    rng = random.Random(case)
+    raw = sweep_raw(n=40, duration=10000, jobs=2, chunk=20)  # about 2 s of kernel per chunk
+    raw["execution"]["backend"] = "threads"
+    cfg = write(tmp_path, raw)
+    out = tmp_path / "r.parquet"
+    proc = start(cfg, out)
+    wait_for_chunks(proc, out, 0)
+    time.sleep(rng.uniform(0.0, 1.5))
+    sig = rng.choice([signal.SIGINT, signal.SIGTERM])
+    proc.send_signal(sig)
+    t0 = time.time()
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise
+    assert time.time() - t0 < 10, err
+    if proc.returncode == 0:  # finished before the signal
+        return
+    assert proc.returncode == 128 + sig, err
+    assert "continue with: " in err.strip().splitlines()[-1] or "complete" in err.strip().splitlines()[-1], err
+    res = runner.invoke(app, ["run", str(cfg), "--out", str(out), "--resume", "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert out.read_bytes() == reference(tmp_path, cfg)
