@@ -119,3 +119,16 @@ def test_regret_is_nonnegative_monotone_and_one_at_either_end_of_the_front(point
     if fx.max() > fx.min() and fy.max() > fy.min():
         assert epsilon_regret(fx[[fy.argmin()]], fy[[fy.argmin()]], fx, fy)[0] == pytest.approx(1.0, abs=1e-12)
         assert epsilon_regret(fx[[fx.argmin()]], fy[[fx.argmin()]], fx, fy)[0] == pytest.approx(1.0, abs=1e-12)
+
+
+def test_robust_on_a_file_without_scenarios_names_the_file(tmp_path, make_config):
+    from typer.testing import CliRunner
+
+    from suspsweep.cli import app
+    from suspsweep.sweep import run_sweep
+
+    out = tmp_path / "plain.parquet"
+    run_sweep(make_config(simulation={"method": "exact", "dt": 0.001, "duration": 10}), out=out)
+    res = CliRunner().invoke(app, ["robust", str(out), "--model", "standard"])
+    assert res.exit_code == 2 and res.output.count("\n") == 1, res.output
+    assert f"{out}: not a scenario sweep (no column 'scenario_id')" in res.output

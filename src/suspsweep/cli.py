@@ -755,6 +755,9 @@ def robust(
     try:
         _outputs(force, ("--out", out, TABLE + (".csv",)), ("--plot", plot, IMAGE))
         df, meta = load_results(results)
+        if "scenario_id" not in df.columns:  # the file is what is wrong: name it
+            _fail(f"{_shown(results)}: not a scenario sweep (no column 'scenario_id'); robust compares the "
+                  "scenarios of a config with a scenarios: block")
         table = regret_table(df, kind, x, y, feasible_only, log=lambda message: _say(f"robust: {message}"))
         own = own_optimum_regrets(df, table, kind, x, y)
     except BAD_INPUT as exc:
