@@ -390,3 +390,13 @@ def test_batches_are_refused_when_they_cannot_give_an_error(base_raw, sim, why):
     base_raw["simulation"].update(duration=3, t_settle=1, **sim)
     with pytest.raises(ConfigError, match=rf"c\.yaml: simulation\.batches: .*{why}"):
         config_from_dict(base_raw, source="c.yaml")
+
+
+def test_an_empty_config_names_its_file_once(tmp_path):
+    from suspsweep.config import ConfigError, load_config
+
+    p = tmp_path / "empty.yaml"
+    p.write_text("")
+    with pytest.raises(ConfigError) as err:
+        load_config(p)
+    assert str(err.value).count("empty.yaml") == 1 and str(err.value).endswith("empty config"), str(err.value)

@@ -718,6 +718,8 @@ def parse_yaml(text: str, where: str) -> dict:
         raise ConfigError(f"{loc}: YAML error: {one_line(exc.problem or exc.context)}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{where}: YAML error: {one_line(exc)}") from None
+    except ConfigError:  # already one line naming the file (ConfigError is a ValueError)
+        raise
     except ValueError as exc:  # a scalar Python cannot build: '!!float abc', an integer of 5,000 digits
         raise ConfigError(f"{where}: YAML error: {one_line(str(exc).split(';')[0], 160)}") from None  # no Python hint
     except RecursionError:
