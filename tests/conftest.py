@@ -26,6 +26,21 @@ def interruptible(argv: list[str]) -> list[str]:
     return [sys.executable, "-c", code, *argv]
 
 
+def wait_for_parts(proc, pdir, pattern: str = "chunk-*.parquet", n: int = 1, timeout: float = 120.0,
+                   poll: float = 0.005) -> None:
+    """Wait until ``pdir`` holds ``n`` files matching ``pattern`` (a run or refine that has kept
+    work), failing if ``proc`` ends first or nothing appears within ``timeout`` seconds."""
+    import time
+
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if pdir.is_dir() and len(list(pdir.glob(pattern))) >= n:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(poll)
+    raise AssertionError(f"no {pattern} in {pdir} after {timeout:g} s")
+
+
 def build_config(tmp_path=None, **sections):
     """A validated config from BASE with whole sections replaced."""
     raw = copy.deepcopy(BASE)

@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from suspsweep.cli import app
 from suspsweep.storage import StorageError, read_metadata
 
-from conftest import interruptible
+from conftest import interruptible, wait_for_parts
 
 runner = CliRunner()
 
@@ -289,10 +289,7 @@ def test_interrupted_run_says_what_is_kept_and_how_to_resume(tmp_path, base_raw,
     pdir = out.with_name(out.name + ".parts")
     proc = subprocess.Popen(interruptible([SUSPSWEEP, "run", str(p), "--out", str(out)]), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list(pdir.glob("chunk-*.parquet"))) < 2:
-        assert proc.poll() is None, proc.communicate()
-        time.sleep(0.005)
+    wait_for_parts(proc, pdir, "chunk-*.parquet", 2)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err
@@ -640,10 +637,7 @@ def test_a_stopped_refine_says_what_is_kept_and_how_to_continue(small_results, t
     proc = subprocess.Popen(interruptible([SUSPSWEEP, "refine", str(small_results["results"]), "--out", str(out),
                                            "--levels", "6", "--tol", "0", "--jobs", "1"]),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 300
-    while time.time() < deadline and len(list(pdir.glob("batch-*.parquet"))) < 1:
-        assert proc.poll() is None, proc.communicate()
-        time.sleep(0.01)
+    wait_for_parts(proc, pdir, "batch-*.parquet", 1, timeout=300, poll=0.01)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == code, err

@@ -24,7 +24,7 @@ from suspsweep import load_config
 from suspsweep.cli import app
 from suspsweep.sweep import CHUNK_LOG, parts_dir, run_sweep, run_sweep_detailed
 
-from conftest import interruptible
+from conftest import interruptible, wait_for_parts
 
 SUSPSWEEP = str(Path(sys.executable).with_name("suspsweep"))
 runner = CliRunner()
@@ -52,14 +52,7 @@ def start(cfg: Path, out: Path, *extra: str) -> subprocess.Popen:
 
 
 def wait_for_chunks(proc: subprocess.Popen, out: Path, n: int, timeout: float = 120.0) -> None:
-    pdir = parts_dir(out)
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        if pdir.is_dir() and len(list(pdir.glob("chunk-*.parquet"))) >= n:
-            return
-        assert proc.poll() is None, proc.communicate()
-        time.sleep(0.005)
-    raise AssertionError("no chunks appeared")
+    wait_for_parts(proc, parts_dir(out), "chunk-*.parquet", n, timeout)
 
 
 def reference(tmp_path: Path, cfg: Path) -> bytes:
