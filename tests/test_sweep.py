@@ -359,16 +359,16 @@ def test_a_signal_right_after_the_final_rename_leaves_a_complete_run(tmp_path, s
     same step, the output is whole, and `run` says complete, not "kept ... --resume"."""
     from suspsweep.engine import sweep
 
-    real = sweep.write_table_atomic
+    real = sweep.write_tables_atomic  # the results file, written from the parts
     out = tmp_path / "r.parquet"
 
-    def then_signal(table, path, *args, **kwargs):
-        written = real(table, path, *args, **kwargs)
+    def then_signal(tables, path, *args, **kwargs):
+        written = real(tables, path, *args, **kwargs)
         if Path(path) == out:
             signal.raise_signal(signal.SIGINT)
         return written
 
-    monkeypatch.setattr(sweep, "write_table_atomic", then_signal)
+    monkeypatch.setattr(sweep, "write_tables_atomic", then_signal)
     old = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with pytest.raises(KeyboardInterrupt):

@@ -15,7 +15,7 @@ import numpy as np
 
 from suspsweep.config import StudyConfig
 from suspsweep.errors import SweepError
-from suspsweep.engine.worker import (ChunkContext, run_chunk, run_chunk_marked,
+from suspsweep.engine.worker import (ChunkContext, chunk_first, chunk_ids, run_chunk, run_chunk_marked,
                                      share_road, warm_up)
 from suspsweep.errors import EnvironmentFailure
 from suspsweep.errors import WorkerLost
@@ -279,8 +279,8 @@ def _died(exitcode: int | None) -> str:
     return f"died (signal {-exitcode})" if exitcode < 0 else f"died (exit code {exitcode})"
 
 
-def _points_of(chunk: dict) -> str:
-    ids = chunk["point_id"]
+def _points_of(chunk) -> str:
+    ids = chunk_ids(chunk)
     return f"points {int(ids[0])}-{int(ids[-1])}" if len(ids) > 1 else f"point {int(ids[0])}"
 
 
@@ -445,7 +445,7 @@ class Executor:
                 queue.extend(pending.values())
                 pending.clear()
                 trouble_since = None
-                self._fresh_pool({int(c["point_id"][0]): c for c in queue})
+                self._fresh_pool({chunk_first(c): c for c in queue})
                 watch = _StallWatch(self.cfg.execution.stall_timeout)  # a fresh pool starts, and loads, afresh
             elif pending:
                 waited = watch.stalled()
@@ -454,7 +454,7 @@ class Executor:
 
     def _stalled(self, waited: float, pending: dict) -> WorkerLost:
         """The one line of a stalled run: the chunk that has been running longest and its worker."""
-        chunks = {int(c["point_id"][0]): c for c in pending.values()}
+        chunks = {chunk_first(c): c for c in pending.values()}
         pid, first = (None if self.backend == "loky" else os.getpid()), None
         if self.backend == "loky":  # the oldest marker: the chunk a worker has held longest
             markers = []
@@ -467,7 +467,7 @@ class Executor:
             if markers:
                 _, pid, first = min(markers)
         else:
-            running = [int(c["point_id"][0]) for f, c in pending.items() if f.running()]
+            running = [chunk_first(c) for f, c in pending.items() if f.running()]
             first = min(running) if running else None
         if first is None:
             first = min(chunks)
@@ -548,7 +548,7 @@ class Executor:
             lost = False
             for fut in [f for f in pending if f.done()]:
                 c = pending.pop(fut)
-                first = int(c["point_id"][0])
+                first = chunk_first(c)
                 try:
                     columns = fut.result()
                 except KilledWorker as exc:

@@ -24,31 +24,99 @@ if TYPE_CHECKING:
     import pandas as pd
 
 
+@dataclass(frozen=True)
+class GridBlock:
+    """One model's grid: the Cartesian product of its axes (the last varies fastest), point ids
+    ``start .. start + size - 1``."""
+
+    kind: str
+    names: tuple[str, ...]
+    axes: tuple[np.ndarray, ...]
+    start: int
+    size: int
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return tuple(a.size for a in self.axes)
+
+
+@dataclass(frozen=True)
+class PointGrid:
+    """The points of one config (or one scenario) without their columns: every model's axes and
+    its first point id. :meth:`columns` unravels any ids into the columns
+    :func:`point_columns` gives, so a chunk of points is built from its ids alone (a few hundred
+    bytes of grid, not 8 bytes per point and column) and memory does not grow with the study."""
+
+    vehicle: object  # suspsweep.physics.vehicle.Vehicle
+    params: tuple[str, ...]  #: the parameter columns of the models present, in :data:`ALL_PARAMS` order
+    blocks: tuple[GridBlock, ...]
+    #: columns of one value for every point (a scenario's ``scenario_id`` and assignments): name -> (value, dtype)
+    constants: tuple[tuple[str, object, str], ...] = ()
+
+    @property
+    def start(self) -> int:
+        return self.blocks[0].start if self.blocks else 0
+
+    @property
+    def size(self) -> int:
+        return sum(b.size for b in self.blocks)
+
+    @property
+    def column_names(self) -> list[str]:
+        """The names of :meth:`columns`, in order."""
+        return ["point_id", *(name for name, _, _ in self.constants), "model", *self.params]
+
+    def columns(self, ids: np.ndarray) -> dict[str, np.ndarray]:
+        """``point_id``, the constant columns, ``model`` and the parameter columns of the points
+        ``ids`` (increasing, within this grid); resolved values, NaN where a parameter does not
+        apply to a point's model."""
+        ids = np.asarray(ids, dtype=np.int64)
+        n = len(ids)
+        data: dict[str, np.ndarray] = {"point_id": ids}
+        for name, value, dtype in self.constants:
+            data[name] = np.full(n, value, dtype=dtype)
+        model = np.empty(n, dtype=object)
+        params = {c: np.full(n, math.nan) for c in self.params}
+        for b in self.blocks:
+            lo, hi = np.searchsorted(ids, [b.start, b.start + b.size])
+            if lo == hi:
+                continue
+            local = ids[lo:hi] - b.start
+            index = np.unravel_index(local, b.shape) if b.axes else ()
+            given = {name: axis[i] for name, axis, i in zip(b.names, b.axes, index)}
+            model[lo:hi] = b.kind
+            for c, v in resolve_columns(self.vehicle, b.kind, given, hi - lo).items():
+                if c in params:
+                    params[c][lo:hi] = v
+        data["model"] = model
+        data.update(params)
+        return data
+
+
+def point_grid(cfg: StudyConfig, start: int = 0, constants=()) -> PointGrid:
+    """The :class:`PointGrid` of a config: models in config order, point ids from ``start``."""
+    kinds = [m.kind for m in cfg.models]
+    params = tuple(p for p in ALL_PARAMS if any(p in MODEL_PARAMS[k] for k in kinds))
+    blocks, offset = [], start
+    for m in cfg.models:
+        names = tuple(m.grid)
+        axes = tuple(np.ascontiguousarray(axis_values(m.grid[n]).astype(float)) for n in names)
+        size = int(np.prod([a.size for a in axes])) if axes else 1
+        blocks.append(GridBlock(m.kind, names, axes, offset, size))
+        offset += size
+    return PointGrid(cfg.vehicle_obj, params, tuple(blocks), tuple(constants))
+
+
 def point_columns(cfg: StudyConfig) -> dict[str, np.ndarray]:
     """All points of a config as columns: ``point_id``, ``model`` and every parameter column of the
     models present (resolved values; NaN where a parameter does not apply to a point's model).
 
     Each model's grid is the Cartesian product of its axes, in the order the axes are written
-    (the last axis varies fastest); models follow each other in config order.
+    (the last axis varies fastest); models follow each other in config order. For a large study
+    use :func:`point_grid` and build the columns of a range of ids at a time.
     """
-    vehicle = cfg.vehicle_obj
-    kinds = [m.kind for m in cfg.models]
-    columns = [p for p in ALL_PARAMS if any(p in MODEL_PARAMS[k] for k in kinds)]
-    blocks = []
-    for m in cfg.models:
-        names = list(m.grid)
-        axes = [axis_values(m.grid[n]).astype(float) for n in names]
-        mesh = np.meshgrid(*axes, indexing="ij") if axes else []
-        n = int(np.prod([a.size for a in axes])) if axes else 1
-        full = resolve_columns(vehicle, m.kind, {k: g.ravel() for k, g in zip(names, mesh)}, n)
-        blocks.append((m.kind, n, full))
-    total = sum(n for _, n, _ in blocks)
-    data = {"point_id": np.arange(total, dtype=np.int64),
-            "model": np.concatenate([np.full(n, kind, dtype=object) for kind, n, _ in blocks]) if blocks
-            else np.array([], dtype=object)}
-    for c in columns:
-        data[c] = np.concatenate([full.get(c, np.full(n, math.nan)) for _, n, full in blocks])
-    return data
+    grid = point_grid(cfg)
+    return grid.columns(np.arange(grid.size, dtype=np.int64))
 
 
 def expand_points(cfg: StudyConfig) -> pd.DataFrame:
@@ -81,16 +149,35 @@ def resolved_of(points, kind: str, idx: np.ndarray) -> dict[str, np.ndarray]:
     return {p: np.asarray(points[p])[idx] for p in MODEL_PARAMS[kind]}
 
 
+#: points per block of the preflight's step check: bounds its memory whatever the study's size
+PREFLIGHT_BLOCK = 1 << 16
+
+
 @dataclass
 class Preflight:
-    """Everything a sweep checks before it creates a file: its points (:func:`point_columns`), its
-    road, each point's stability (RK4: the step-size check has passed for every point), and the
-    roads of replicates 1 .. N-1 (``simulation.replicates``; empty for one)."""
+    """Everything a sweep checks before it creates a file: its points (a :class:`PointGrid`), its
+    road, each point's stability (RK4: the step-size check has passed for every point; None for the
+    exact path, where every point is stable), and the roads of replicates 1 .. N-1
+    (``simulation.replicates``; empty for one)."""
 
-    columns: dict[str, np.ndarray]
+    grid: PointGrid
     road: Road | None
-    stable: np.ndarray
+    flags: np.ndarray | None  #: bool per point (RK4), one byte each; None: all stable
     replicas: tuple[Road, ...] = ()
+
+    @property
+    def stable(self) -> np.ndarray:
+        """Stability of every point (bool per point)."""
+        return np.ones(self.grid.size, dtype=bool) if self.flags is None else self.flags
+
+    @property
+    def unstable(self) -> int:
+        return 0 if self.flags is None else int((~self.flags).sum())
+
+    @property
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every point's columns (:func:`point_columns`): for small studies and tests."""
+        return self.grid.columns(np.arange(self.grid.start, self.grid.start + self.grid.size))
 
     @property
     def points(self) -> pd.DataFrame:
@@ -99,9 +186,9 @@ class Preflight:
         return pd.DataFrame(self.columns)
 
 
-def preflight(cfg: StudyConfig) -> Preflight:
-    """Expand the points, build the road (reading its file) and check every point's RK4 step, all
-    on arrays (one batch per model kind).
+def preflight(cfg: StudyConfig, start: int = 0, constants=()) -> Preflight:
+    """Lay out the points, build the road (reading its file) and check every point's RK4 step, on
+    blocks of :data:`PREFLIGHT_BLOCK` points (memory independent of the study's size).
 
     Raises
     ------
@@ -109,15 +196,19 @@ def preflight(cfg: StudyConfig) -> Preflight:
         One line naming the config and the key (``simulation.dt`` for a step too large for a
         point, ``road.file`` for a profile that cannot be used).
     """
-    columns = point_columns(cfg)
-    stable = np.ones(len(columns["point_id"]), dtype=bool)
+    grid = point_grid(cfg, start, constants)
     if cfg.simulation.method == "exact":
-        return Preflight(columns, None, stable)
+        return Preflight(grid, None, None)
     road = build_road(cfg)
     vehicle = cfg.vehicle_obj
-    for kind, idx in model_blocks(columns["model"]):
-        try:
-            stable[idx] = stable_columns(vehicle, kind, resolved_of(columns, kind, idx), len(idx), road.dt)
-        except StepSizeError as exc:
-            raise SweepError(f"{cfg.source}: {exc}") from None
-    return Preflight(columns, road, stable, replicate_roads(cfg))
+    stable = np.ones(grid.size, dtype=bool)
+    for b in grid.blocks:
+        for lo in range(0, b.size, PREFLIGHT_BLOCK):
+            ids = np.arange(b.start + lo, b.start + min(b.size, lo + PREFLIGHT_BLOCK), dtype=np.int64)
+            cols = grid.columns(ids)
+            try:
+                stable[ids - grid.start] = stable_columns(vehicle, b.kind, resolved_of(cols, b.kind, slice(None)),
+                                                          len(ids), road.dt)
+            except StepSizeError as exc:
+                raise SweepError(f"{cfg.source}: {exc}") from None
+    return Preflight(grid, road, stable, replicate_roads(cfg))

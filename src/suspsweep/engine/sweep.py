@@ -26,18 +26,18 @@ import numpy as np
 
 from suspsweep import __version__
 from suspsweep.config import StudyConfig
-from suspsweep.physics.roads import Road
 from suspsweep.errors import SweepError
-from suspsweep.engine.points import preflight, sweep_size
-from suspsweep.engine.worker import (STABLE, ChunkContext, empty_metrics, make_context)
+from suspsweep.engine.points import Preflight, preflight, sweep_size
+from suspsweep.engine.worker import ChunkContext, ChunkSpec, make_context
+from suspsweep.physics.metrics import METRICS, RMS_METRICS
 from suspsweep.files.nomenclature import units_of
 from suspsweep.engine.parts import record_part
 from suspsweep.errors import EnvironmentFailure
 from suspsweep.files.storage import (OutputLock, check_output, arrow_table,
-                                     write_table_atomic, write_text_atomic)
-from suspsweep.engine.executor import Executor, WorkerPlan, chunks, worker_plan
+                                     write_table_atomic, write_tables_atomic, write_text_atomic)
+from suspsweep.engine.executor import Executor, WorkerPlan, worker_plan
 from suspsweep.engine.inputs import white_velocity_q
-from suspsweep.engine.parts import MANIFEST, read_parts, parts_dir
+from suspsweep.engine.parts import MANIFEST, merged_parts, read_parts, parts_dir
 from suspsweep.engine.provenance import numeric_config, fingerprint, input_digests, provenance, source_digest
 from suspsweep.errors import WorkerLost
 
@@ -52,10 +52,11 @@ ProgressCallback = Callable[[int, int], None]
 
 @dataclass
 class SweepResult:
-    """A finished sweep: its results table (one row per point, sorted by ``point_id``), where it
-    was written, how many points were computed and reused, and where the time went."""
+    """A finished sweep: where it was written, how many points were computed and reused, their
+    statuses, and where the time went; its results table (one row per point, sorted by
+    ``point_id``) is held for a sweep in memory and read from the file on first use otherwise."""
 
-    table: pa.Table
+    held: pa.Table | None
     path: Path | None
     computed: int
     reused: int
@@ -65,6 +66,17 @@ class SweepResult:
     phases: dict
     #: the workers and backend the sweep ran on (:func:`sweep_plan`)
     plan: WorkerPlan | None = None
+    #: points per ``status``
+    counts: dict | None = None
+
+    @cached_property
+    def table(self) -> pa.Table:
+        """The results as a pyarrow.Table (read from :attr:`path` when the sweep wrote a file)."""
+        if self.held is not None:
+            return self.held
+        import pyarrow.parquet as pq
+
+        return pq.read_table(self.path)
 
     @cached_property
     def frame(self) -> pd.DataFrame:
@@ -77,9 +89,13 @@ class SweepResult:
 
     def status_counts(self) -> dict[str, int]:
         """Points per ``status`` (``ok``, ``unstable``, ...)."""
-        import pyarrow.compute as pc
+        return dict(self.counts) if self.counts is not None else _status_counts(self.table)
 
-        return {row["values"]: row["counts"] for row in pc.value_counts(self.table.column("status")).to_pylist()}
+
+def _status_counts(table: pa.Table) -> dict[str, int]:
+    import pyarrow.compute as pc
+
+    return {row["values"]: row["counts"] for row in pc.value_counts(table.column("status")).to_pylist()}
 
 
 def assemble(tables: list[pa.Table]) -> pa.Table:
@@ -234,24 +250,24 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
     executor = Executor(cfg, jobs, _n_points(units))
     with executor:  # workers start now and warm up while the points and the road are built
         executor.warm_up(ChunkContext(cfg.simulation.method, cfg.vehicle_obj, cfg.simulation.t_settle))
-        points, roads, replicas = _scenario_points(units)  # everything that can be checked, before anything is created
-        total = len(points["point_id"])
+        checked = _preflights(units)  # everything that can be checked, before anything is created
+        total = sum(pre.grid.size for pre in checked)
         digests = _unit_digests(cfg, units)
         fp = fingerprint(cfg, digests)
-        done_frames: list[pa.Table] = []
+        done = None
         pdir = None
         if path is not None:
             pdir = parts_dir(path)
             if pdir.exists() and force:
                 shutil.rmtree(pdir)
             if resume and pdir.exists():
-                done_frames = read_parts(pdir, fp, cfg, points, digests, log)
+                done = read_parts(pdir, fp, cfg, checked[0].grid.column_names, total, digests, log)
             pdir.mkdir(parents=True, exist_ok=True)
             write_text_atomic(pdir / MANIFEST, json.dumps({"fingerprint": fp, "total": total, "version": __version__,
                                                            "config": numeric_config(cfg), "inputs": digests,
                                                            "source": source_digest()}))
         try:
-            return _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, progress, digests, replicas)
+            return _sweep(cfg, units, executor, checked, total, path, pdir, done, t0, progress, digests)
         except WorkerLost:
             raise  # the command line says what is kept and how to resume
         except EnvironmentFailure as exc:
@@ -282,25 +298,46 @@ def _units(cfg: StudyConfig) -> list[_Unit]:
     return [_Unit(s.config, s) for s in scen] if scen else [_Unit(cfg)]
 
 
-def _scenario_points(units: list[_Unit]) -> tuple[dict[str, np.ndarray], dict[int, Road | None], dict[int, tuple]]:
-    """The points of every unit (numbered across all), with the stability flags; the road of each
-    scenario (key -1 without scenarios) and the roads of its replicates 1 .. N-1."""
-    frames, roads, replicas, offset = [], {}, {}, 0
+def _assignment_dtype(values: list) -> str:
+    """The column type of a scenario key over all scenarios, as one concatenated column had it:
+    text stays text, numbers take the type that holds them all."""
+    if all(isinstance(v, str) for v in values):
+        return "object"
+    return str(np.array(values).dtype)
+
+
+def _preflights(units: list[_Unit]) -> list[Preflight]:
+    """Every unit's :func:`preflight` (points numbered across all, its road, its stability flags);
+    a scenario's grid carries its ``scenario_id`` and assignments as constant columns."""
+    keys = list(units[0].scenario.assignments) if units[0].scenario is not None else []
+    dtypes = {k: _assignment_dtype([u.scenario.assignments[k] for u in units]) for k in keys}
+    out, offset = [], 0
     for u in units:
-        pre = preflight(u.config)
-        cols = dict(pre.columns)
-        n = len(cols["point_id"])
-        cols["point_id"] = cols["point_id"] + offset
-        offset += n
-        extra = {}
+        constants = ()
         if u.scenario is not None:
-            extra["scenario_id"] = np.full(n, u.scenario.index, dtype=np.int64)
-            for k, v in u.scenario.assignments.items():
-                extra[k] = np.full(n, v, dtype=float if isinstance(v, float) else object)
-        frames.append({"point_id": cols.pop("point_id"), **extra, **cols, STABLE: np.asarray(pre.stable, dtype=bool)})
-        roads[u.scenario.index if u.scenario is not None else -1] = pre.road
-        replicas[u.scenario.index if u.scenario is not None else -1] = pre.replicas
-    return {c: np.concatenate([f[c] for f in frames]) for c in frames[0]}, roads, replicas
+            constants = (("scenario_id", u.scenario.index, "int64"),
+                         *((k, v, dtypes[k]) for k, v in u.scenario.assignments.items()))
+        pre = preflight(u.config, offset, constants)
+        offset += pre.grid.size
+        out.append(pre)
+    return out
+
+
+def _chunk_specs(pre: Preflight, size: int, done: np.ndarray | None) -> list[ChunkSpec]:
+    """The chunks of one unit: consecutive ranges of ``size`` point ids, less the points ``done``
+    (a resume): a range partly done is a chunk of the ids left, one wholly done is none."""
+    grid, specs = pre.grid, []
+    for first in range(grid.start, grid.start + grid.size, size):
+        stop = min(first + size, grid.start + grid.size)
+        flags = None if pre.flags is None else pre.flags[first - grid.start:stop - grid.start]
+        if done is None or not done[first:stop].any():
+            specs.append(ChunkSpec(first, stop, None, flags))
+            continue
+        left = np.flatnonzero(~done[first:stop])
+        if len(left):
+            ids = first + left.astype(np.int64)
+            specs.append(ChunkSpec(int(ids[0]), int(ids[-1]) + 1, ids, None if flags is None else flags[left]))
+    return specs
 
 
 def _unit_digests(cfg: StudyConfig, units: list[_Unit]) -> dict:
@@ -313,58 +350,66 @@ def _unit_digests(cfg: StudyConfig, units: list[_Unit]) -> dict:
     return out
 
 
-def _sweep(cfg, units, executor, points, roads, path, pdir, done_frames, t0, progress, digests, replicas) -> SweepResult:
-    total = len(points["point_id"])
-    done_ids = set()
-    for f in done_frames:
-        done_ids.update(f.column("point_id").to_pylist())
-    todo_mask = ~np.isin(points["point_id"], np.fromiter(done_ids, dtype=np.int64, count=len(done_ids)))
-    n_todo = int(todo_mask.sum())
-    reused = total - n_todo
-    results = list(done_frames)
+def _sweep(cfg, units, executor, checked, total, path, pdir, done, t0, progress, digests) -> SweepResult:
+    reused = 0 if done is None else int(done.sum())
+    n_todo = total - reused
+    held: list[pa.Table] = []  # a sweep in memory only: the chunks, assembled at the end
     state = {"done": reused}
     if progress:
         progress(state["done"], total)
 
     def on_chunk(columns: dict) -> None:
         table = arrow_table(columns)
-        if pdir is not None:
+        if pdir is not None:  # written to its part file and dropped: the results file is written from the parts
             ids = columns["point_id"]
             chunk = write_table_atomic(table, pdir / f"chunk-{int(ids[0]):09d}-{uuid.uuid4().hex[:8]}.parquet")
             record_part(pdir, chunk, ids)
-        results.append(table)
+        else:
+            held.append(table)
         state["done"] += table.num_rows
         if progress:
             progress(state["done"], total)
 
     simulating = 0.0
-    for u in units:  # one context (vehicle, road) per scenario; chunks never mix scenarios
+    for u, pre in zip(units, checked):  # one context (vehicle, road, grid) per scenario; chunks never mix scenarios
         c = u.config
-        key = u.scenario.index if u.scenario is not None else -1
-        mask = todo_mask if u.scenario is None else todo_mask & (points["scenario_id"] == key)
-        if not mask.any():
+        specs = _chunk_specs(pre, executor.chunk_size, done)
+        if not specs:
             continue
         ctx = make_context(c.simulation.method, c.vehicle_obj, c.simulation.t_settle,
-                           white_velocity_q(c) if c.simulation.method == "exact" else None, roads[key], replicas[key],
-                           c.simulation.road_batches)
+                           white_velocity_q(c) if c.simulation.method == "exact" else None, pre.road, pre.replicas,
+                           c.simulation.road_batches, pre.grid)
         t_run = time.perf_counter()
-        executor.run(ctx, chunks({k: v[mask] for k, v in points.items()}, executor.chunk_size), on_chunk)
+        executor.run(ctx, specs, on_chunk)
         simulating += time.perf_counter() - t_run
     t_write = time.perf_counter()
-    if not results:  # pragma: no cover - a config always has points
-        results = [arrow_table({**{k: v[:0] for k, v in points.items() if k != STABLE}, **empty_metrics(0)})]
-    table = assemble(results)
-    if table.num_rows != total:  # pragma: no cover - would be a bug
-        raise RuntimeError(f"sweep produced {table.num_rows} of {total} points")
-    if path is not None:
+    roads = {(u.scenario.index if u.scenario is not None else -1): pre.road for u, pre in zip(units, checked)}
+    counts = None
+    if path is None:
+        table = assemble(held)
+        if table.num_rows != total:  # pragma: no cover - would be a bug
+            raise RuntimeError(f"sweep produced {table.num_rows} of {total} points")
+        counts = _status_counts(table)
+    else:
+        table = None
         meta = provenance(cfg, roads[min(roads)], digests, units[0].config)  # the road entry: the first unit's
         if units[0].scenario is not None:  # the road entry is scenario 0's; each scenario's own below
             meta["scenarios"] = [{"scenario_id": u.scenario.index, "assignments": u.scenario.assignments,
                                   "road_seed": getattr(u.config.road, "seed", None),
                                   "road": dict(roads[u.scenario.index].info) if roads[u.scenario.index] is not None
                                   else {"q": white_velocity_q(u.config)}} for u in units]
-        write_table_atomic(table, path, meta, units_of(table.column_names))
+        counts: dict[str, int] = {}
+
+        def counted(tables):
+            for t in tables:
+                for k, v in _status_counts(t).items():
+                    counts[k] = counts.get(k, 0) + v
+                yield t
+
+        names = checked[0].grid.column_names + list(METRICS)
+        write_tables_atomic(counted(merged_parts(pdir, total)), path, meta,
+                            units_of(names + [f"{m}_se" for m in RMS_METRICS]))
         shutil.rmtree(pdir, ignore_errors=True)
     t_end = time.perf_counter()
     phases = {"prepare": t_write - t0 - simulating, "simulate": simulating, "write": t_end - t_write}
-    return SweepResult(table, path, n_todo, reused, t_end - t0, phases, executor.plan)
+    return SweepResult(table, path, n_todo, reused, t_end - t0, phases, executor.plan, counts)

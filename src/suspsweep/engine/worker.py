@@ -48,17 +48,58 @@ class ChunkContext:
     replica_files: tuple[str, ...] = ()
     #: batches of the measured window for batch-means errors (``simulation.batches``; 0: none)
     batches: int = 0
+    #: the sweep's points (:class:`suspsweep.engine.points.PointGrid`): a :class:`ChunkSpec` names ids in it
+    grid: object = None
+
+
+@dataclass(frozen=True)
+class ChunkSpec:
+    """A chunk of a sweep as what travels to a worker: its point ids (the range ``first .. stop - 1``,
+    or, after a resume, the ids left to compute in it) and, for RK4, their preflight stability
+    flags. The worker builds the points' columns from the context's grid."""
+
+    first: int
+    stop: int
+    ids: np.ndarray | None = None  #: increasing point ids, when not the whole range
+    stable: np.ndarray | None = None  #: bool per point (RK4); None: all stable
+
+    def point_ids(self) -> np.ndarray:
+        return np.arange(self.first, self.stop, dtype=np.int64) if self.ids is None else self.ids
+
+    def __len__(self) -> int:
+        return self.stop - self.first if self.ids is None else len(self.ids)
+
+
+def chunk_ids(chunk) -> np.ndarray:
+    """The point ids of a chunk: a :class:`ChunkSpec` or a dict of point columns."""
+    return chunk.point_ids() if isinstance(chunk, ChunkSpec) else chunk["point_id"]
+
+
+def chunk_first(chunk) -> int:
+    """The first point id of a chunk."""
+    return int(chunk.first if isinstance(chunk, ChunkSpec) and chunk.ids is None else chunk_ids(chunk)[0])
+
+
+def chunk_columns(ctx: ChunkContext, chunk) -> dict[str, np.ndarray]:
+    """A chunk's point columns (with :data:`STABLE` when known): built from the context's grid for
+    a :class:`ChunkSpec`, as given for a dict of columns."""
+    if not isinstance(chunk, ChunkSpec):
+        return chunk
+    cols = ctx.grid.columns(chunk.point_ids())
+    if chunk.stable is not None:
+        cols[STABLE] = chunk.stable
+    return cols
 
 
 def make_context(method: str, vehicle: Vehicle, t_settle: float, q: float | None, road: Road | None,
-                 replicas: tuple[Road, ...] = (), batches: int = 0) -> ChunkContext:
+                 replicas: tuple[Road, ...] = (), batches: int = 0, grid=None) -> ChunkContext:
     """The context of a sweep, built in the parent (the filters are computed here, once)."""
     from suspsweep.physics import iso2631, linear
 
     if method == "exact":
-        return ChunkContext(method, vehicle, t_settle, q=q, wk_modal=linear.wk_modal())
+        return ChunkContext(method, vehicle, t_settle, q=q, wk_modal=linear.wk_modal(), grid=grid)
     return ChunkContext(method, vehicle, t_settle, road=road, sos=iso2631.digital_sos(road.dt), replicas=tuple(replicas),
-                        batches=batches)
+                        batches=batches, grid=grid)
 
 
 def share_road(ctx: ChunkContext, folder: str | Path) -> ChunkContext:
@@ -106,11 +147,13 @@ def empty_metrics(n: int) -> dict[str, np.ndarray]:
             for name in METRICS}
 
 
-def run_chunk(ctx: ChunkContext, chunk: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The results columns of a chunk of points (:func:`suspsweep.engine.points.point_columns`, plus the
-    optional :data:`STABLE` flags): the chunk's own columns followed by :data:`METRICS`, one batch
-    per model kind. With replicates (``ctx.replicas``) every point runs on each replicate's road and
-    the metrics are combined (:func:`suspsweep.engine.evaluation.combine_replicates`, ``_se`` columns added)."""
+def run_chunk(ctx: ChunkContext, chunk) -> dict[str, np.ndarray]:
+    """The results columns of a chunk of points (a :class:`ChunkSpec`, or point columns
+    :func:`suspsweep.engine.points.point_columns` plus the optional :data:`STABLE` flags): the
+    chunk's point columns followed by :data:`METRICS`, one batch per model kind. With replicates
+    (``ctx.replicas``) every point runs on each replicate's road and the metrics are combined
+    (:func:`suspsweep.engine.evaluation.combine_replicates`, ``_se`` columns added)."""
+    chunk = chunk_columns(ctx, chunk)
     n = len(chunk["point_id"])
     stable = chunk.get(STABLE)
     metrics = empty_metrics(n)
@@ -131,11 +174,11 @@ def run_chunk(ctx: ChunkContext, chunk: dict[str, np.ndarray]) -> dict[str, np.n
     return {**{c: v for c, v in chunk.items() if c != STABLE}, **metrics}
 
 
-def run_chunk_marked(ctx: ChunkContext, chunk: dict[str, np.ndarray], marker_dir: str) -> dict[str, np.ndarray]:
+def run_chunk_marked(ctx: ChunkContext, chunk, marker_dir: str) -> dict[str, np.ndarray]:
     """:func:`run_chunk` on a worker process, leaving ``marker_dir/running-<pid>`` (the chunk's first
     point id) while it computes: if the worker is killed, the parent reads which chunk it held."""
     marker = Path(marker_dir) / f"running-{os.getpid()}"
-    marker.write_text(str(int(chunk["point_id"][0])), encoding="ascii")
+    marker.write_text(str(chunk_first(chunk)), encoding="ascii")
     out = run_chunk(ctx, chunk)
     marker.unlink(missing_ok=True)
     return out

@@ -388,6 +388,30 @@ def write_table_atomic(table: pa.Table, path: str | Path, metadata: dict | None 
     return _atomic(path, lambda tmp: pq.write_table(table, tmp))
 
 
+def write_tables_atomic(tables, path: str | Path, metadata: dict | None = None,
+                        units: dict[str, str] | None = None) -> Path:
+    """One Parquet file from an iterable of Arrow tables of one schema, each written as it comes
+    as one row group (``pyarrow.parquet.ParquetWriter``), through a temporary file and an atomic
+    rename: a results file larger than memory, read back as the concatenation of the tables."""
+    import pyarrow.parquet as pq
+
+    def write(tmp):
+        writer = None
+        try:
+            for table in tables:
+                table = _with_metadata(table, metadata, units)
+                if writer is None:
+                    writer = pq.ParquetWriter(tmp, table.schema)
+                writer.write_table(table, row_group_size=max(table.num_rows, 1))
+        finally:
+            if writer is not None:
+                writer.close()
+        if writer is None:
+            raise ValueError(f"{path}: no table to write")
+
+    return _atomic(path, write)
+
+
 def write_text_atomic(path: str | Path, text: str) -> Path:
     """Write a text file (UTF-8) atomically."""
     return _atomic(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
