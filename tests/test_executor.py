@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 from suspsweep import load_config
 from suspsweep.engine.parts import parts_dir
 from suspsweep.engine.sweep import run_sweep
+from suspsweep.engine.worker import chunk_first
 
 from conftest import SMALL_MODELS, interruptible, write_config
 
@@ -34,7 +35,7 @@ def test_a_failing_chunk_on_a_thread_stops_the_sweep_with_its_error(tmp_path, sm
     real = executor.run_chunk
 
     def third_fails(ctx, chunk):
-        if chunk["point_id"][0] == 4:
+        if chunk_first(chunk) == 4:
             raise RuntimeError("chunk 4 failed")
         return real(ctx, chunk)
 

@@ -607,9 +607,9 @@ def pareto(
     force: bool = _force(),
 ) -> None:
     """Pareto fronts per model: comfort- and safety-optimal points, gains vs standard, hypervolumes."""
-    from suspsweep.analysis.fronts import (format_summary, make_fronts, optimal_settings, summary_table, with_se,
-                                           write_fronts)
-    from suspsweep.files.results import load_results
+    from suspsweep.analysis.fronts import (format_summary, fronts_provenance, optimal_settings, scan_fronts,
+                                           summary_table, with_se, write_fronts)
+    from suspsweep.files.results import file_columns
 
     from suspsweep.physics.models import params_of_row
     from suspsweep.analysis.pareto import by_columns, front_extremes
@@ -618,25 +618,27 @@ def pareto(
         outputs(force, ("--out", out, TABLE), ("--plot", plot, IMAGE))
         if by is not None and not by_columns(by):
             _fail(f"--by {by!r}: give one or more column names, comma-separated")
-        df, meta = load_results(results)
-        by_cols = by_columns(by) if by is not None else ["model"] + (["scenario_id"] if "scenario_id" in df.columns else [])
+        names = file_columns(results)
+        by_cols = by_columns(by) if by is not None else ["model"] + (["scenario_id"] if "scenario_id" in names else [])
         if not by_cols:
             _fail(f"--by {by!r}: no column names (give e.g. --by model,scenario_id)")
-        fronts, fmeta = make_fronts(df, meta, results, x=x, y=y, extra=objective, by=by_cols,
-                                    feasible_only=feasible_only)
+        objectives = [x, y] + [c for c in objective if c not in (x, y)]
+        # a batch at a time: the file may be larger than memory
+        fronts, meta, scan = scan_fronts(results, objectives, by_cols, feasible_only, cloud=plot is not None and by_cols == ["model"])
+        fmeta = fronts_provenance(meta, results, objectives, by_cols, feasible_only)
     except BAD_INPUT as exc:
         _fail(str(exc))
     scen_values = {int(e["scenario_id"]): e.get("assignments", {}) for e in meta.get("scenarios", [])}
     if fronts.empty:
         _fail(f"{results}: no {'feasible ' if feasible_only else ''}ok points to build a front from")
     groups = fronts.groupby(by_cols if len(by_cols) > 1 else by_cols[0], sort=False)
-    if feasible_only and set(by_cols) <= set(df.columns):  # a group with no feasible point has no front: say so
+    if feasible_only:  # a group with no feasible point has no front: say so
         drawn = set(map(tuple, fronts[by_cols].drop_duplicates().to_numpy().tolist()))
-        for key in df[df["status"] == "ok"][by_cols].drop_duplicates().to_numpy().tolist():
+        for key in scan.ok_groups:
             if tuple(key) not in drawn:
                 _say(f"note: {_group_text(by_cols, scen_values)(tuple(key))}: no feasible ok point; no front")
-    typer.echo(f"{len(fronts)} front points of {len(df)} ({'; '.join(f'{_group_text(by_cols, scen_values)(k)}: {len(g)}' for k, g in groups)})")
-    unsettled = int((df["status"] == "unsettled").sum()) if "status" in df.columns else 0
+    typer.echo(f"{len(fronts)} front points of {scan.rows} ({'; '.join(f'{_group_text(by_cols, scen_values)(k)}: {len(g)}' for k, g in groups)})")
+    unsettled = scan.statuses.get("unsettled", 0)
     if unsettled:
         typer.echo(f"{unsettled} unsettled points left out: their slowest mode had not settled in the run "
                    "(docs/model.md section 3); a longer run or more damping")
@@ -659,9 +661,8 @@ def pareto(
     by = by_cols
     from suspsweep.analysis.pareto import front_hypervolumes
 
-    objectives = [x, y] + [c for c in objective if c not in (x, y)]
     ref, hvs = front_hypervolumes(fronts, objectives, by)
-    _echo_json({"points": len(df), "reference": dict(zip(objectives, ref)), "fronts": [
+    _echo_json({"points": scan.rows, "reference": dict(zip(objectives, ref)), "fronts": [
         {"group": _group_label(by_cols)(k), "points": len(g), "hypervolume": hvs.get(k),
          **{f"{end}_optimal": {**params_of_row(r), x: r[x], y: r[y],
                                **{f"{c}_se": r[f"{c}_se"] for c in (x, y) if f"{c}_se" in r}}
@@ -681,8 +682,11 @@ def pareto(
         label = _group_label(by, {int(e["scenario_id"]): e.get("assignments", {}) for e in meta.get("scenarios", [])})
         key = by if len(by) > 1 else by[0]
         groups = {label(k): g for k, g in fronts.groupby(key, sort=False)}
-        pts = {label(k): g for k, g in df.groupby(key, sort=False)} if by == ["model"] else None
-        plot_fronts(groups, plot, pts, x=x, y=y, caption=road_caption(meta))
+        pts = {label(k[0]): g for k, g in scan.cloud.items()} if scan.cloud is not None else None
+        caption = road_caption(meta)
+        if pts is not None and scan.stride > 1:  # a large file: the faint cloud is every n-th point, the fronts are whole
+            caption = f"{caption}; grey: every {scan.stride}th point" if caption else f"grey: every {scan.stride}th point"
+        plot_fronts(groups, plot, pts, x=x, y=y, caption=caption)
         typer.echo(f"plot: {plot}")
 
 

@@ -68,12 +68,29 @@ def describe_file(path: str | Path) -> dict:
                                   if line.startswith("|") and not set(line) <= set("|-: "))
                 return out
         raise StorageError(f"{path}: no suspsweep provenance line")
-    df, meta = read_parquet(path, "suspsweep")
-    kind = file_type_of(df, meta)  # the provenance's kind; a table without provenance by its columns
+    import pyarrow.parquet as pq
+
+    from suspsweep.files.results import RESULTS_FILE_TYPES, provenance_of
+
+    try:
+        meta = provenance_of(path)
+        footer = pq.ParquetFile(path)
+    except StorageError:
+        raise
+    except Exception as exc:
+        raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None
+    names = footer.schema_arrow.names
+    kind = file_type_of(names, meta)  # the provenance's kind; a table without provenance by its columns
     if kind is None:
         raise StorageError(f"{path}: not a file suspsweep wrote (no provenance; columns: "
-                           f"{', '.join(map(str, df.columns[:12]))})")
-    out = {"kind": kind, "name": file_type_name(kind), "rows": int(len(df)), "provenance": meta}
+                           f"{', '.join(map(str, names[:12]))})")
+    out = {"kind": kind, "name": file_type_name(kind), "rows": int(footer.metadata.num_rows), "provenance": meta}
+    if kind in RESULTS_FILE_TYPES and "model" in names and "status" in names:
+        # a results file may be larger than memory: its counts from the provenance (a run writes
+        # them), else from its model and status columns a batch at a time
+        out["models"] = meta.get("counts") if isinstance(meta.get("counts"), dict) else _counts(footer)
+        return out
+    df, meta = read_parquet(path, "suspsweep")
     if kind == "timeseries":
         runs = meta.get("runs") or [{"run": "", "params": meta.get("params", {})}]
         out.update(model=meta.get("model"), runs=[{"run": r.get("run", ""), "params": r.get("params", {})}
@@ -84,6 +101,20 @@ def describe_file(path: str | Path) -> dict:
         out["models"] = {str(m): {str(k): int(v) for k, v in g["status"].value_counts().items()}
                          for m, g in df.groupby(df["model"].astype(str), sort=False)}
     return out
+
+
+def _counts(footer) -> dict:
+    """Points per model (first appearance) and status (most first) of a results file, read a batch
+    of its ``model`` and ``status`` columns at a time."""
+    from suspsweep.files.results import BATCH_ROWS
+
+    counts: dict = {}
+    for batch in footer.iter_batches(batch_size=BATCH_ROWS, columns=["model", "status"]):
+        df = batch.to_pandas()
+        for (m, st), n in df.groupby([df["model"].astype(str), df["status"].astype(str)], sort=False).size().items():
+            into = counts.setdefault(m, {})
+            into[st] = into.get(st, 0) + int(n)
+    return {m: dict(sorted(c.items(), key=lambda kv: (-kv[1], kv[0]))) for m, c in counts.items()}
 
 
 def describe_config(path: str | Path, overrides=()) -> dict:

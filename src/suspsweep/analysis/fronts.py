@@ -6,6 +6,7 @@ Orchestration between :mod:`suspsweep.analysis.pareto` (numerics), :mod:`suspswe
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -88,10 +89,134 @@ def make_fronts(results: pd.DataFrame, meta: dict, source: str | Path, *, x: str
                            f"(columns: {', '.join(map(str, results.columns))})")
     require_columns(results, source, objectives, numeric=True)
     fronts = pareto_fronts(results, objectives, by=by, feasible_only=feasible_only)
-    fmeta = {**provenance_stamp("fronts"), "source": display_path(source), "objectives": objectives, "by": by,
-             "feasible_only": feasible_only, "config": meta.get("config"), "fingerprint": meta.get("fingerprint"), "seed": meta.get("seed"),
-             "road": meta.get("road")}
-    return fronts, fmeta
+    return fronts, fronts_provenance(meta, source, objectives, by, feasible_only)
+
+
+def fronts_provenance(meta: dict, source: str | Path, objectives: list[str], by, feasible_only: bool) -> dict:
+    """The provenance a fronts file stores: how its fronts were built and the results' own."""
+    return {**provenance_stamp("fronts"), "source": display_path(source), "objectives": objectives, "by": by,
+            "feasible_only": feasible_only, "config": meta.get("config"), "fingerprint": meta.get("fingerprint"),
+            "seed": meta.get("seed"), "road": meta.get("road")}
+
+
+@dataclass
+class FrontScan:
+    """What :func:`scan_fronts` read of a results file besides its fronts: rows, statuses, the groups
+    with an ``ok`` point, and (when asked) a thinned cloud of every group's ``ok`` points."""
+
+    rows: int
+    statuses: dict
+    ok_groups: list  #: group keys (tuples) with at least one ok point (feasible or not), in order of appearance
+    cloud: dict | None  #: group key -> DataFrame of the objectives of every ``stride``-th point id
+    stride: int
+
+
+#: the most points the background cloud of a fronts plot keeps over all groups
+CLOUD_POINTS = 400_000
+
+
+def scan_fronts(path: str | Path, objectives, by, feasible_only: bool = False, cloud: bool = False,
+                batch_rows: int | None = None) -> tuple[pd.DataFrame, dict, FrontScan]:
+    """:func:`suspsweep.analysis.pareto.pareto_fronts` of a results file read a batch at a time: each
+    batch's points join the fronts found so far and only the non-dominated ones are kept (a front
+    of a union is the front of the union of the fronts), then the front points' full rows are read
+    in a second pass. The fronts equal those of the whole file in memory, row for row; memory holds
+    a batch and the fronts, never the file.
+
+    Returns ``(fronts, provenance, scan)``.
+    """
+    from suspsweep.analysis.pareto import by_columns, front_mask
+    from suspsweep.files.results import BATCH_ROWS, scan_results, _results_schema
+
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    objectives, by = list(objectives), by_columns(by)
+    names, _ = _results_schema(path, "results", ("sweep_results", "refined_results"))
+    missing = [c for c in objectives + by if c not in names]
+    if missing:
+        raise StorageError(f"{path}: no column {missing[0]!r}{did_you_mean(missing[0], names)} "
+                           f"(columns: {', '.join(map(str, names))})")
+    rows = pq.ParquetFile(path).metadata.num_rows
+    stride = max(1, -(-rows // CLOUD_POINTS))
+    # a plot's background per model: the front of each constant natural frequency (exact, as small
+    # as a front), or for laws without one every stride-th point
+    from suspsweep.physics.models import REGISTRY
+
+    lines = {k: spec.lines[0] for k, spec in REGISTRY.items() if spec.lines and spec.lines[0] in names} if cloud else {}
+    need = (["point_id", *by, *objectives, *set(lines.values())]
+            + (["safety_ok", "travel_ok"] if feasible_only else []))
+    meta, batches = scan_results(path, need, batch_rows=batch_rows or BATCH_ROWS)
+    fronts: dict = {}  # group key -> (point ids, objectives) of its front so far
+    order: dict = {}  # group key -> its position of first appearance among the ok points
+    statuses: dict = {}
+    seen: dict = {}  # group key -> position of first appearance among the ok points, feasible or not
+    clouds: dict = {}
+    for batch in batches:
+        require_columns(batch, path, objectives, numeric=True)
+        for k, v in batch["status"].value_counts().items():
+            statuses[k] = statuses.get(k, 0) + int(v)
+        ok = batch[batch["status"] == "ok"]
+        if by:
+            for key in ok[by].drop_duplicates().to_numpy().tolist():
+                seen.setdefault(tuple(key), len(seen))
+        if feasible_only:
+            ok = ok[ok["safety_ok"].astype(bool) & ok["travel_ok"].astype(bool)]
+        ok = ok.dropna(subset=objectives)
+        point_ids, values = ok["point_id"].to_numpy(), ok[objectives].to_numpy(dtype=float)
+        positions = ok.groupby(by if len(by) > 1 else by[0], sort=False).indices if by else {None: np.arange(len(ok))}
+        for key, idx in positions.items():  # numpy per group: a large file has hundreds of groups per batch
+            key = key if isinstance(key, tuple) else (key,)
+            order.setdefault(key, len(order))
+            ids_k, v_k = point_ids[idx], values[idx]
+            if key in fronts:
+                ids_k, v_k = np.concatenate([fronts[key][0], ids_k]), np.vstack([fronts[key][1], v_k])
+            keep = front_mask(v_k)
+            fronts[key] = (ids_k[keep], v_k[keep])
+            if cloud:
+                clouds[key] = _cloud_part(clouds.get(key), ok.iloc[idx], lines.get(key[0]), objectives[:2], stride)
+    ids = np.sort(np.concatenate([f[0] for f in fronts.values()])) if fronts else np.zeros(0, np.int64)
+    picked = []
+    if len(ids):
+        _, again = scan_results(path, batch_rows=batch_rows or BATCH_ROWS)
+        for batch in again:
+            sel = batch[np.isin(batch["point_id"].to_numpy(), ids)]
+            if len(sel):
+                picked.append(sel)
+    chosen = pd.concat(picked, ignore_index=True) if picked else None
+    if chosen is None:
+        _, first = scan_results(path, batch_rows=1)
+        empty = next(iter(first)).iloc[0:0]
+        result = pareto_fronts(empty, objectives, by=by or None, feasible_only=feasible_only)
+    else:
+        result = pareto_fronts(chosen, objectives, by=by or None, feasible_only=feasible_only)
+        if by:  # groups in the order of their first ok point in the file, as in memory
+            key = list(map(tuple, result[by].to_numpy().tolist()))
+            rank = np.array([order[k] for k in key])
+            result = result.iloc[np.argsort(rank, kind="stable")].reset_index(drop=True)
+    ok_groups = sorted(seen, key=seen.get)
+    thinned = False
+    if cloud:
+        clouds = {k: c.assign(status="ok") for k, c in clouds.items()}
+        thinned = any(k[0] not in lines and stride > 1 for k in clouds)
+    return result, meta, FrontScan(rows, statuses, ok_groups, clouds if cloud else None,
+                                   stride if cloud and thinned else 1)
+
+
+def _cloud_part(kept: pd.DataFrame | None, ok: pd.DataFrame, line: str | None, xy: list[str], stride: int) -> pd.DataFrame:
+    """A plot's background of one group so far, with a batch's ``ok`` rows: with a ``line`` column
+    (``fc``) the front of each of its values (what the plot draws of them), else every
+    ``stride``-th point id."""
+    from suspsweep.analysis.pareto import front_mask_2d
+
+    if line is None:
+        part = ok[ok["point_id"] % stride == 0][xy]
+        return part if kept is None else pd.concat([kept, part], ignore_index=True)
+    both = ok[[line, *xy]] if kept is None else pd.concat([kept, ok[[line, *xy]]], ignore_index=True)
+    keep = np.zeros(len(both), dtype=bool)
+    for _, idx in both.groupby(line, sort=False).indices.items():
+        keep[idx] = front_mask_2d(both[xy[0]].to_numpy()[idx], both[xy[1]].to_numpy()[idx])
+    return both[keep]
 
 
 def write_fronts(fronts: pd.DataFrame, meta: dict, path: str | Path) -> Path:

@@ -157,11 +157,22 @@ def _chunk_records(pdir: Path) -> dict[str, dict]:
     return part_records(pdir)
 
 
+def add_counts(counts: dict, models: np.ndarray, statuses: np.ndarray) -> dict:
+    """Add a chunk's points to ``counts`` (model -> status -> points)."""
+    for kind in np.unique(models):
+        values, n = np.unique(statuses[models == kind], return_counts=True)
+        into = counts.setdefault(str(kind), {})
+        for v, k in zip(values, n):
+            into[str(v)] = into.get(str(v), 0) + int(k)
+    return counts
+
+
 def read_parts(pdir: Path, fp: str, cfg: StudyConfig | None = None, columns: Sequence[str] | None = None,
                total: int | None = None, digests: dict | None = None,
-               log: Callable[[str], None] | None = None) -> np.ndarray:
+               log: Callable[[str], None] | None = None) -> tuple[np.ndarray, dict]:
     """Which points of an interrupted run are finished in parts that can be trusted: a bool per
-    point id ``0 .. total - 1``. The parts are checked one at a time and none is kept in memory.
+    point id ``0 .. total - 1``, and their counts per model and status. The parts are checked one at
+    a time and none is kept in memory.
 
     A chunk is reused only when its bytes match the checksum recorded when it was written, its
     columns are the sweep's (``columns``: the point columns, the metric columns follow), and its
@@ -180,6 +191,7 @@ def read_parts(pdir: Path, fp: str, cfg: StudyConfig | None = None, columns: Seq
         expected_cols += [f"{m}_se" for m in RMS_METRICS]
     n = int(total if total is not None else man.get("total", 0))
     done = np.zeros(n, dtype=bool)
+    counts: dict = {}
     kept, unrecorded = [], 0
     for f in sorted(pdir.glob("chunk-*.parquet")):
         rec = records.get(f.name)
@@ -192,6 +204,8 @@ def read_parts(pdir: Path, fp: str, cfg: StudyConfig | None = None, columns: Seq
                 why = "its points are in another chunk already"
             else:
                 done[ids] = True
+                add_counts(counts, np.asarray(frame.column("model").to_pylist(), dtype=object),
+                           np.asarray(frame.column("status").to_pylist(), dtype=object))
                 kept.append(rec)
                 continue
         if why:
@@ -201,7 +215,7 @@ def read_parts(pdir: Path, fp: str, cfg: StudyConfig | None = None, columns: Seq
         say(f"{pdir}: {unrecorded} chunk(s) written just before the interruption were not recorded; recomputed")
     # the log now lists exactly the chunks that are kept
     write_text_atomic(pdir / CHUNK_LOG, "".join(json.dumps(r) + "\n" for r in kept))
-    return done
+    return done, counts
 
 
 def _refuse_other_config(pdir: Path, man: dict, fp: str, cfg, digests) -> None:

@@ -37,7 +37,7 @@ from suspsweep.files.storage import (OutputLock, check_output, arrow_table,
                                      write_table_atomic, write_tables_atomic, write_text_atomic)
 from suspsweep.engine.executor import Executor, WorkerPlan, worker_plan
 from suspsweep.engine.inputs import white_velocity_q
-from suspsweep.engine.parts import MANIFEST, merged_parts, read_parts, parts_dir
+from suspsweep.engine.parts import MANIFEST, add_counts, merged_parts, read_parts, parts_dir
 from suspsweep.engine.provenance import numeric_config, fingerprint, input_digests, provenance, source_digest
 from suspsweep.errors import WorkerLost
 
@@ -254,20 +254,20 @@ def _run(cfg, path, jobs, resume, force, progress, log, t0) -> SweepResult:
         total = sum(pre.grid.size for pre in checked)
         digests = _unit_digests(cfg, units)
         fp = fingerprint(cfg, digests)
-        done = None
+        done, counts = None, {}
         pdir = None
         if path is not None:
             pdir = parts_dir(path)
             if pdir.exists() and force:
                 shutil.rmtree(pdir)
             if resume and pdir.exists():
-                done = read_parts(pdir, fp, cfg, checked[0].grid.column_names, total, digests, log)
+                done, counts = read_parts(pdir, fp, cfg, checked[0].grid.column_names, total, digests, log)
             pdir.mkdir(parents=True, exist_ok=True)
             write_text_atomic(pdir / MANIFEST, json.dumps({"fingerprint": fp, "total": total, "version": __version__,
                                                            "config": numeric_config(cfg), "inputs": digests,
                                                            "source": source_digest()}))
         try:
-            return _sweep(cfg, units, executor, checked, total, path, pdir, done, t0, progress, digests)
+            return _sweep(cfg, units, executor, checked, total, path, pdir, done, counts, t0, progress, digests)
         except WorkerLost:
             raise  # the command line says what is kept and how to resume
         except EnvironmentFailure as exc:
@@ -350,7 +350,7 @@ def _unit_digests(cfg: StudyConfig, units: list[_Unit]) -> dict:
     return out
 
 
-def _sweep(cfg, units, executor, checked, total, path, pdir, done, t0, progress, digests) -> SweepResult:
+def _sweep(cfg, units, executor, checked, total, path, pdir, done, counts, t0, progress, digests) -> SweepResult:
     reused = 0 if done is None else int(done.sum())
     n_todo = total - reused
     held: list[pa.Table] = []  # a sweep in memory only: the chunks, assembled at the end
@@ -364,6 +364,7 @@ def _sweep(cfg, units, executor, checked, total, path, pdir, done, t0, progress,
             ids = columns["point_id"]
             chunk = write_table_atomic(table, pdir / f"chunk-{int(ids[0]):09d}-{uuid.uuid4().hex[:8]}.parquet")
             record_part(pdir, chunk, ids)
+            add_counts(counts, columns["model"], columns["status"])
         else:
             held.append(table)
         state["done"] += table.num_rows
@@ -384,12 +385,11 @@ def _sweep(cfg, units, executor, checked, total, path, pdir, done, t0, progress,
         simulating += time.perf_counter() - t_run
     t_write = time.perf_counter()
     roads = {(u.scenario.index if u.scenario is not None else -1): pre.road for u, pre in zip(units, checked)}
-    counts = None
     if path is None:
         table = assemble(held)
         if table.num_rows != total:  # pragma: no cover - would be a bug
             raise RuntimeError(f"sweep produced {table.num_rows} of {total} points")
-        counts = _status_counts(table)
+        by_status = _status_counts(table)
     else:
         table = None
         meta = provenance(cfg, roads[min(roads)], digests, units[0].config)  # the road entry: the first unit's
@@ -398,18 +398,16 @@ def _sweep(cfg, units, executor, checked, total, path, pdir, done, t0, progress,
                                   "road_seed": getattr(u.config.road, "seed", None),
                                   "road": dict(roads[u.scenario.index].info) if roads[u.scenario.index] is not None
                                   else {"q": white_velocity_q(u.config)}} for u in units]
-        counts: dict[str, int] = {}
-
-        def counted(tables):
-            for t in tables:
-                for k, v in _status_counts(t).items():
-                    counts[k] = counts.get(k, 0) + v
-                yield t
-
+        # what `info` says without reading a row: points per model (config order) and status (most first)
+        kinds = list(dict.fromkeys(b.kind for b in checked[0].grid.blocks))
+        meta["counts"] = {k: dict(sorted(counts.get(k, {}).items(), key=lambda kv: (-kv[1], kv[0]))) for k in kinds}
+        by_status: dict[str, int] = {}
+        for per_model in counts.values():
+            for k, v in per_model.items():
+                by_status[k] = by_status.get(k, 0) + v
         names = checked[0].grid.column_names + list(METRICS)
-        write_tables_atomic(counted(merged_parts(pdir, total)), path, meta,
-                            units_of(names + [f"{m}_se" for m in RMS_METRICS]))
+        write_tables_atomic(merged_parts(pdir, total), path, meta, units_of(names + [f"{m}_se" for m in RMS_METRICS]))
         shutil.rmtree(pdir, ignore_errors=True)
     t_end = time.perf_counter()
     phases = {"prepare": t_write - t0 - simulating, "simulate": simulating, "write": t_end - t_write}
-    return SweepResult(table, path, n_todo, reused, t_end - t0, phases, executor.plan, counts)
+    return SweepResult(table, path, n_todo, reused, t_end - t0, phases, executor.plan, by_status)

@@ -59,16 +59,17 @@ def read_parquet(path: Path, what: str) -> tuple[pd.DataFrame, dict]:
         raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None
 
 
-def file_type_of(df: pd.DataFrame, meta: dict) -> str | None:
+def file_type_of(df, meta: dict) -> str | None:
     """A file's provenance ``kind``; for a table without provenance (one a user saved from pandas)
-    what its columns say it is (None: not recognisable)."""
+    what its columns say it is (None: not recognisable). ``df`` is the table or its column names."""
     if meta.get("kind"):
         return str(meta["kind"])
-    if "t" in df.columns and "zc_acc" in df.columns:
+    columns = set(getattr(df, "columns", df))
+    if "t" in columns and "zc_acc" in columns:
         return "timeseries"
-    if "front_index" in df.columns:
+    if "front_index" in columns:
         return "fronts"
-    if "point_id" in df.columns and "model" in df.columns:
+    if "point_id" in columns and "model" in columns:
         return "sweep_results"
     return None
 
@@ -78,7 +79,7 @@ def file_type_name(kind: str | None) -> str:
     return FILE_TYPE_NAMES.get(kind, f"a {kind!r} file") if kind else "a file of unknown kind"
 
 
-def require_file_type(df: pd.DataFrame, meta: dict, path, kinds: tuple[str, ...]) -> str:
+def require_file_type(df, meta: dict, path, kinds: tuple[str, ...]) -> str:
     """Refuse a file whose provenance ``kind`` is not one of ``kinds`` (one line naming both)."""
     kind = file_type_of(df, meta)
     if kind in kinds:
@@ -132,36 +133,130 @@ def require_columns(df: pd.DataFrame, path, columns, numeric: bool = False, rows
                 raise StorageError(f"{path}: column {col!r} must be numeric, holds {values.dtype}")
 
 
-def load_results(path: str | Path, kinds: tuple[str, ...] = RESULTS_FILE_TYPES, require_ok: bool = True,
-                 what: str = "results") -> tuple[pd.DataFrame, dict]:
-    """A results (or, with ``kinds=("fronts",)``, fronts) Parquet file and its ``suspsweep``
-    provenance: the one reader of every post-processor.
+#: rows per batch of a streamed read (:func:`scan_results`): what bounds a post-processor's memory
+BATCH_ROWS = 1 << 17
 
-    Refused with one line naming the file: another provenance ``kind`` (a fronts file is not a
-    results file), provenance that is not a JSON object, a ``model`` or ``status`` column that is
-    not text, non-numeric metric or parameter columns, ``ok`` rows whose metrics are infinite (or,
-    for :data:`CORE_METRICS`, missing), and, with ``require_ok``, a file without an ``ok`` point.
-    """
-    path = Path(path)
-    df, meta = read_parquet(path, what)
+
+def _results_schema(path: Path, what: str, kinds: tuple[str, ...]) -> tuple[list[str], dict]:
+    """The column names and provenance of a results (or fronts) file, its kind checked, from its
+    footer alone (no rows read)."""
+    import pyarrow.parquet as pq
+
+    if not path.is_file():
+        raise StorageError(f"{path}: {'is a directory, not a' if path.is_dir() else 'no such'} {what} file")
+    try:
+        meta = provenance_of(path)
+        names = list(pq.read_schema(path).names)
+    except StorageError:
+        raise
+    except Exception as exc:
+        raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None
     for col in ("model", "status"):
-        if col not in df.columns:
+        if col not in names:
             raise StorageError(f"{path}: not a suspsweep results file (no column {col!r})")
-    require_file_type(df, meta, path, kinds)
-    _require_text(df, path, "model")
-    _require_text(df, path, "status")
+    require_file_type(names, meta, path, kinds)
+    return names, meta
+
+
+def file_columns(path: str | Path) -> list[str]:
+    """The column names of a results file, from its footer (refused in one line if it is not one)."""
+    return _results_schema(Path(path), "results", RESULTS_FILE_TYPES)[0]
+
+
+def results_columns(names, objectives=(), keep=()) -> list[str]:
+    """The columns a post-processor reads of a results file with columns ``names``: the point's
+    identity (``point_id``, ``model``, ``status``, a scenario's columns, every parameter),
+    ``objectives`` and their standard errors, the limit flags, and ``keep``; not the other metrics."""
+    from suspsweep.physics.metrics import METRICS
+
+    metrics = set(METRICS) | {f"{m}_se" for m in METRICS}
+    wanted = set(objectives) | {f"{o}_se" for o in objectives} | {"safety_ok", "travel_ok", "status"} | set(keep)
+    return [c for c in names if c not in metrics or c in wanted]
+
+
+def _check_rows(df: pd.DataFrame, path) -> None:
+    """The checks of every results table read: text ``model`` and ``status``, numeric metrics and
+    parameters, finite metrics in ``ok`` rows (and :data:`CORE_METRICS` present)."""
     from suspsweep.physics.models import ALL_PARAMS
     from suspsweep.physics.metrics import NUMERIC_METRICS
 
+    _require_text(df, path, "model")
+    _require_text(df, path, "status")
     numeric = [c for c in NUMERIC_METRICS + tuple(ALL_PARAMS) if c in df.columns]
     require_columns(df, path, numeric, numeric=True)
     ok = df["status"] == "ok"
     metrics = [c for c in NUMERIC_METRICS if c in df.columns]
     infinite = [c for c in metrics if np.isinf(df.loc[ok, c].to_numpy(dtype=float)).any()]
     require_finite(df, path, infinite + [c for c in CORE_METRICS if c in df.columns])
+
+
+def _read_columns(names: list[str], columns, path) -> list[str] | None:
+    if columns is None:
+        return None
+    wanted = list(dict.fromkeys(["model", "status", *columns]))
+    return [c for c in names if c in wanted]  # the file's order; an absent column is the caller's to name
+
+
+def load_results(path: str | Path, kinds: tuple[str, ...] = RESULTS_FILE_TYPES, require_ok: bool = True,
+                 what: str = "results", columns=None, filters=None) -> tuple[pd.DataFrame, dict]:
+    """A results (or, with ``kinds=("fronts",)``, fronts) Parquet file and its ``suspsweep``
+    provenance: the one reader of every post-processor.
+
+    ``columns`` (with ``model`` and ``status`` always) and ``filters`` (pyarrow's row filters, e.g.
+    ``[("scenario_id", "==", 3)]``, applied per row group) read only what a command needs.
+
+    Refused with one line naming the file: another provenance ``kind`` (a fronts file is not a
+    results file), provenance that is not a JSON object, a ``model`` or ``status`` column that is
+    not text, non-numeric metric or parameter columns, ``ok`` rows whose metrics are infinite (or,
+    for :data:`CORE_METRICS`, missing), and, with ``require_ok``, a file without an ``ok`` point.
+    """
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    names, meta = _results_schema(path, what, kinds)
+    try:
+        df = pq.read_table(path, columns=_read_columns(names, columns, path), filters=filters).to_pandas()
+    except Exception as exc:
+        raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None
+    _check_rows(df, path)
     if require_ok:
         require_ok_points(df, path)
     return df, meta
+
+
+def scan_results(path: str | Path, columns=None, kinds: tuple[str, ...] = RESULTS_FILE_TYPES,
+                 batch_rows: int = BATCH_ROWS, what: str = "results"):
+    """A results file as ``(provenance, batches)``: ``batches`` yields pandas.DataFrames of at most
+    ``batch_rows`` rows, in the file's order, each checked as :func:`load_results` checks a whole
+    file, so that memory holds one batch, never the file. A file without an ``ok`` point is
+    refused once every batch is read."""
+    import pyarrow.parquet as pq
+
+    path = Path(path)
+    names, meta = _results_schema(path, what, kinds)
+    read = _read_columns(names, columns, path)
+
+    def batches():
+        ok, rows, statuses = 0, 0, {}
+        try:
+            reader = pq.ParquetFile(path)
+            stream = reader.iter_batches(batch_size=batch_rows, columns=read)
+        except Exception as exc:
+            raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None
+        for batch in stream:
+            df = batch.to_pandas()
+            _check_rows(df, path)
+            rows += len(df)
+            counts = df["status"].value_counts()
+            for k, v in counts.items():
+                statuses[k] = statuses.get(k, 0) + int(v)
+            ok += int(counts.get("ok", 0))
+            yield df
+        if ok == 0:
+            shown = ", ".join(f"{k} {v}" for k, v in statuses.items())
+            raise StorageError(f"{path}: no ok points to work on ({rows} rows{': ' + shown if shown else ''})")
+
+    return meta, batches()
 
 
 def config_of(meta: dict, path, source: str | None = None):
