@@ -117,7 +117,8 @@ bench: $(STAMP)
 bench-scale: $(STAMP)
 	mkdir -p results
 	$(BIN)/python bench/bench_scale.py --out results/bench_scale.md
-	cat $(wildcard results/bench_kernel.md results/bench_sweep.md results/bench_refine.md) results/bench_scale.md > results/bench.md
+	$(BIN)/python bench/bench_large.py --out results/bench_large.md
+	cat $(wildcard results/bench_kernel.md results/bench_sweep.md results/bench_refine.md) results/bench_scale.md results/bench_large.md > results/bench.md
 	@echo "wrote results/bench.md"
 
 docs: $(STAMP)

@@ -812,7 +812,10 @@ def robust(
     kind = model
     try:
         outputs(force, ("--out", out, TABLE + (".csv",)), ("--plot", plot, IMAGE))
-        df, meta = load_results(results)
+        from suspsweep.files.results import file_columns, results_columns
+
+        # the point columns and the two objectives, not every metric: a large study's file
+        df, meta = load_results(results, columns=results_columns(file_columns(results), [x, y]))
         if "scenario_id" not in df.columns:  # the file is what is wrong: name it
             _fail(f"{_shown(results)}: not a scenario sweep (no column 'scenario_id'); robust compares the "
                   "scenarios of a config with a scenarios: block")
@@ -904,7 +907,9 @@ def calibrate(
         outputs(force, ("--out", out, TABLE + (".csv",)), ("--plot", plot, IMAGE))
         claimed = _claim(claim) if claim is not None else None
         wanted = read_targets(targets)
-        df, meta = load_results(results)
+        from suspsweep.files.results import file_columns, results_columns
+
+        df, meta = load_results(results, columns=results_columns(file_columns(results), list(wanted.objectives.values())))
         cal = rank_scenarios(df, meta, wanted, where=_shown(results))
         axes = list(cal.axes)
         if x is None and y is not None:  # the first axis other than --y goes across
@@ -995,7 +1000,12 @@ def plot_carpet_cmd(
     target = out or _default_png(results, f"carpet_{kind}")
     try:
         outputs(force, ("--out", target, IMAGE))
-        df, meta = select_scenario(*load_results(results), scenario, results)
+        from suspsweep.files.results import file_columns, results_columns
+
+        # the point columns with the core metrics, not every metric (every row: a damaged one is
+        # refused here as by every other command, whichever model it belongs to)
+        df, meta = select_scenario(*load_results(results, columns=results_columns(file_columns(results))),
+                                   scenario, results)
         if not (df["model"] == kind).any():
             raise SuspsweepError(f"{results}: no {kind} points in this file (models: "
                                  f"{', '.join(map(str, df['model'].unique())) or 'none'})")
@@ -1045,7 +1055,11 @@ def plot_fronts_cmd(
     scenarios_drawn: set = set()
     try:
         outputs(force, ("--out", target, IMAGE))
-        loaded = [(r, *load_results(r)) for r in results]
+        from suspsweep.files.results import file_columns, results_columns
+
+        # the point columns and the two objectives of each file, not every metric
+        loaded = [(r, *load_results(r, columns=results_columns(file_columns(r), ["fdyn_rms", "zc_iso_rms"])))
+                  for r in results]
         # what the files share goes in the title, what tells each apart in its legend entries
         caption, own = describe_differences([m for _, _, m in loaded], [r.stem for r in results])
         for (r, df, meta), desc in zip(loaded, own):

@@ -126,13 +126,13 @@ def scan_fronts(path: str | Path, objectives, by, feasible_only: bool = False, c
     Returns ``(fronts, provenance, scan)``.
     """
     from suspsweep.analysis.pareto import by_columns, front_mask
-    from suspsweep.files.results import BATCH_ROWS, scan_results, _results_schema
+    from suspsweep.files.results import BATCH_ROWS, scan_results, results_schema
 
     import pyarrow.parquet as pq
 
     path = Path(path)
     objectives, by = list(objectives), by_columns(by)
-    names, _ = _results_schema(path, "results", ("sweep_results", "refined_results"))
+    names, _ = results_schema(path, "results", ("sweep_results", "refined_results"))
     missing = [c for c in objectives + by if c not in names]
     if missing:
         raise StorageError(f"{path}: no column {missing[0]!r}{did_you_mean(missing[0], names)} "
@@ -302,7 +302,10 @@ def adaptation_maps(fronts_path: str | Path, kind: str, results_path: str | Path
     src = Path(results_path) if results_path is not None else recorded_path(fmeta.get("source", ""), fronts_path, fmeta)
     if not src.is_file():
         raise StorageError(f"{fronts_path}: its sweep results {str(src)!r} are not there; give --results")
-    results, rmeta = load_results(src)
+    from suspsweep.files.results import file_columns, results_columns
+
+    # the point columns and the fronts' objectives of the sweep, not every metric
+    results, rmeta = load_results(src, columns=results_columns(file_columns(src), fmeta.get("objectives") or []))
     results, rmeta = select_scenario(results, rmeta, scenario, src)
     if "scenario_id" in fronts.columns:
         fronts = fronts[fronts["scenario_id"] == scenario]

@@ -137,7 +137,7 @@ def require_columns(df: pd.DataFrame, path, columns, numeric: bool = False, rows
 BATCH_ROWS = 1 << 17
 
 
-def _results_schema(path: Path, what: str, kinds: tuple[str, ...]) -> tuple[list[str], dict]:
+def results_schema(path: Path, what: str, kinds: tuple[str, ...]) -> tuple[list[str], dict]:
     """The column names and provenance of a results (or fronts) file, its kind checked, from its
     footer alone (no rows read)."""
     import pyarrow.parquet as pq
@@ -160,17 +160,19 @@ def _results_schema(path: Path, what: str, kinds: tuple[str, ...]) -> tuple[list
 
 def file_columns(path: str | Path) -> list[str]:
     """The column names of a results file, from its footer (refused in one line if it is not one)."""
-    return _results_schema(Path(path), "results", RESULTS_FILE_TYPES)[0]
+    return results_schema(Path(path), "results", RESULTS_FILE_TYPES)[0]
 
 
 def results_columns(names, objectives=(), keep=()) -> list[str]:
     """The columns a post-processor reads of a results file with columns ``names``: the point's
     identity (``point_id``, ``model``, ``status``, a scenario's columns, every parameter),
-    ``objectives`` and their standard errors, the limit flags, and ``keep``; not the other metrics."""
+    :data:`CORE_METRICS` and ``objectives`` with their standard errors, the limit flags, and ``keep``;
+    not the other metrics (extremes, positions, ...)."""
     from suspsweep.physics.metrics import METRICS
 
     metrics = set(METRICS) | {f"{m}_se" for m in METRICS}
-    wanted = set(objectives) | {f"{o}_se" for o in objectives} | {"safety_ok", "travel_ok", "status"} | set(keep)
+    wanted = {*CORE_METRICS, *objectives}
+    wanted |= {f"{o}_se" for o in wanted} | {"safety_ok", "travel_ok", "status"} | set(keep)
     return [c for c in names if c not in metrics or c in wanted]
 
 
@@ -213,7 +215,7 @@ def load_results(path: str | Path, kinds: tuple[str, ...] = RESULTS_FILE_TYPES, 
     import pyarrow.parquet as pq
 
     path = Path(path)
-    names, meta = _results_schema(path, what, kinds)
+    names, meta = results_schema(path, what, kinds)
     try:
         df = pq.read_table(path, columns=_read_columns(names, columns, path), filters=filters).to_pandas()
     except Exception as exc:
@@ -233,7 +235,7 @@ def scan_results(path: str | Path, columns=None, kinds: tuple[str, ...] = RESULT
     import pyarrow.parquet as pq
 
     path = Path(path)
-    names, meta = _results_schema(path, what, kinds)
+    names, meta = results_schema(path, what, kinds)
     read = _read_columns(names, columns, path)
 
     def batches():
