@@ -4,7 +4,7 @@ backend (threads) and, beside them, on loky worker processes (``execution.backen
 
 Writes a Markdown section (``--out``). Every figure is the median of ``--repeat`` fresh processes
 (warm numba cache): wall time, points/s and the peak resident memory of the process (the parent,
-which assembles the results; a worker holds one chunk and the road).
+which writes the parts and then the results file from them; a worker holds one chunk and the road).
 
 The ceiling: the same pure numba compute loop run once alone and twice side by side, each in its
 own process. On a shared virtual machine two processes need not get two cores' worth of work; the
@@ -353,10 +353,9 @@ def main() -> None:
     lines += [
         "",
         "Memory: a thread holds one chunk's arrays (the road is shared); a loky worker holds one chunk and the "
-        "road (mapped from one file). Finished chunks stream to `<out>.parts/` as they arrive. The parent's peak is the results table (about 0.3 kB "
-        "per point: 27 numeric columns and two string columns), held once: the chunks are sorted runs of ids, "
-        "joined in order without a copy (a sorted copy only for a resume whose parts interleave), "
-        "so it grows with the number of points and nothing else.",
+        "road (mapped from one file). Finished chunks stream to `<out>.parts/` as they arrive and are dropped; "
+        "the results file is written from the parts a row group at a time, so the parent's peak does not grow "
+        "with the number of points (studies of 10^7 points: `results/bench_large.md`).",
         "",
     ]
     write_markdown(args.out, lines)

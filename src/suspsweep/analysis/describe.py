@@ -74,7 +74,7 @@ def describe_file(path: str | Path) -> dict:
 
     try:
         meta = provenance_of(path)
-        footer = pq.ParquetFile(path)
+        footer = pq.ParquetFile(path, pre_buffer=False)  # _counts reads it by batches: no pre-buffering, which keeps them
     except StorageError:
         raise
     except Exception as exc:

@@ -159,11 +159,11 @@ def _chunk_records(pdir: Path) -> dict[str, dict]:
 
 def add_counts(counts: dict, models: np.ndarray, statuses: np.ndarray) -> dict:
     """Add a chunk's points to ``counts`` (model -> status -> points)."""
-    for kind in np.unique(models):
-        values, n = np.unique(statuses[models == kind], return_counts=True)
+    from collections import Counter
+
+    for (kind, status), k in Counter(zip(models.tolist(), statuses.tolist())).items():  # no sort of Python strings
         into = counts.setdefault(str(kind), {})
-        for v, k in zip(values, n):
-            into[str(v)] = into.get(str(v), 0) + int(k)
+        into[str(status)] = into.get(str(status), 0) + k
     return counts
 
 
@@ -313,7 +313,7 @@ def merged_parts(pdir: Path, total: int, rows: int = ROW_GROUP_ROWS) -> Iterator
                 raise SweepError(f"{pdir}: point {missing[0]} is in no recorded chunk ({len(missing)} missing); "
                                  "rerun with --resume to compute them")
             out = out.take(arrow_table({"row": order}).column("row"))
-        yield out.combine_chunks()
+        yield out
 
 
 def kept_points(pdir: Path) -> int:

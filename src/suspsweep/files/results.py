@@ -241,7 +241,7 @@ def scan_results(path: str | Path, columns=None, kinds: tuple[str, ...] = RESULT
     def batches():
         ok, rows, statuses = 0, 0, {}
         try:
-            reader = pq.ParquetFile(path)
+            reader = pq.ParquetFile(path, pre_buffer=False)  # pre-buffering keeps what it read: memory grew with the file
             stream = reader.iter_batches(batch_size=batch_rows, columns=read)
         except Exception as exc:
             raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None

@@ -209,13 +209,17 @@ def _arrow_array(values: np.ndarray) -> pa.Array:
     n = len(values)
     if values.dtype == object:
         if all(isinstance(v, str) for v in values):
-            labels, codes = np.unique(values, return_inverse=True)  # the Python strings as they are
-            encoded = [str(label).encode() for label in labels]
+            # the distinct strings in order of appearance and each value's code, by a dict: a sort of
+            # Python strings (np.unique) took ~50 ms a column of a 16 000-point chunk, under the GIL
+            index: dict[str, int] = {}
+            codes = np.fromiter((index.setdefault(v, len(index)) for v in values), dtype=np.int64, count=n)
+            labels = list(index)
+            encoded = [label.encode() for label in labels]
             offsets = np.zeros(len(encoded) + 1, dtype=np.int64)
             offsets[1:] = np.cumsum([len(e) for e in encoded])
             dictionary = pa.Array.from_buffers(pa.large_string(), len(encoded),
                                                [None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))])
-            return dictionary.take(_arrow_array(codes.astype(np.int64).reshape(-1)))
+            return dictionary.take(_arrow_array(codes))
         values = np.array(values.tolist())  # numbers or flags held as objects (a scenario's assignments)
         if values.dtype == object:
             raise TypeError(f"cannot store a column of mixed types ({sorted({type(v).__name__ for v in values})})")
