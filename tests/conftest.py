@@ -141,3 +141,20 @@ def no_loky_pool_at_exit():
     from suspsweep.engine.executor import shutdown_workers
 
     shutdown_workers()
+
+
+def interrupted_parts(cfg_obj, out: Path, after_chunks: int = 3, jobs: int | None = None) -> None:
+    """Leave the parts of a run stopped (KeyboardInterrupt) after ``after_chunks`` chunks."""
+    from suspsweep.engine.parts import parts_dir
+    from suspsweep.engine.sweep import run_sweep_detailed
+
+    seen = {"n": 0}
+
+    def progress(done, total):
+        seen["n"] += 1  # the first call is the start, before any chunk
+        if seen["n"] > after_chunks:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep_detailed(cfg_obj, out=out, progress=progress, jobs=jobs)
+    assert parts_dir(out).is_dir()

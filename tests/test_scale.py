@@ -13,6 +13,8 @@ from suspsweep.engine import parts
 from suspsweep.engine.points import point_columns, point_grid
 from suspsweep.engine.sweep import run_sweep, run_sweep_detailed
 
+from conftest import interrupted_parts
+
 
 ROOT = Path(__file__).resolve().parents[1]
 SCAN = ROOT / "tests" / "data" / "quick_tire_scan.yaml"  # 4 scenarios x 25 points, exact path
@@ -95,15 +97,7 @@ def test_a_resume_with_another_chunk_size_writes_the_same_file(tmp_path):
     cfg = load_config(SCAN, ["execution.chunk_size=5"])
     out, clean = tmp_path / "r.parquet", tmp_path / "clean.parquet"
     run_sweep(cfg, out=clean, jobs=1)
-    seen = {"n": 0}
-
-    def stop_after_three(done, total):
-        seen["n"] += 1
-        if seen["n"] > 4:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        run_sweep_detailed(cfg, out=out, jobs=1, progress=stop_after_three)
+    interrupted_parts(cfg, out, 4, jobs=1)
     kept = sorted(parts.parts_dir(out).glob("chunk-*.parquet"))
     assert len(kept) == 4
     res = run_sweep_detailed(load_config(SCAN, ["execution.chunk_size=8"]), out=out, jobs=1, resume=True)
@@ -120,15 +114,7 @@ def test_a_resume_with_another_chunk_size_writes_the_same_file(tmp_path):
 def test_the_part_log_records_a_run_of_ids_as_its_ends(tmp_path):
     cfg = load_config(SCAN, ["execution.chunk_size=10"])
     out = tmp_path / "r.parquet"
-    seen = {"n": 0}
-
-    def stop(done, total):
-        seen["n"] += 1
-        if seen["n"] > 2:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        run_sweep_detailed(cfg, out=out, jobs=1, progress=stop)
+    interrupted_parts(cfg, out, 2, jobs=1)
     recs = [json.loads(line) for line in (parts.parts_dir(out) / parts.CHUNK_LOG).read_text().splitlines()]
     assert [(r["first"], r["stop"]) for r in recs] == [(0, 10), (10, 20)] and all("point_ids" not in r for r in recs)
     assert parts.kept_points(parts.parts_dir(out)) == 20

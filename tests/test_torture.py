@@ -22,9 +22,9 @@ from typer.testing import CliRunner
 from suspsweep import load_config
 from suspsweep.cli import app
 from suspsweep.engine.parts import CHUNK_LOG, parts_dir
-from suspsweep.engine.sweep import run_sweep, run_sweep_detailed
+from suspsweep.engine.sweep import run_sweep
 
-from conftest import interruptible, wait_for_parts, write_config
+from conftest import interrupted_parts, interruptible, wait_for_parts, write_config
 
 SUSPSWEEP = str(Path(sys.executable).with_name("suspsweep"))
 runner = CliRunner()
@@ -55,20 +55,6 @@ def reference(tmp_path: Path, cfg: Path) -> bytes:
         res = runner.invoke(app, ["run", str(cfg), "--out", str(full), "--quiet"])
         assert res.exit_code == 0, res.output
     return full.read_bytes()
-
-
-def interrupted_parts(cfg_obj, out: Path, after_chunks: int = 3) -> None:
-    """Leave the parts of a run stopped (KeyboardInterrupt) after ``after_chunks`` chunks."""
-    seen = {"n": 0}
-
-    def progress(done, total):
-        seen["n"] += 1
-        if seen["n"] > after_chunks:
-            raise KeyboardInterrupt
-
-    with pytest.raises(KeyboardInterrupt):
-        run_sweep_detailed(cfg_obj, out=out, progress=progress)
-    assert parts_dir(out).is_dir()
 
 
 # --- kills ---------------------------------------------------------------------------------------
