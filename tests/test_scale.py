@@ -199,3 +199,112 @@ def test_info_of_a_results_file_reads_its_footer_only(tmp_path, monkeypatch):
     old = tmp_path / "old.parquet"
     pq.write_table(table.replace_schema_metadata({b"suspsweep": json.dumps(meta).encode()}), old)
     assert describe.describe_file(old)["models"] == expected
+
+
+def test_a_stop_during_the_final_write_acts_at_once_and_keeps_the_parts(tmp_path, monkeypatch):
+    """SIGINT while the results file is written from the parts (minutes for a large study) is acted
+    on at once, not held until the write ends: the temporary file is removed, the parts stay, and
+    --resume writes the file of an uninterrupted run."""
+    import signal
+
+    from suspsweep.engine import sweep
+
+    cfg = load_config(SCAN)
+    clean = tmp_path / "clean.parquet"
+    run_sweep(cfg, out=clean, jobs=1)
+    real = sweep.merged_parts
+
+    def stopped_after_one_row_group(pdir, total, *args):
+        tables = real(pdir, total, 30)
+        yield next(tables)
+        signal.raise_signal(signal.SIGINT)  # held, it would only act after the rename
+        yield from tables
+
+    monkeypatch.setattr(sweep, "merged_parts", stopped_after_one_row_group)
+    out = tmp_path / "r.parquet"
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_sweep_detailed(cfg, out=out, jobs=1)
+    finally:
+        signal.signal(signal.SIGINT, old)
+    assert not out.exists() and parts.kept_points(parts.parts_dir(out)) == 100
+    assert [p.name for p in tmp_path.iterdir() if p.name.endswith(".tmp")] == []
+    monkeypatch.setattr(sweep, "merged_parts", real)
+    res = run_sweep_detailed(cfg, out=out, jobs=1, resume=True)
+    assert (res.reused, res.computed) == (100, 0)
+    a, b = pq.read_table(out), pq.read_table(clean)
+    assert a.equals(b, check_metadata=True)
+
+
+def test_pareto_of_a_table_saved_without_point_ids_reads_it_whole(tmp_path):
+    """A results table a user saved without `point_id` cannot be merged batch by batch (the second
+    pass finds rows by id): it gets the whole-file fronts."""
+    from suspsweep.analysis.fronts import scan_fronts
+    from suspsweep.analysis.pareto import pareto_fronts
+
+    out = tmp_path / "r.parquet"
+    run_sweep(load_config(SCAN), out=out, jobs=1)
+    table = pq.read_table(out)
+    bare = tmp_path / "bare.parquet"
+    pq.write_table(table.drop_columns(["point_id"]), bare)
+    got, _, scan = scan_fronts(bare, ["fdyn_rms", "zc_iso_rms"], ["model", "scenario_id"])
+    expected = pareto_fronts(pd.read_parquet(bare), ["fdyn_rms", "zc_iso_rms"], by=["model", "scenario_id"])
+    pd.testing.assert_frame_equal(got, expected, check_exact=True)
+    assert scan.rows == 100 and len(scan.ok_groups) == 12
+
+
+def test_merged_parts_orders_parts_whose_ids_are_not_increasing(tmp_path):
+    """Parts out of order, inside and across row groups: the tables come back in id order."""
+    from suspsweep.files.storage import arrow_table, write_table_atomic
+
+    pdir = tmp_path / "p.parts"
+    pdir.mkdir()
+    for name, ids in (("chunk-a.parquet", [2, 1, 0]), ("chunk-b.parquet", [3, 5, 4])):
+        part = write_table_atomic(arrow_table({"point_id": np.array(ids, dtype=np.int64),
+                                               "x": np.array(ids, dtype=float) / 2}), pdir / name)
+        parts.record_part(pdir, part, ids)
+    got = list(parts.merged_parts(pdir, 6, 2))
+    assert [t.column("point_id").to_pylist() for t in got] == [[0, 1], [2, 3], [4, 5]]
+    assert [t.column("x").to_pylist() for t in got][1] == [1.0, 1.5]
+    (pdir / "chunk-b.parquet").unlink()
+    from suspsweep.errors import SweepError
+
+    with pytest.raises(SweepError, match="recorded but gone"):
+        list(parts.merged_parts(pdir, 6, 2))
+
+
+def test_info_of_a_refined_file_counts_its_own_rows(tmp_path):
+    """A refined file's provenance starts from its source's: `info` counts the refined file itself,
+    not the source's recorded counts."""
+    from suspsweep.analysis import describe
+    from suspsweep.analysis.refine import refine
+
+    src = tmp_path / "r.parquet"
+    run_sweep(load_config(ROOT / "configs" / "quick.yaml", ["simulation.method=exact"]), out=src, jobs=1)
+    out = tmp_path / "refined.parquet"
+    refine(src, objectives=["fdyn_rms", "zc_iso_rms"], out=out, levels=1, jobs=1)
+    rows = pd.read_parquet(out)
+    got = describe.describe_file(out)
+    assert got["rows"] == len(rows) > 25
+    assert {m: sum(c.values()) for m, c in got["models"].items()} == rows["model"].value_counts().to_dict()
+
+
+def test_a_damaged_data_page_is_one_line_for_the_streamed_readers(tmp_path):
+    """Bytes flipped inside the row data (the footer intact): `pareto`, which reads by batches,
+    refuses the file in one line naming it, exit 2, as the whole-file readers do."""
+    from typer.testing import CliRunner
+
+    from suspsweep.cli import app
+
+    out = tmp_path / "r.parquet"
+    run_sweep(load_config(SCAN), out=out, jobs=1)
+    data = bytearray(out.read_bytes())
+    for i in range(200, 4200):  # the first column chunks' page headers and data
+        data[i] ^= 0x5A
+    bad = tmp_path / "bad.parquet"
+    bad.write_bytes(bytes(data))
+    res = CliRunner().invoke(app, ["pareto", str(bad)])
+    assert res.exit_code == 2, res.output
+    assert res.output.strip().splitlines() == [f"suspsweep: error: {bad}: not a readable Parquet file "
+                                               f"({res.output.split('(')[-1].split(')')[0]})"]

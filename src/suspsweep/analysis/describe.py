@@ -88,7 +88,11 @@ def describe_file(path: str | Path) -> dict:
     if kind in RESULTS_FILE_TYPES and "model" in names and "status" in names:
         # a results file may be larger than memory: its counts from the provenance (a run writes
         # them), else from its model and status columns a batch at a time
-        out["models"] = meta.get("counts") if isinstance(meta.get("counts"), dict) else _counts(footer)
+        counts = meta.get("counts") if kind == "sweep_results" else None  # what `run` recorded of this very file
+        try:
+            out["models"] = counts if isinstance(counts, dict) else _counts(footer)
+        except Exception as exc:  # a damaged data page
+            raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None
         return out
     df, meta = read_parquet(path, "suspsweep")
     if kind == "timeseries":

@@ -138,6 +138,15 @@ def scan_fronts(path: str | Path, objectives, by, feasible_only: bool = False, c
         raise StorageError(f"{path}: no column {missing[0]!r}{did_you_mean(missing[0], names)} "
                            f"(columns: {', '.join(map(str, names))})")
     rows = pq.ParquetFile(path).metadata.num_rows
+    if "point_id" not in names:  # a table saved by hand: the batches cannot be told apart, so it is read whole
+        df, meta = load_results(path)
+        require_columns(df, path, objectives, numeric=True)
+        result = pareto_fronts(df, objectives, by=by or None, feasible_only=feasible_only)
+        ok = df[df["status"] == "ok"]
+        groups = list(map(tuple, ok[by].drop_duplicates().to_numpy().tolist())) if by else [(None,)]
+        cloud_of = ({(k,): g for k, g in ok.groupby(by[0], sort=False)} if cloud and by == ["model"] else None)
+        return result, meta, FrontScan(rows, {str(k): int(v) for k, v in df["status"].value_counts().items()},
+                                       groups, cloud_of, 1)
     stride = max(1, -(-rows // CLOUD_POINTS))
     # a plot's background per model: the front of each constant natural frequency (exact, as small
     # as a front), or for laws without one every stride-th point

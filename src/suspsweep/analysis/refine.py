@@ -418,7 +418,8 @@ def refine(source_path: str | Path, *, objectives: list[str], levels: int = 2, b
                 raise EnvironmentFailure(f"{exc}; the finished batches are kept in {pdir}, rerun with --resume") from None
             raise
         # the source's provenance (its config file, road, inputs) with this file's kind and versions
-        prov = {**meta, **provenance_stamp("refined_results", cfg, with_config=False),
+        prov = {**{k: v for k, v in meta.items() if k != "counts"},  # the source's counts are not this file's
+                **provenance_stamp("refined_results", cfg, with_config=False),
                 "source": meta.get("source"), "seed": meta.get("seed"),
                 "refine": {"source": {"path": str(source_path), "sha256": sha256_of(source_path),
                                       "fingerprint": meta.get("fingerprint")},

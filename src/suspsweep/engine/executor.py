@@ -148,7 +148,7 @@ class _StallWatch:
         return waited if waited >= self.limit() else None
 
 
-class _HeldSignals:
+class HeldSignals:
     """SIGINT and SIGTERM held while workers run, then acted on at a safe point (:meth:`check`):
     between two bounded waits, never inside loky's bookkeeping or between a part file and its
     log line. Acting means calling the handler that was installed before (Ctrl-C's
@@ -318,7 +318,7 @@ class Executor:
         self.chunk_size = self.plan.chunk_size
         self.client = self.cluster = self.pool = None
         self.tmp = None
-        self.signals = _HeldSignals()
+        self.signals = HeldSignals()
         self.fresh_pools = 0
         self.lost_once: set[int] = set()  # first point ids of chunks already lost with a worker
         self.workers: dict = {}  # pid -> loky worker process, every one this executor has seen

@@ -285,6 +285,8 @@ def merged_parts(pdir: Path, total: int, rows: int = ROW_GROUP_ROWS) -> Iterator
         while nxt < len(entries) and entries[nxt][0] < b:
             first, last, name, rec = entries[nxt]
             part = pdir / name
+            if not part.is_file():
+                raise SweepError(f"{part}: recorded but gone; rerun with --resume to recompute its points")
             if sha256_of(part) != rec.get("sha256"):
                 raise SweepError(f"{part}: changed on disk since it was written (checksum); "
                                  "rerun with --resume to recompute it")
@@ -297,8 +299,8 @@ def merged_parts(pdir: Path, total: int, rows: int = ROW_GROUP_ROWS) -> Iterator
                 lo, hi = np.searchsorted(ids, [a, b])
                 pieces.append(table.slice(lo, hi - lo))
             else:
-                rows = np.flatnonzero((ids >= a) & (ids < b))
-                pieces.append(table.take(arrow_table({"row": rows}).column("row")))
+                inside = np.flatnonzero((ids >= a) & (ids < b))
+                pieces.append(table.take(arrow_table({"row": inside}).column("row")))
             if last < b:
                 del active[name]
         out = pa.concat_tables(pieces) if pieces else None

@@ -35,7 +35,7 @@ from suspsweep.engine.parts import record_part
 from suspsweep.errors import EnvironmentFailure
 from suspsweep.files.storage import (OutputLock, check_output, arrow_table,
                                      write_table_atomic, write_tables_atomic, write_text_atomic)
-from suspsweep.engine.executor import Executor, WorkerPlan, worker_plan
+from suspsweep.engine.executor import Executor, HeldSignals, WorkerPlan, worker_plan
 from suspsweep.engine.inputs import white_velocity_q
 from suspsweep.engine.parts import MANIFEST, add_counts, merged_parts, read_parts, parts_dir
 from suspsweep.engine.provenance import numeric_config, fingerprint, input_digests, provenance, source_digest
@@ -406,8 +406,18 @@ def _sweep(cfg, units, executor, checked, total, path, pdir, done, counts, t0, p
             for k, v in per_model.items():
                 by_status[k] = by_status.get(k, 0) + v
         names = checked[0].grid.column_names + list(METRICS)
-        write_tables_atomic(merged_parts(pdir, total), path, meta, units_of(names + [f"{m}_se" for m in RMS_METRICS]))
-        shutil.rmtree(pdir, ignore_errors=True)
+
+        def commit(tmp, final):  # one step to a signal: a stop after it finds the run complete
+            with HeldSignals():
+                os.replace(tmp, final)
+                shutil.rmtree(pdir, ignore_errors=True)
+
+        # a stop while the file is written (seconds to minutes for a large study) acts at once: the
+        # temporary file goes, the parts stay for --resume
+        executor.signals.check()
+        executor.signals.restore()
+        write_tables_atomic(merged_parts(pdir, total), path, meta, units_of(names + [f"{m}_se" for m in RMS_METRICS]),
+                            commit)
     t_end = time.perf_counter()
     phases = {"prepare": t_write - t0 - simulating, "simulate": simulating, "write": t_end - t_write}
     return SweepResult(table, path, n_todo, reused, t_end - t0, phases, executor.plan, by_status)

@@ -245,7 +245,13 @@ def scan_results(path: str | Path, columns=None, kinds: tuple[str, ...] = RESULT
             stream = reader.iter_batches(batch_size=batch_rows, columns=read)
         except Exception as exc:
             raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None
-        for batch in stream:
+        while True:
+            try:
+                batch = next(stream, None)
+            except Exception as exc:  # a damaged data page
+                raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None
+            if batch is None:
+                break
             df = batch.to_pandas()
             _check_rows(df, path)
             rows += len(df)

@@ -340,8 +340,9 @@ def is_disk_full(exc: BaseException) -> bool:
                                          or "No space left on device" in str(exc))
 
 
-def _atomic(path: str | Path, write) -> Path:
-    """Call ``write(tmp_path)``, then rename the temporary file onto ``path`` (mode 0644 by umask)."""
+def _atomic(path: str | Path, write, commit=None) -> Path:
+    """Call ``write(tmp_path)``, then rename the temporary file onto ``path`` (mode 0644 by umask);
+    ``commit(tmp, path)``, when given, does the rename (and what must go with it)."""
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -357,7 +358,7 @@ def _atomic(path: str | Path, write) -> Path:
     try:
         write(tmp)
         os.chmod(tmp, _file_mode())
-        os.replace(tmp, path)
+        (commit or os.replace)(tmp, path)
     except IsADirectoryError:
         Path(tmp).unlink(missing_ok=True)
         raise StorageError(f"{path}: output is a directory; give a file name") from None
@@ -393,10 +394,11 @@ def write_table_atomic(table: pa.Table, path: str | Path, metadata: dict | None 
 
 
 def write_tables_atomic(tables, path: str | Path, metadata: dict | None = None,
-                        units: dict[str, str] | None = None) -> Path:
+                        units: dict[str, str] | None = None, commit=None) -> Path:
     """One Parquet file from an iterable of Arrow tables of one schema, each written as it comes
     as one row group (``pyarrow.parquet.ParquetWriter``), through a temporary file and an atomic
-    rename: a results file larger than memory, read back as the concatenation of the tables."""
+    rename (``commit(tmp, path)`` when given): a results file larger than memory, read back as the
+    concatenation of the tables."""
     import pyarrow.parquet as pq
 
     def write(tmp):
@@ -413,7 +415,7 @@ def write_tables_atomic(tables, path: str | Path, metadata: dict | None = None,
         if writer is None:
             raise ValueError(f"{path}: no table to write")
 
-    return _atomic(path, write)
+    return _atomic(path, write, commit)
 
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
