@@ -308,3 +308,25 @@ def test_a_damaged_data_page_is_one_line_for_the_streamed_readers(tmp_path):
     assert res.exit_code == 2, res.output
     assert res.output.strip().splitlines() == [f"suspsweep: error: {bad}: not a readable Parquet file "
                                                f"({res.output.split('(')[-1].split(')')[0]})"]
+
+
+def test_a_row_filtered_read_checks_every_row_and_keeps_only_the_asked_ones(tmp_path):
+    """What `robust` and `plot carpet` read: a batch at a time, only the model's rows kept, but a
+    damaged row of another model still refused in one line, as by the whole-file readers."""
+    from suspsweep.errors import StorageError
+    from suspsweep.files import results as rfiles
+
+    out = tmp_path / "r.parquet"
+    run_sweep(load_config(SCAN), out=out, jobs=1)
+    whole, _ = rfiles.load_results(out)
+    kept, meta = rfiles.load_results(out, columns=["point_id", "fdyn_rms"], rows=lambda b: b["model"] == "type1")
+    assert list(kept.columns) == ["point_id", "model", "fdyn_rms", "status"]
+    pd.testing.assert_frame_equal(kept, whole.loc[whole["model"] == "type1", list(kept.columns)].reset_index(drop=True))
+    assert meta["counts"]["type1"] == {"ok": 16}
+    table = pq.read_table(out)
+    values = table.column("zc_iso_rms").to_numpy().copy()
+    values[int(np.flatnonzero(table.column("model").to_numpy(zero_copy_only=False) == "standard")[-1])] = np.inf
+    bad = tmp_path / "bad.parquet"
+    pq.write_table(table.set_column(table.schema.get_field_index("zc_iso_rms"), "zc_iso_rms", [values]), bad)
+    with pytest.raises(StorageError, match="damaged file: zc_iso_rms is inf"):
+        rfiles.load_results(bad, rows=lambda b: b["model"] == "type1")

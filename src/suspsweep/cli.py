@@ -814,8 +814,9 @@ def robust(
         outputs(force, ("--out", out, TABLE + (".csv",)), ("--plot", plot, IMAGE))
         from suspsweep.files.results import file_columns, results_columns
 
-        # the point columns and the two objectives, not every metric: a large study's file
-        df, meta = load_results(results, columns=results_columns(file_columns(results), [x, y]))
+        # the model's rows, with the point columns and the two objectives: every row checked a batch at a time
+        df, meta = load_results(results, columns=results_columns(file_columns(results), [x, y]),
+                                rows=lambda batch: batch["model"] == kind)
         if "scenario_id" not in df.columns:  # the file is what is wrong: name it
             _fail(f"{_shown(results)}: not a scenario sweep (no column 'scenario_id'); robust compares the "
                   "scenarios of a config with a scenarios: block")
@@ -1002,13 +1003,15 @@ def plot_carpet_cmd(
         outputs(force, ("--out", target, IMAGE))
         from suspsweep.files.results import file_columns, results_columns
 
-        # the point columns with the core metrics, not every metric (every row: a damaged one is
-        # refused here as by every other command, whichever model it belongs to)
-        df, meta = select_scenario(*load_results(results, columns=results_columns(file_columns(results))),
-                                   scenario, results)
-        if not (df["model"] == kind).any():
+        # the model's rows with the point columns and core metrics, every row checked a batch at a time
+        # (a damaged one is refused here as by every other command, whichever model it belongs to)
+        df, meta = load_results(results, columns=results_columns(file_columns(results)),
+                                rows=lambda batch: batch["model"] == kind)
+        if df.empty:
+            models = load_results(results, columns=["model"], require_ok=False)[0]["model"].unique()
             raise SuspsweepError(f"{results}: no {kind} points in this file (models: "
-                                 f"{', '.join(map(str, df['model'].unique())) or 'none'})")
+                                 f"{', '.join(map(str, models)) or 'none'})")
+        df, meta = select_scenario(df, meta, scenario, results)
         from suspsweep.physics.models import REGISTRY
 
         carpet = REGISTRY[kind].carpet

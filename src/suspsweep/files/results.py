@@ -200,12 +200,13 @@ def _read_columns(names: list[str], columns, path) -> list[str] | None:
 
 
 def load_results(path: str | Path, kinds: tuple[str, ...] = RESULTS_FILE_TYPES, require_ok: bool = True,
-                 what: str = "results", columns=None, filters=None) -> tuple[pd.DataFrame, dict]:
+                 what: str = "results", columns=None, rows=None) -> tuple[pd.DataFrame, dict]:
     """A results (or, with ``kinds=("fronts",)``, fronts) Parquet file and its ``suspsweep``
     provenance: the one reader of every post-processor.
 
-    ``columns`` (with ``model`` and ``status`` always) and ``filters`` (pyarrow's row filters, e.g.
-    ``[("scenario_id", "==", 3)]``, applied per row group) read only what a command needs.
+    ``columns`` (with ``model`` and ``status`` always) and ``rows`` (``rows(batch) -> bool mask``)
+    keep only what a command needs: with ``rows`` the file is read a batch at a time
+    (:func:`scan_results`), every row checked and only the kept ones held.
 
     Refused with one line naming the file: another provenance ``kind`` (a fronts file is not a
     results file), provenance that is not a JSON object, a ``model`` or ``status`` column that is
@@ -215,9 +216,16 @@ def load_results(path: str | Path, kinds: tuple[str, ...] = RESULTS_FILE_TYPES, 
     import pyarrow.parquet as pq
 
     path = Path(path)
+    if rows is not None:
+        meta, batches = scan_results(path, columns, kinds, what=what, require_ok=require_ok)
+        kept = [batch[rows(batch)] for batch in batches]
+        if not kept:  # a file of no rows
+            names = results_schema(path, what, kinds)[0]
+            return pq.read_schema(path).empty_table().select(_read_columns(names, columns, path) or names).to_pandas(), meta
+        return pd.concat(kept, ignore_index=True), meta
     names, meta = results_schema(path, what, kinds)
     try:
-        df = pq.read_table(path, columns=_read_columns(names, columns, path), filters=filters).to_pandas()
+        df = pq.read_table(path, columns=_read_columns(names, columns, path)).to_pandas()
     except Exception as exc:
         raise StorageError(f"{path}: not a readable Parquet file ({exc.__class__.__name__})") from None
     _check_rows(df, path)
@@ -227,11 +235,11 @@ def load_results(path: str | Path, kinds: tuple[str, ...] = RESULTS_FILE_TYPES, 
 
 
 def scan_results(path: str | Path, columns=None, kinds: tuple[str, ...] = RESULTS_FILE_TYPES,
-                 batch_rows: int = BATCH_ROWS, what: str = "results"):
+                 batch_rows: int = BATCH_ROWS, what: str = "results", require_ok: bool = True):
     """A results file as ``(provenance, batches)``: ``batches`` yields pandas.DataFrames of at most
     ``batch_rows`` rows, in the file's order, each checked as :func:`load_results` checks a whole
     file, so that memory holds one batch, never the file. A file without an ``ok`` point is
-    refused once every batch is read."""
+    refused once every batch is read (unless not ``require_ok``)."""
     import pyarrow.parquet as pq
 
     path = Path(path)
@@ -260,7 +268,7 @@ def scan_results(path: str | Path, columns=None, kinds: tuple[str, ...] = RESULT
                 statuses[k] = statuses.get(k, 0) + int(v)
             ok += int(counts.get("ok", 0))
             yield df
-        if ok == 0:
+        if ok == 0 and require_ok:
             shown = ", ".join(f"{k} {v}" for k, v in statuses.items())
             raise StorageError(f"{path}: no ok points to work on ({rows} rows{': ' + shown if shown else ''})")
 
