@@ -152,45 +152,69 @@ def main() -> None:
     rows, checks = {}, {}
     with tempfile.TemporaryDirectory(dir=ROOT / "results") as tmp:
         tmp = Path(tmp)
-        run_study(src, 10**5, "exact", tmp / "warm.parquet")  # warm caches
-        for n, method, reps in ((10**6, "exact", r), (3 * 10**6, "exact", 1), (10**7, "exact", args.big_repeat),
-                                (10**5, "rk4", r)):
-            out = tmp / f"{method}_{n}.parquet"
-            runs = [run_study(src, n, method, out) for _ in range(reps)]
-            fronts = tmp / f"{method}_{n}_fronts.parquet"
-            par = [run_pareto(src, out, fronts) for _ in range(reps if n < 10**7 else 1)]
-            rows[(method, n)] = {"wall": statistics.median(w for w, _ in runs), "rss": max(p for _, p in runs),
-                                 "pareto_wall": statistics.median(w for w, _ in par), "pareto_rss": max(p for _, p in par),
-                                 "bytes": out.stat().st_size, "reps": reps}
-            checks[(method, n)] = every_point_once(out, n)
-            print(method, n, rows[(method, n)], "every point once:", checks[(method, n)], flush=True)
-            if n == 10**6 and method == "exact":
-                keep = tmp / "exact_1e6_kept.parquet"
-                out.rename(keep)
-                fronts.rename(tmp / "exact_1e6_fronts_kept.parquet")
-            elif n != 10**5:
-                out.unlink()
-        base = None
+        old = None
         if args.baseline_rev:
             old = tmp / "baseline-src"
             subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "--quiet", str(old), args.baseline_rev],
                            check=True)
-            old = old / "src"
-            out = tmp / "baseline.parquet"
-            runs = [run_study(old, 10**6, "exact", out) for _ in range(r)]
-            par = [run_pareto(old, out, tmp / "baseline_fronts.parquet") for _ in range(r)]
-            base = {"wall": statistics.median(w for w, _ in runs), "rss": max(p for _, p in runs),
-                    "pareto_wall": statistics.median(w for w, _ in par), "pareto_rss": max(p for _, p in par),
-                    "same_fronts": same_fronts(tmp / "baseline_fronts.parquet", tmp / "exact_1e6_fronts_kept.parquet")}
-            print("baseline", base, flush=True)
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old.parent)], check=True)
+        try:
+            run_study(src, 10**5, "exact", tmp / "warm.parquet")  # warm caches
+            if old is not None:
+                run_study(old / "src", 10**5, "exact", tmp / "warm.parquet")
+            e6 = tmp / "exact_1e6.parquet"
+            fronts6 = tmp / "exact_1e6_fronts.parquet"
+            # the 10^6 study, new and before interleaved (a shared machine drifts within minutes), and
+            # around the 10^7 run: its linearity is taken against the 10^6 runs beside it
+            samples = {"new": [], "old": [], "new_pareto": [], "old_pareto": []}
+
+            def one_e6_round():
+                samples["new"].append(run_study(src, 10**6, "exact", e6))
+                samples["new_pareto"].append(run_pareto(src, e6, fronts6))
+                if old is not None:
+                    samples["old"].append(run_study(old / "src", 10**6, "exact", tmp / "old.parquet"))
+                    samples["old_pareto"].append(run_pareto(old / "src", tmp / "old.parquet", tmp / "old_fronts.parquet"))
+
+            for _ in range(max(1, r // 2)):
+                one_e6_round()
+            for n, method, reps in ((10**7, "exact", args.big_repeat), (3 * 10**6, "exact", 1), (10**5, "rk4", r)):
+                out = tmp / f"{method}_{n}.parquet"
+                fronts = tmp / f"{method}_{n}_fronts.parquet"
+                runs = [run_study(src, n, method, out) for _ in range(reps)]
+                par = [run_pareto(src, out, fronts) for _ in range(reps if n < 10**7 else 1)]
+                rows[(method, n)] = {"wall": statistics.median(w for w, _ in runs), "rss": max(p for _, p in runs),
+                                     "pareto_wall": statistics.median(w for w, _ in par),
+                                     "pareto_rss": max(p for _, p in par), "bytes": out.stat().st_size, "reps": reps}
+                checks[(method, n)] = every_point_once(out, n)
+                print(method, n, rows[(method, n)], "every point once:", checks[(method, n)], flush=True)
+                out.unlink()
+                if n == 10**7:
+                    for _ in range(r - max(1, r // 2)):
+                        one_e6_round()
+            rows[("exact", 10**6)] = {"wall": statistics.median(w for w, _ in samples["new"]),
+                                      "rss": max(p for _, p in samples["new"]),
+                                      "pareto_wall": statistics.median(w for w, _ in samples["new_pareto"]),
+                                      "pareto_rss": max(p for _, p in samples["new_pareto"]),
+                                      "bytes": e6.stat().st_size, "reps": len(samples["new"])}
+            checks[("exact", 10**6)] = every_point_once(e6, 10**6)
+            rows = dict(sorted(rows.items(), key=lambda kv: (kv[0][0] != "exact", kv[0][1])))
+            base = None
+            if old is not None:
+                base = {"wall": statistics.median(w for w, _ in samples["old"]), "rss": max(p for _, p in samples["old"]),
+                        "pareto_wall": statistics.median(w for w, _ in samples["old_pareto"]),
+                        "pareto_rss": max(p for _, p in samples["old_pareto"]),
+                        "same_fronts": same_fronts(tmp / "old_fronts.parquet", fronts6),
+                        "ratio": statistics.median(n[0] / o[0] for n, o in zip(samples["new"], samples["old"]))}
+                print("baseline", base, flush=True)
+        finally:
+            if old is not None:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(old)], check=False)
     e6, e7, e3 = rows[("exact", 10**6)], rows[("exact", 10**7)], rows[("exact", 3 * 10**6)]
     rk = rows[("rk4", 10**5)]
     linear = e7["wall"] / (10 * e6["wall"])
-    # the cost model: time a + b n per point with 2 workers, fitted through 10^6 and 10^7; memory
-    # of the tree a' + b' n through the same two runs
-    b_t = (e7["wall"] - e6["wall"]) / (9 * 10**6)
-    a_t = e6["wall"] - b_t * 10**6
+    # the cost model: time per point with 2 workers from the 10^7 run (start-up is under a second of
+    # it); memory of the tree a' + b' n through the 10^6 and 10^7 runs
+    b_t = e7["wall"] / 10**7
+    a_t = 0.0
     b_m = max(0.0, (e7["rss"] - e6["rss"]) / (9 * 10**6))
     a_m = e6["rss"] - b_m * 10**6
     per_point_disk = e7["bytes"] / 10**7
@@ -198,8 +222,10 @@ def main() -> None:
         "## Studies larger than memory (whole processes, exact path unless said, 2 jobs)",
         "",
         f"Type 2 grids over the Fig. 4 ranges. Peak RSS is that of the whole process tree (the command and every "
-        f"process it starts), sampled every 50 ms. Median of {r} fresh processes (10^7 and 3x10^6: "
-        f"{args.big_repeat} and 1). `every point once`: the file's point ids read back are 0 .. n-1, each once.",
+        f"process it starts), sampled every 50 ms; wall time and points/s are medians of {r} fresh processes "
+        f"(10^7 and 3x10^6: {args.big_repeat} and 1). The 10^6 study runs alternately with the code before, half "
+        "of its runs before the 10^7 study and half after it. `every point once`: the file's point ids, read "
+        "back, are 0 .. n-1, each once and in order.",
         "",
         "| study | run wall (s) | points/s | run peak RSS (MiB) | file (MB) | `pareto` wall (s) | `pareto` peak RSS (MiB) | every point once |",
         "|---|---:|---:|---:|---:|---:|---:|---|",
@@ -209,7 +235,8 @@ def main() -> None:
                      f"{v['bytes'] / 1e6:.0f} | {v['pareto_wall']:.1f} | {v['pareto_rss']:.0f} | "
                      f"{'yes' if checks[(method, n)] else 'NO'} |")
     if base is not None:
-        lines += [f"| exact 1,000,000, the code before streaming (same run) | {base['wall']:.1f} | "
+        lines += [f"| exact 1,000,000, the code before streaming (interleaved; its time / this: "
+                  f"{1 / base['ratio']:.2f}) | {base['wall']:.1f} | "
                   f"{10**6 / base['wall']:,.0f} | {base['rss']:.0f} | | {base['pareto_wall']:.1f} | "
                   f"{base['pareto_rss']:.0f} | |"]
     lines += [
@@ -230,24 +257,25 @@ def main() -> None:
                      f"{'yes' if base['same_fronts'] else 'NO'}.")
     lines += [
         "",
-        "Cost model (fitted through the 10^6 and 10^7 runs of this table): wall time "
-        f"{a_t:.1f} s + {b_t * 1e6:.2f} s per 10^6 points with 2 workers; memory {a_m:.0f} MiB + "
+        "Cost model (from the runs of this table): wall time "
+        f"{b_t * 1e6:.1f} s per 10^6 points with 2 workers (the 10^7 run); memory {a_m:.0f} MiB + "
         f"{b_m * 1e6:.2f} MiB per 10^6 points (a resume's bool per point, the part log's ranges); the file "
         f"{per_point_disk:.0f} bytes per point, and as much again in parts until the final write.",
         "",
-        "| points | workers | wall time (model) | peak RSS (model) | disk (file + parts) | the code before (about 0.55 kB per point held) |",
+        "| points | workers | wall time (model) | peak RSS (model) | disk (file + parts) | the code before: its 10^6 peak, scaled |",
         "|---:|---:|---:|---:|---:|---:|",
     ]
     old_per_point = (base["rss"] / 10**6) if base is not None else 0.55 * 1000 / 2**20
     for n in (10**8, 10**9):
         for workers in (2, 16, 128):
             t = a_t + b_t * n * 2 / workers  # the per-point work splits over the workers; start-up does not
-            lines.append(f"| {n:.0e} | {workers} | {t / 3600:.1f} h | {a_m + b_m * n:.0f} MiB on the client | "
+            shown = f"{t / 3600:.1f} h" if t >= 3600 else f"{t / 60:.0f} min"
+            lines.append(f"| {n:.0e} | {workers} | {shown} | {a_m + b_m * n:.0f} MiB on the client | "
                          f"{2 * per_point_disk * n / 1e9:.0f} GB | {old_per_point * n / 1024:.0f} GiB |")
     lines += [
         "",
         "The wall-time model assumes chunks scale with the workers as they do on two here (exact chunks are "
-        "independent, about 0.25 s each, and their results come back at about 0.3 kB per point); the client "
+        "independent, about 0.25 s each, and their results come back at about 190 bytes per point pickled); the client "
         "holds at most two chunks per worker in flight and one row group (131 072 rows) while writing.",
         "",
     ]
