@@ -110,15 +110,13 @@ def describe_file(path: str | Path) -> dict:
 def _counts(footer) -> dict:
     """Points per model (first appearance) and status (most first) of a results file, read a batch
     of its ``model`` and ``status`` columns at a time."""
+    from suspsweep.engine.parts import add_counts, most_first
     from suspsweep.files.results import BATCH_ROWS
 
     counts: dict = {}
     for batch in footer.iter_batches(batch_size=BATCH_ROWS, columns=["model", "status"]):
-        df = batch.to_pandas()
-        for (m, st), n in df.groupby([df["model"].astype(str), df["status"].astype(str)], sort=False).size().items():
-            into = counts.setdefault(m, {})
-            into[st] = into.get(st, 0) + int(n)
-    return {m: dict(sorted(c.items(), key=lambda kv: (-kv[1], kv[0]))) for m, c in counts.items()}
+        add_counts(counts, *(batch.column(c).to_numpy(zero_copy_only=False).astype(str) for c in ("model", "status")))
+    return most_first(counts)
 
 
 def describe_config(path: str | Path, overrides=()) -> dict:

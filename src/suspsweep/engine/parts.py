@@ -167,6 +167,11 @@ def add_counts(counts: dict, models: np.ndarray, statuses: np.ndarray) -> dict:
     return counts
 
 
+def most_first(counts: dict) -> dict:
+    """``counts`` (model -> status -> points) with each model's statuses most points first (then by name)."""
+    return {m: dict(sorted(c.items(), key=lambda kv: (-kv[1], kv[0]))) for m, c in counts.items()}
+
+
 def read_parts(pdir: Path, fp: str, cfg: StudyConfig | None = None, columns: Sequence[str] | None = None,
                total: int | None = None, digests: dict | None = None,
                log: Callable[[str], None] | None = None) -> tuple[np.ndarray, dict]:

@@ -37,7 +37,7 @@ from suspsweep.files.storage import (OutputLock, check_output, arrow_table,
                                      write_table_atomic, write_tables_atomic, write_text_atomic)
 from suspsweep.engine.executor import Executor, HeldSignals, WorkerPlan, worker_plan
 from suspsweep.engine.inputs import white_velocity_q
-from suspsweep.engine.parts import MANIFEST, add_counts, merged_parts, read_parts, parts_dir
+from suspsweep.engine.parts import MANIFEST, add_counts, merged_parts, most_first, read_parts, parts_dir
 from suspsweep.engine.provenance import numeric_config, fingerprint, input_digests, provenance, source_digest
 from suspsweep.errors import WorkerLost
 
@@ -400,7 +400,7 @@ def _sweep(cfg, units, executor, checked, total, path, pdir, done, counts, t0, p
                                   else {"q": white_velocity_q(u.config)}} for u in units]
         # what `info` says without reading a row: points per model (config order) and status (most first)
         kinds = list(dict.fromkeys(b.kind for b in checked[0].grid.blocks))
-        meta["counts"] = {k: dict(sorted(counts.get(k, {}).items(), key=lambda kv: (-kv[1], kv[0]))) for k in kinds}
+        meta["counts"] = most_first({k: counts.get(k, {}) for k in kinds})
         by_status: dict[str, int] = {}
         for per_model in counts.values():
             for k, v in per_model.items():
