@@ -1077,3 +1077,19 @@ def test_a_stop_while_the_cli_builds_its_command_is_one_line_not_a_traceback():
             "entry.main()\n")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert (res.returncode, res.stderr) == (143, "suspsweep: terminated\n"), res.stderr
+
+
+def test_a_stop_the_moment_its_handler_is_installed_is_one_line_not_a_traceback():
+    """SIGTERM delivered as soon as the handler is in place, before ``install`` returns (the test
+    above that waits for the handler caught it so once in CI): one line and 143, not a traceback."""
+    code = ("import signal, sys, suspsweep.__main__ as entry\n"
+            "plain = signal.signal\n"
+            "def install_then_signal(num, handler):\n"
+            "    old = plain(num, handler)\n"
+            "    if num == signal.SIGTERM: signal.raise_signal(signal.SIGTERM)\n"
+            "    return old\n"
+            "signal.signal = install_then_signal\n"
+            "sys.argv = ['suspsweep', 'info', 'x.parquet']\n"
+            "entry.main()\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert (res.returncode, res.stderr) == (143, "suspsweep: terminated\n"), res.stderr

@@ -11,8 +11,9 @@ from suspsweep.interrupt import install, stop_code, stop_word
 
 
 def main() -> None:
-    install()
     try:
+        # inside the try: a signal can land the moment its handler is in place, before install returns
+        install()
         from suspsweep.cli import main as cli_main
 
         # the CLI turns a stop inside a command into its line and code itself; one that lands while
