@@ -443,11 +443,11 @@ def frequency_response(vehicle: Vehicle, kind: str, params: dict | None, freq_hz
         c = np.zeros(n)
         c[:4] = weights
     f = np.atleast_1d(np.asarray(freq_hz, dtype=float))
-    out = np.empty(f.size, dtype=complex)
-    for i, fk in enumerate(f):
-        s = 2j * math.pi * fk
-        out[i] = s * (c @ np.linalg.solve(s * np.eye(n) - ss.A, ss.B[:, 0])) + feed
-    return out
+    s = 2j * math.pi * f
+    # one batched solve of (s I - A) x = B over every frequency (a loop of solves cost 0.1 ms each)
+    x = np.linalg.solve(s[:, None, None] * np.eye(n) - ss.A, np.broadcast_to(ss.B[:, :1], (f.size, n, 1)))
+    # the projection one frequency at a time: a matrix product sums in another order (last bits)
+    return s * np.array([c @ xk for xk in x[:, :, 0]]) + feed
 
 
 def complex_stiffness(vehicle: Vehicle, kind: str, params: dict | None, freq_hz: float) -> complex:
