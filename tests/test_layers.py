@@ -21,7 +21,7 @@ LAYERS = (
     ("suspsweep.files", 3),
     ("suspsweep.engine", 4),
     ("suspsweep.analysis", 5), ("suspsweep.closedloop", 5),
-    ("suspsweep.plots", 6),
+    ("suspsweep.plots", 6), ("suspsweep.explore", 6),
     ("suspsweep.report", 7),
     ("suspsweep.cli", 8), ("suspsweep.__main__", 9),
 )

@@ -87,7 +87,7 @@ BAD_INPUT = (SuspsweepError,)  # exit 2; anything else is an internal error (exi
 TABLE = (".parquet", ".pq")
 IMAGE = (".png", ".svg", ".pdf")
 FORMATS = {TABLE: "Parquet", IMAGE: "an image (PNG, SVG or PDF)", (".json",): "JSON", (".csv",): "CSV",
-           (".md",): "Markdown", TABLE + (".csv",): "Parquet or CSV"}
+           (".md",): "Markdown", TABLE + (".csv",): "Parquet or CSV", (".html",): "an HTML page"}
 
 
 def outputs(force: bool, *named: tuple[str, Optional[Path], Optional[tuple]], lock: bool = True) -> None:
@@ -1294,6 +1294,46 @@ def plot_timeseries_cmd(
 
 
 @app.command()
+def explore(
+    results: Path = typer.Argument(..., help="Results Parquet of a sweep (or of `refine`)."),
+    fronts: Optional[Path] = typer.Argument(None, help="Fronts Parquet of these results (`pareto --out`); "
+                                            "default: the fronts of fdyn_rms and zc_iso_rms, computed here."),
+    out: Optional[Path] = typer.Option(None, "--out", help="The page (default: next to the results, <name>_explore.html)."),
+    pin: list[int] = typer.Option([], "--pin", help="A point_id whose frequency response the page also stores "
+                                  "(front points have theirs)."),
+    open_: bool = _flag("--open", "Open the page in the default browser once written."),
+    force: bool = _force(),
+) -> None:
+    """One self-contained HTML page to explore a study in a browser.
+
+    Linked views: the conflict diagram per model (points, fronts, carpet lines, limits), the pinned
+    points' frequency responses, parallel coordinates with brushing, the pinned settings to copy as
+    --set or YAML; a scenario and level selector where the study has them (docs/plots.md,
+    "Exploring a study")."""
+    from suspsweep.explore import explore_data, write_page
+
+    target = out or _default_png(results, "explore").with_suffix(".html")
+    try:
+        outputs(force, ("--out", target, (".html",)))
+        data = explore_data(results, fronts, pins=pin)
+        path = write_page(data, target)
+    except BAD_INPUT as exc:
+        _fail(str(exc))
+    d = data["decimation"]
+    shown = (f"{len(data['points'])} of {d['rows']} ok points (every front point, a decimated faint cloud)"
+             if d["decimated"] else f"all {d['rows']} ok points")
+    typer.echo(f"{shown}; {sum(len(f['point_ids']) for f in data['fronts'])} front points in {len(data['fronts'])} fronts; "
+               f"{len(data['freqresp']['points'])} frequency responses")
+    if data["freqresp"]["capped"]:
+        _say(f"explore: note: frequency responses of the first {data['freqresp']['most']} front and pinned points only")
+    typer.echo(f"page: {path} ({path.stat().st_size / 1e6:.1f} MB)")
+    if open_:
+        import webbrowser
+
+        webbrowser.open(path.resolve().as_uri())
+
+
+@app.command()
 def report(
     config: Path = typer.Argument(..., help="YAML sweep config (e.g. configs/paper_fig4.yaml)."),
     out: Path = typer.Option(Path("docs/reproduction.md"), "--out", help="Markdown report to write."),
@@ -1622,6 +1662,7 @@ EXAMPLES = {
     "robust": "suspsweep robust results/load_cases.parquet --model type2 --plot results/robust.png",
     "calibrate": "suspsweep calibrate results/paper_fig4_tire_scan.parquet --targets configs/targets/paper_fig4.yaml "
                  "--plot results/calibration.png --claim type2=-25",
+    "explore": "suspsweep explore results/paper_fig4.parquet results/paper_fig4_fronts.parquet --out results/fig4.html --open",
     "report": "suspsweep report configs/paper_fig4.yaml --out docs/reproduction.md --force",
     "adapt": "suspsweep adapt results/fronts.parquet --model type2 --out results/maps_type2.json --table results/maps_type2.csv",
     "compare": "suspsweep compare configs/table1_country_road.yaml --out results/table1_again",
@@ -1632,7 +1673,7 @@ EXAMPLES = {
     "plot timeseries": "suspsweep plot timeseries results/ts.parquet --window 5 --out results/ts_last5.png",
 }
 #: what a repeatable option or a list argument takes, instead of typer's <list[str]>
-METAVARS = {"--set": "KEY=VALUE", "--objective": "COLUMN", "--model": "MODEL"}
+METAVARS = {"--set": "KEY=VALUE", "--objective": "COLUMN", "--model": "MODEL", "--pin": "POINT_ID"}
 
 
 class _Command(typer.core.TyperCommand):
