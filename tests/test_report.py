@@ -46,6 +46,12 @@ def test_make_report_on_quick_config(tmp_path):
     for fig in ("carpet_type1.png", "fronts.png", "freqresp.png", "whitlock_fig_s4.png"):
         assert (tmp_path / "figures" / fig).stat().st_size > 15_000
         assert f"figures/{fig}" in text
+    # the explore page next to the report, linked from it, with every point of the sweep
+    from suspsweep.explore import read_page_data
+
+    assert "[explore_fig4.html](explore_fig4.html)" in text
+    page = read_page_data(tmp_path / "explore_fig4.html")
+    assert len(page["points"]) == 25 and {f["model"] for f in page["fronts"]} == {"standard", "type1", "type2"}
 
 
 def test_make_run_names_every_output_after_the_config():

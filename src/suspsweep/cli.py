@@ -1357,7 +1357,10 @@ def report(
     from suspsweep.report import Calibrated, build_report
 
     try:
-        outputs(force, ("--out", out, (".md",)))
+        from suspsweep.report import EXPLORE_PAGE
+
+        # the report's explore page goes next to it (the report links to it by that name)
+        outputs(force, ("--out", out, (".md",)), ("(the explore page)", out.parent / EXPLORE_PAGE, (".html",)))
         trio = {"--calibration": calibration, "--targets": targets, "--calibrated": calibrated}
         if any(v is not None for v in trio.values()) and not all(v is not None for v in trio.values()):
             missing = [k for k, v in trio.items() if v is None]

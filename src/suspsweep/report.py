@@ -402,6 +402,16 @@ def _build_report(cfg, out, final, figures, jobs, sensitivity, closed_loop, say,
                        ("freqresp", "Frequency responses of the comfort and safety settings (cf. Fig. 5)")):
         if key in figs:
             L += [f"### {title}", "", f"![{title}]({rel(figs[key])})", ""]
+    page = _explore_page(cfg, results, fronts)
+    if page is not None:
+        L += ["### Explore the study", "",
+              f"[{EXPLORE_PAGE}]({EXPLORE_PAGE}): this sweep's {len(results)} points, its fronts and the front points' "
+              "frequency responses in one self-contained page to open in a browser (no network needed; "
+              f"{len(page.encode('utf-8')) / 1e6:.1f} MB): hover for a point's settings and metrics, click to pin it "
+              "and draw its responses, brush the parallel coordinates to filter, copy a pinned setting as a "
+              "`--set` line or YAML. `suspsweep explore` writes such a page of any results file (docs/plots.md).", ""]
+    else:
+        L += ["### Explore the study", "", f"Not written: {EXPLORE_PAGE} needs plotly (pip install 'suspsweep[explore]').", ""]
     say("grid bounds (refine --extend, exact path)")
     L += _extended(cfg, jobs)
     say("adaptation maps")
@@ -431,7 +441,29 @@ def _build_report(cfg, out, final, figures, jobs, sensitivity, closed_loop, say,
     final.mkdir(parents=True, exist_ok=True)
     for f in sorted(figures.iterdir()):
         shutil.move(str(f), str(final / f.name))
+    if page is not None:
+        write_text_atomic(out.parent / EXPLORE_PAGE, page)
     return write_text_atomic(out, f"<!-- suspsweep: {json.dumps(prov)} -->\n\n" + "\n".join(_escape_tables(L)) + "\n")
+
+
+#: the explore page ``make report`` writes next to the report
+EXPLORE_PAGE = "explore_fig4.html"
+
+
+def _explore_page(cfg: StudyConfig, results: pd.DataFrame, fronts: pd.DataFrame) -> str | None:
+    """The explore page of the report's sweep (HTML text), None without plotly."""
+    import importlib.util
+
+    if importlib.util.find_spec("plotly") is None:
+        return None
+    from suspsweep.engine.provenance import fingerprint
+    from suspsweep.explore import explore_frame, page_html
+    from suspsweep.files.storage import display_path
+
+    meta = {"kind": "sweep_results", "version": __version__, "source": display_path(cfg.source),
+            "fingerprint": fingerprint(cfg), "config": cfg.to_dict()}
+    data = explore_frame(results, meta, fronts, ["fdyn_rms", "zc_iso_rms"], source=f"the sweep of {Path(cfg.source).name}")
+    return page_html(data, title=f"suspsweep explore: {Path(cfg.source).name} (reproduction report)")
 
 
 def _escape_tables(lines: list[str]) -> list[str]:
