@@ -33,7 +33,7 @@ ifeq ($(filter clean,$(MAKECMDGOALS)),)
 endif
 REF_KINDS := $(if $(filter 0,$(SCENARIOS)),$(filter $(CARPET_KINDS),$(KINDS)))
 CLOSED_LOOP_OUT := results/table1
-RUN_FILES := $(OUT).parquet $(OUT)_fronts.parquet $(OUT)_fronts.png \
+RUN_FILES := $(OUT).parquet $(OUT)_fronts.parquet $(OUT)_fronts.png $(OUT)_explore.html \
 	$(foreach k,$(REF_KINDS),$(OUT)_carpet_$(k).png $(OUT)_maps_$(k).json $(OUT)_maps_$(k).csv $(OUT)_maps_$(k).png) \
 	$(if $(REF_KINDS),$(OUT)_freqresp.png) \
 	$(CLOSED_LOOP_OUT).md $(CLOSED_LOOP_OUT).csv $(CLOSED_LOOP_OUT)_fig6.png
@@ -76,6 +76,10 @@ $(CARPET_KINDS_MK): src/suspsweep/physics/models.py $(STAMP)
 $(OUT)_fronts.parquet $(OUT)_fronts.png &: $(OUT).parquet
 	$(BIN)/suspsweep pareto $< --out $(OUT)_fronts.parquet --plot $(OUT)_fronts.png --force
 
+# one self-contained page to explore the study in a browser (plotly.js inlined)
+$(OUT)_explore.html: $(OUT).parquet $(OUT)_fronts.parquet
+	$(BIN)/suspsweep explore $^ --out $@ --force
+
 $(OUT)_carpet_%.png: $(OUT).parquet
 	$(BIN)/suspsweep plot carpet $< --model $* --out $@ --force
 
@@ -111,7 +115,8 @@ bench: $(STAMP)
 	$(BIN)/python bench/bench_kernel.py --out results/bench_kernel.md
 	$(BIN)/python bench/bench_sweep.py --out results/bench_sweep.md
 	$(BIN)/python bench/bench_refine.py --out results/bench_refine.md
-	cat results/bench_kernel.md results/bench_sweep.md results/bench_refine.md $(wildcard results/bench_scale.md) > results/bench.md
+	$(BIN)/python bench/bench_explore.py --out results/bench_explore.md
+	cat results/bench_kernel.md results/bench_sweep.md results/bench_refine.md results/bench_explore.md $(wildcard results/bench_scale.md) > results/bench.md
 
 # whole `suspsweep run` processes from 10^3 to 10^6 points, 1 and 2 jobs, beside the machine's ceiling
 bench-scale: $(STAMP)

@@ -253,7 +253,7 @@
       if (r && r.length && dimCols[i] !== undefined) brush[dimCols[i]] = r;
     });
     S.brush = brush;
-    drawDiagram();
+    timed("brush", drawDiagram);
     $("clear-brush").disabled = Object.keys(brush).length === 0;
   }
 
@@ -306,7 +306,7 @@
   function togglePin(id) {
     const i = S.pins.indexOf(id);
     if (i >= 0) S.pins.splice(i, 1); else S.pins.push(id);
-    drawDiagram(); drawFreqresp(); drawPins();
+    timed("pin", () => { drawDiagram(); drawFreqresp(); drawPins(); });
   }
 
   // --- controls -------------------------------------------------------------------------------
