@@ -113,6 +113,15 @@ def test_pins_add_their_responses_and_an_unknown_pin_is_one_line(study, tmp_path
     code, out = invoke("explore", study["results"], "--pin", 99999, "--out", tmp_path / "p.html")
     assert (code, out.strip().splitlines()[-1]) == (2, f"suspsweep: error: --pin 99999: no point 99999 in {study['results']}")
     assert not (tmp_path / "p.html").exists()
+    # a point that is not ok has no metrics: refused, not drawn as an empty row
+    df, meta = load_results(study["results"])
+    from suspsweep.files.storage import write_parquet_atomic
+
+    write_parquet_atomic(df.assign(status=np.where(df["point_id"] == other, "unstable", df["status"])),
+                         tmp_path / "r.parquet", meta)
+    code, out = invoke("explore", tmp_path / "r.parquet", "--pin", other, "--out", tmp_path / "p.html")
+    assert code == 2 and f"--pin {other}: point {other} of" in out and "is unstable, not ok" in out, out
+    assert not (tmp_path / "p.html").exists()
 
 
 def test_a_decimated_page_keeps_every_front_point_and_whole_carpet_lines(study):

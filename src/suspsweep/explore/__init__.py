@@ -286,6 +286,10 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
     unknown = sorted(set(pins) - seen_pins)
     if unknown:
         raise StorageError(f"--pin {unknown[0]}: no point {unknown[0]} in {results}")
+    failed = df[df["point_id"].isin(pins) & (df["status"] != "ok")]
+    if len(failed):
+        pid, status = int(failed["point_id"].iloc[0]), failed["status"].iloc[0]
+        raise StorageError(f"--pin {pid}: point {pid} of {results} is {status}, not ok: it has no metrics to show")
     df = df.drop(columns=["status"])
     df["front"] = df["point_id"].isin(front_ids)
     scenario_ids = sorted(int(s) for s in df["scenario_id"].unique()) if "scenario_id" in df.columns else []
