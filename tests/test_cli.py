@@ -1065,31 +1065,31 @@ def test_the_plot_group_takes_the_common_options_from_the_one_wrapper():
     assert res.exit_code == 2 and cli.COMMON["quiet"] and cli.COMMON["debug"], (res.output, cli.COMMON)
 
 
+def _entry_point_stopped(setup: str) -> None:
+    """Run the entry point after ``setup`` (code that makes a SIGTERM land at one moment): one
+    line and 143, not a traceback."""
+    code = setup + "sys.argv = ['suspsweep', 'info', 'x.parquet']\nentry.main()\n"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert (res.returncode, res.stderr) == (143, "suspsweep: terminated\n"), res.stderr
+
+
 def test_a_stop_while_the_cli_builds_its_command_is_one_line_not_a_traceback():
     """SIGTERM landing after the CLI module loaded but before its own handler's try (typer building
     the command tree, about a second on a busy machine): one line and 143, not a traceback and 1
     (seen once under two test workers). The stop is raised there deterministically."""
-    code = ("import sys, typer.main, suspsweep.__main__ as entry\n"
-            "from suspsweep.errors import Terminated\n"
-            "def stop(app): raise Terminated()\n"
-            "typer.main.get_command = stop\n"
-            "sys.argv = ['suspsweep', 'info', 'x.parquet']\n"
-            "entry.main()\n")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert (res.returncode, res.stderr) == (143, "suspsweep: terminated\n"), res.stderr
+    _entry_point_stopped("import sys, typer.main, suspsweep.__main__ as entry\n"
+                         "from suspsweep.errors import Terminated\n"
+                         "def stop(app): raise Terminated()\n"
+                         "typer.main.get_command = stop\n")
 
 
 def test_a_stop_the_moment_its_handler_is_installed_is_one_line_not_a_traceback():
     """SIGTERM delivered as soon as the handler is in place, before ``install`` returns (the test
-    above that waits for the handler caught it so once in CI): one line and 143, not a traceback."""
-    code = ("import signal, sys, suspsweep.__main__ as entry\n"
-            "plain = signal.signal\n"
-            "def install_then_signal(num, handler):\n"
-            "    old = plain(num, handler)\n"
-            "    if num == signal.SIGTERM: signal.raise_signal(signal.SIGTERM)\n"
-            "    return old\n"
-            "signal.signal = install_then_signal\n"
-            "sys.argv = ['suspsweep', 'info', 'x.parquet']\n"
-            "entry.main()\n")
-    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert (res.returncode, res.stderr) == (143, "suspsweep: terminated\n"), res.stderr
+    that waits for the handlers caught it so once in CI): one line and 143, not a traceback."""
+    _entry_point_stopped("import signal, sys, suspsweep.__main__ as entry\n"
+                         "plain = signal.signal\n"
+                         "def install_then_signal(num, handler):\n"
+                         "    old = plain(num, handler)\n"
+                         "    if num == signal.SIGTERM: signal.raise_signal(signal.SIGTERM)\n"
+                         "    return old\n"
+                         "signal.signal = install_then_signal\n")
