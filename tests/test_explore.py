@@ -37,7 +37,9 @@ STUDY = {
                {"kind": "type1", "grid": {"fc_low": [0.8, 1.1, 1.4], "Dc_low": [0.18, 0.35, 0.5, 0.7],
                                           "Dc_high": [0.0, 0.2, 0.4]}},
                {"kind": "type2", "grid": {"fc_low": [0.8, 1.0, 1.2, 1.4], "Dc_low": [0.18, 0.3, 0.45, 0.6, 0.7],
-                                          "Dc_high": [0.0, 0.1, 0.3, 0.5]}}],
+                                          "Dc_high": [0.0, 0.1, 0.3, 0.5]}},
+               # a semi-active law: F_max = inf (no force limit), Ba computed from Ba_ratio
+               {"kind": "skyhook_active", "grid": {"Ba_ratio": [0.0, 1.0, 2.0, 3.0]}}],
 }
 
 
@@ -53,7 +55,8 @@ def study(tmp_path_factory):
     cfg = write_config(d, STUDY, "study.yaml")
     assert invoke("run", cfg, "--out", d / "r.parquet")[0] == 0
     assert invoke("pareto", d / "r.parquet", "--out", d / "f.parquet")[0] == 0
-    scen = write_config(d, {**STUDY, "models": STUDY["models"][::2], "scenarios": {"vehicle.mc": [400, 600]}}, "scen.yaml")
+    scen = write_config(d, {**STUDY, "models": [STUDY["models"][0], STUDY["models"][2]], "scenarios": {"vehicle.mc": [400, 600]}},
+                        "scen.yaml")
     assert invoke("run", scen, "--out", d / "s.parquet")[0] == 0
     assert invoke("pareto", d / "s.parquet", "--out", d / "sf.parquet")[0] == 0
     return {"dir": d, "cfg": cfg, "results": d / "r.parquet", "fronts": d / "f.parquet",
@@ -84,6 +87,11 @@ def test_the_page_embeds_every_point_and_the_fronts_file_exactly(study, tmp_path
     assert data["provenance"]["results"]["fingerprint"] == load_results(study["results"])[1]["fingerprint"]
     assert data["provenance"]["page"]["fronts"].endswith("f.parquet")
     assert not data["decimation"]["decimated"]
+    # the exact path computes no extremes: not offered as axes, not in the rows
+    assert "zcw_max" not in data["metrics"] and not any("zcw_max" in p for p in data["points"])
+    # an infinite parameter is the string "inf" (JSON has no infinity); Ba or Ba_ratio to set, not both
+    sky = next(p for p in data["points"] if p["model"] == "skyhook_active")
+    assert sky["F_max"] == "inf" and data["models"]["skyhook_active"]["set_params"] == ["Ba", "Bp", "F_max"]
     # the safety limit of the study's car: Fstat/3
     assert data["limits"]["all"]["fdyn_limit"] == pytest.approx((500 + 70) * 9.81 / 3, rel=1e-3)
 
@@ -138,6 +146,8 @@ def test_a_decimated_page_keeps_every_front_point_and_whole_carpet_lines(study):
     thinned = 0
     for model, spec in data["models"].items():
         c = spec["carpet"]
+        if c is None:  # a law without carpet axes: thinned by points, checked by the budget above
+            continue
         line = [c["freq"]] + ([c["colour"]] if c["colour"] else [])
         full = results[results["model"] == model].groupby(line)[c["along"]].nunique()
         page = pd.DataFrame([p for p in data["points"] if p["model"] == model])
@@ -151,6 +161,17 @@ def test_a_decimated_page_keeps_every_front_point_and_whole_carpet_lines(study):
                 assert n == full.loc[key if len(key) > 1 else key[0]], (model, key)
         thinned += len(with_cloud) < len(full)
     assert thinned  # some model lost lines
+
+
+def test_fronts_of_other_results_of_the_same_study_are_refused(study, tmp_path):
+    """A refined file keeps its source's fingerprint: its source's fronts are not its fronts."""
+    refined = tmp_path / "refined.parquet"
+    assert invoke("refine", study["results"], "--out", refined, "--levels", 1)[0] == 0
+    code, lines, written = _bad(tmp_path, refined, study["fronts"])
+    assert code == 2 and len(lines) == 1 and "not the fronts of" in lines[0] and not written, lines
+    assert invoke("pareto", refined, "--out", tmp_path / "rf.parquet")[0] == 0
+    assert invoke("explore", refined, tmp_path / "rf.parquet", "--out", tmp_path / "p.html")[0] == 0
+    assert {p.get("level") for p in read_page_data(tmp_path / "p.html")["points"]} == {0, 1}
 
 
 def test_the_report_path_builds_the_same_contract_as_the_file_path(study):
@@ -234,5 +255,5 @@ def test_explore_runs_as_a_command_and_says_what_it_wrote(study, tmp_path):
     assert res.returncode == 0, res.stderr
     first, page = res.stdout.strip().splitlines()
     n = len(load_results(study["results"])[0])
-    assert first.startswith(f"all {n} ok points;") and "front points in 3 fronts" in first
+    assert first.startswith(f"all {n} ok points;") and "front points in 4 fronts" in first
     assert page.startswith(f"page: {tmp_path / 'p.html'} (") and page.endswith(" MB)")

@@ -65,7 +65,7 @@ def pages(tmp_path_factory):
     ok("run", write_config(d, STUDY, "study.yaml"), "--out", d / "r.parquet")
     ok("pareto", d / "r.parquet", "--out", d / "f.parquet")
     ok("explore", d / "r.parquet", d / "f.parquet", "--out", d / "study.html")
-    scen = {**STUDY, "models": STUDY["models"][::2], "scenarios": {"vehicle.mc": [400, 600]}}
+    scen = {**STUDY, "models": [STUDY["models"][0], STUDY["models"][2]], "scenarios": {"vehicle.mc": [400, 600]}}
     ok("run", write_config(d, scen, "scen.yaml"), "--out", d / "s.parquet")
     ok("explore", d / "s.parquet", "--out", d / "scen.html")
     return {"study": d / "study.html", "fronts": d / "f.parquet", "scen": d / "scen.html"}
@@ -167,6 +167,30 @@ def test_clicking_a_point_pins_it_and_adds_its_frequency_response(study_page, pa
     study_page.shot("#freqresp", "freqresp")
     study_page.shot("#pins", "pins")
     study_page.shot("#diagram", "diagram_type1_pinned")
+    study_page.select("#model", "all")
+
+
+def test_a_semi_active_setting_copies_as_a_command_simulate_takes(study_page, pages):
+    """F_max = inf copies as `inf` (YAML `.inf`), and Ba alone (simulate refuses Ba with Ba_ratio)."""
+    fronts, _ = load_results(pages["fronts"], kinds=("fronts",), what="fronts")
+    study_page.select("#model", "skyhook_active")
+    pid = int(fronts[fronts["model"] == "skyhook_active"]["point_id"].iloc[0])
+    xy = study_page.point(pid)
+    study_page.page.mouse.click(xy["x"], xy["y"])
+    study_page.page.wait_for_function(f"window.suspsweepExplore.state.pins.includes({pid})", timeout=10_000)
+    row = study_page.page.locator(f"#pin-table tr[data-point-id='{pid}']")
+    row.locator("button[data-copy=set]").click()
+    line = study_page.page.locator("#copy-area").input_value()
+    assert "--model skyhook_active --set Ba=" in line and "--set F_max=inf" in line and "Ba_ratio" not in line, line
+    row.locator("button[data-copy=yaml]").click()
+    import yaml
+
+    entry = yaml.safe_load(study_page.page.locator("#copy-area").input_value())["models"][0]
+    assert entry["kind"] == "skyhook_active" and entry["grid"]["F_max"] == [float("inf")]
+    # the parallel coordinates leave out the axis with no finite value
+    labels = study_page.js("document.getElementById('parcoords').data[0].dimensions.map(d => d.label)")
+    assert "F_max [N]" not in labels and "Ba [N s/m]" in labels
+    row.locator("button[data-unpin]").click()
     study_page.select("#model", "all")
 
 

@@ -43,7 +43,8 @@ class Cloud:
     lines, so the page can still draw them) or, for a model without carpet axes, every
     ``stride``-th point."""
 
-    rows: int = 0
+    rows: int = 0        # ok points of the model
+    candidates: int = 0  # of them, the faint cloud's: off the fronts, on the grid (level 0)
     stride: int = 1
     lines: dict = field(default_factory=dict)  # (freq, colour) value -> ordinal, carpet models only
 
@@ -69,6 +70,14 @@ def _jsonable(value):
     return str(value)
 
 
+def _param_value(value):
+    """A parameter as JSON: an infinite one (``F_max = inf``: no force limit) as the string
+    ``"inf"``, which ``--set F_max=inf`` and YAML's ``.inf`` take back."""
+    if isinstance(value, (float, np.floating)) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return _jsonable(value)
+
+
 def _carpet_key(model: str):
     from suspsweep.physics.models import REGISTRY
 
@@ -80,35 +89,37 @@ def _line_columns(carpet) -> list[str]:
     return [carpet.freq] + ([carpet.colour] if carpet.colour else [])
 
 
-def _plan_cloud(batches, names: list[str], budget: int) -> dict[str, Cloud]:
+def _plan_cloud(batches, names: list[str], budget: int, front_ids: set) -> dict[str, Cloud]:
     """First pass (model and carpet columns only): rows per model and the stride that keeps the
-    faint cloud within ``budget`` points, shared between the models by their row counts."""
+    faint cloud (the grid's points off the fronts; front and refined points are all kept) within
+    ``budget`` points, shared between the models by their candidates."""
     from suspsweep.physics.models import REGISTRY
 
     carpet_cols = sorted({c for spec in REGISTRY.values() if spec.carpet is not None
                           for c in _line_columns(spec.carpet) if c in names})
     clouds: dict[str, Cloud] = {}
-    for batch in batches(carpet_cols + (["level"] if "level" in names else [])):
+    for batch in batches(["point_id", *carpet_cols, *(["level"] if "level" in names else [])]):
         batch = batch[batch["status"] == "ok"]
         for model, g in batch.groupby("model", sort=False):
             c = clouds.setdefault(model, Cloud())
             c.rows += len(g)
+            grid = g[g["level"] == 0] if "level" in g.columns else g
+            c.candidates += int((~grid["point_id"].isin(front_ids)).sum())
             carpet = _carpet_key(model)
             if carpet is not None and all(col in g.columns for col in _line_columns(carpet)):
-                grid = g[g["level"] == 0] if "level" in g.columns else g
                 for key in grid[_line_columns(carpet)].drop_duplicates().itertuples(index=False, name=None):
                     c.lines.setdefault(key, None)
     # water-filling: a model smaller than an equal share stays whole, its unused share goes to the others
-    left, budget_left = sorted(clouds.values(), key=lambda c: c.rows), budget
+    left, budget_left = sorted(clouds.values(), key=lambda c: c.candidates), budget
     for i, c in enumerate(left):
         share = max(1, budget_left // (len(left) - i))
         if c.lines:
             for k, key in enumerate(sorted(c.lines)):
                 c.lines[key] = k
-            c.stride = min(max(1, math.ceil(c.rows / share)), len(c.lines))  # whole lines: at least one
+            c.stride = min(max(1, math.ceil(c.candidates / share)), len(c.lines))  # whole lines: at least one
         else:
-            c.stride = max(1, math.ceil(c.rows / share))
-        budget_left -= min(c.rows, share)
+            c.stride = max(1, math.ceil(c.candidates / share))
+        budget_left -= min(c.candidates, share)
     return clouds
 
 
@@ -156,12 +167,32 @@ def _fronts(results: Path, fronts_path: Path | None, meta: dict) -> tuple[pd.Dat
     fronts, fmeta = load_results(fronts_path, kinds=("fronts",), what="fronts", require_ok=False)
     if fronts.empty:
         raise StorageError(f"{fronts_path}: holds no front points")
+    source = _source_of(fronts_path, fmeta)
     stored, ours = fmeta.get("fingerprint"), meta.get("fingerprint")
     if stored is not None and ours is not None and stored != ours:
         raise StorageError(f"{fronts_path}: fronts of another study (fingerprint {stored}, {results} has {ours}); "
-                           f"give the results it was built from ({fmeta.get('source', 'its source')})")
+                           f"give the results it was built from ({source})")
     objectives = list(fmeta.get("objectives") or [DEFAULT_X, DEFAULT_Y])
+    # the same study is not enough (a refined file keeps its source's fingerprint): the fronts must
+    # be these results' fronts, rebuilt here as `pareto` built them
+    from suspsweep.analysis.fronts import scan_fronts
+
+    by = list(fmeta.get("by") or ["model"])
+    ours_now, _, _ = scan_fronts(results, objectives, by, bool(fmeta.get("feasible_only")))
+    if set(ours_now["point_id"]) != set(fronts["point_id"]):
+        raise StorageError(f"{fronts_path}: not the fronts of {results} ({len(set(fronts['point_id']) - set(ours_now['point_id']))} "
+                           f"of its {len(fronts)} points are not on their fronts; built from {source}?); "
+                           f"give its results, or none to compute them")
     return fronts, fmeta, objectives
+
+
+def _source_of(path: Path, meta: dict) -> str:
+    """The results file a fronts file was built from, as a path from here."""
+    from suspsweep.files.results import recorded_path
+    from suspsweep.files.storage import display_path
+
+    named = meta.get("source")
+    return display_path(recorded_path(named, path, meta)) if named else "its source"
 
 
 def _vehicles(meta: dict, path: Path, scenario_ids) -> dict:
@@ -230,7 +261,7 @@ def explore_data(results: str | Path, fronts: str | Path | None = None, pins=(),
     kind = meta.get("kind")
     if kind is not None:
         if kind == "fronts":
-            source = meta.get("source", "RESULTS")
+            source = _source_of(results, meta) if meta.get("source") else "RESULTS"
             raise StorageError(f"{results}: is a fronts file, not sweep results; give the results first: "
                                f"suspsweep explore {source} {results}")
         if kind is not None and kind not in RESULTS_FILE_TYPES:
@@ -266,7 +297,7 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
     pins = [int(p) for p in pins]
     front_ids = set(int(i) for i in front_rows["point_id"])
     say("planning the cloud")
-    clouds = _plan_cloud(batches, names, cloud_points)
+    clouds = _plan_cloud(batches, names, cloud_points, front_ids)
     if not clouds:
         raise StorageError(f"{results}: no ok points to explore")
     metrics = [c for c in NUMERIC_METRICS if c in names]
@@ -292,6 +323,8 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
         raise StorageError(f"--pin {pid}: point {pid} of {results} is {status}, not ok: it has no metrics to show")
     df = df.drop(columns=["status"])
     df["front"] = df["point_id"].isin(front_ids)
+    # a metric the study's path does not compute (the exact path's extremes) is not offered
+    metrics = [m for m in metrics if np.isfinite(df[m].to_numpy(dtype=float)).any()]
     scenario_ids = sorted(int(s) for s in df["scenario_id"].unique()) if "scenario_id" in df.columns else []
 
     by = [c for c in ("model", "scenario_id") if c in front_rows.columns]
@@ -313,14 +346,18 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
     for row in df.to_dict("records"):
         out = {"point_id": int(row["point_id"]), "model": str(row["model"])}
         out.update({c: _jsonable(row[c]) for c in ("scenario_id", "level") if c in row})
-        out.update({c: _jsonable(row[c]) for c in model_params[out["model"]] + metrics})
+        out.update({c: _param_value(row[c]) for c in model_params[out["model"]]})
+        out.update({c: _jsonable(row[c]) for c in metrics})
         out.update({c: bool(row[c]) for c in ("safety_ok", "travel_ok", "front") if c in row})
         points.append(out)
 
     models = {}
     for i, m in enumerate(df["model"].unique()):
         carpet = _carpet_key(m)
-        models[str(m)] = {"label": label(m), "params": model_params[m], "color": to_hex(style(m, i)[0]),
+        # what a --set line or a config gives: Ba or Ba_ratio, not both (they agree; params_of_row)
+        settable = [p for p in model_params[m] if not (p == "Ba_ratio" and "Ba" in model_params[m])]
+        models[str(m)] = {"label": label(m), "params": model_params[m], "set_params": settable,
+                          "color": to_hex(style(m, i)[0]),
                           "carpet": None if carpet is None else {"freq": carpet.freq, "along": carpet.along,
                                                                  "colour": carpet.colour},
                           "linear": bool(REGISTRY[m].linear) if m in REGISTRY else False}
@@ -344,12 +381,13 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
         "limits": {("all" if sid is None else str(sid)): {"fdyn_limit": v.fdyn_limit, "zcw_min": v.zcw_min,
                                                           "zcw_max": v.zcw_max} for sid, v in vehicles.items()},
         "config_source": meta.get("source"),
+        "method": ((meta.get("config") or {}).get("simulation") or {}).get("method"),
         "freqresp": {"freq_hz": [float(f"{f:.6g}") for f in freq], "points": responses,
                      "capped": len(wanted) > MOST_RESPONSES, "most": MOST_RESPONSES, "notes": response_notes[:20]},
         "decimation": {"rows": int(sum(c.rows for c in clouds.values())), "front_points": len(front_ids),
                        "cloud_points": int((~df["front"]).sum()), "decimated": any(c.stride > 1 for c in clouds.values()),
-                       "per_model": {m: {"rows": c.rows, "stride": c.stride, "by": "carpet lines" if c.lines else "points"}
-                                     for m, c in clouds.items()}},
+                       "per_model": {m: {"rows": c.rows, "candidates": c.candidates, "stride": c.stride,
+                                         "by": "carpet lines" if c.lines else "points"} for m, c in clouds.items()}},
     }
 
 

@@ -12,8 +12,9 @@
   const scenarioIds = hasScen ? [...new Set(P.map((p) => p.scenario_id))].sort((a, b) => a - b) : [];
   const hasLevel = P.some((p) => p.level !== undefined && p.level !== null);
   const levels = hasLevel ? [...new Set(P.map((p) => p.level))].sort((a, b) => a - b) : [];
-  const PIN_COLORS = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf",
-                      "#bcbd22", "#7f7f7f"];
+  // pins in colours no model has (a pin is told from the model it belongs to)
+  const PIN_COLORS = ["#000000", "#e377c2", "#8c564b", "#17becf", "#bcbd22", "#ff7f0e", "#7f7f7f", "#9467bd",
+                      "#d62728", "#1f77b4", "#2ca02c"].filter((c) => !Object.values(D.models).some((m) => m.color === c));
   const PARCOORDS_LINES = 4000;
   const PLOT_CONFIG = { displaylogo: false, responsive: true };
   const S = {
@@ -24,7 +25,11 @@
 
   // --- formatting ---------------------------------------------------------------------------
   const unit = (c) => { const u = (D.columns[c] || {}).unit || ""; return u && u !== "-" ? u : ""; };
-  const num = (v) => (v === null || v === undefined ? "n/a" : Number(v.toPrecision(4)).toString());
+  const isInf = (v) => v === "inf" || v === "-inf";  // an infinite parameter (F_max: no force limit)
+  const num = (v) => (v === null || v === undefined ? "n/a" : isInf(v) ? v : Number(v.toPrecision(4)).toString());
+  // a grid value as typed: 12 significant digits (0.34, not 0.33999999999999997 of a linspace)
+  const exact = (v) => (isInf(v) ? v : Number(v.toPrecision(12)).toString());
+  const yamlValue = (v) => (v === "inf" ? ".inf" : v === "-inf" ? "-.inf" : exact(v));
   const withUnit = (c, v) => `${c} = ${num(v)}${unit(c) ? " " + unit(c) : ""}`;
   const axisTitle = (c) => `${c}${(D.columns[c] || {}).unit ? " [" + D.columns[c].unit + "]" : ""}`;
   const nth = (n) => `${n}${[11, 12, 13].includes(n % 100) ? "th" : ({ 1: "st", 2: "nd", 3: "rd" }[n % 10] || "th")}`;
@@ -58,11 +63,13 @@
       const v = col === "model" ? models.indexOf(p.model) : p[col];
       if (!finite(v)) return false;
       const list = Array.isArray(ranges[0]) ? ranges : [ranges];
-      if (!list.some(([lo, hi]) => v >= lo && v <= hi)) return false;
+      if (!list.some(([lo, hi]) => { const eps = 1e-9 * (Math.abs(hi - lo) + Math.abs(hi));
+                                     return v >= lo - eps && v <= hi + eps; })) return false;
     }
     return true;
   }
-  const passes = (p) => base(p) && (!S.safety || p.safety_ok) && (!S.travel || p.travel_ok) && brushed(p);
+  const flagged = (p) => base(p) && (!S.safety || p.safety_ok) && (!S.travel || p.travel_ok);
+  const passes = (p) => flagged(p) && brushed(p);
 
   // --- colours --------------------------------------------------------------------------------
   const VIRIDIS = ["#440154", "#472d7b", "#3b528b", "#2c728e", "#21918c", "#28ae80", "#5ec962", "#addc30", "#fde725"];
@@ -83,7 +90,7 @@
   function carpetTraces(m) {
     const c = D.models[m].carpet;
     if (!c || S.x === S.y) return [];
-    const grid = P.filter((p) => p.model === m && base(p) && (!hasLevel || p.level === 0)
+    const grid = P.filter((p) => p.model === m && flagged(p) && (!hasLevel || p.level === 0)
       && finite(p[S.x]) && finite(p[S.y]));
     const lines = new Map();
     for (const p of grid) {
@@ -124,10 +131,20 @@
     if (!lim) return { shapes, notes };
     const lines = { fdyn_rms: [lim.fdyn_limit, "safety limit Fstat/3"], zcw_max: [lim.zcw_max, "travel limit"],
                     zcw_min: [lim.zcw_min, "travel limit"] };
+    const shown = P.filter((p) => shownModels().includes(p.model) && passes(p));
     for (const [axis, ref] of [[S.x, "x"], [S.y, "y"]]) {
       if (!(axis in lines) || !finite(lines[axis][0])) continue;
       const [v, what] = lines[axis];
       const vertical = ref === "x";
+      const values = shown.map((p) => p[axis]).filter(finite);
+      const lo = Math.min(...values), hi = Math.max(...values), room = 0.3 * (hi - lo || Math.abs(hi) || 1);
+      if (values.length && (v > hi + room || v < lo - room)) {  // far off the points: said, not drawn (it would squash them)
+        const beyond = v > hi ? (vertical ? "right" : "above") : (vertical ? "left" : "below");
+        notes.push({ xref: "paper", yref: "paper", x: vertical ? (v > hi ? 1 : 0) : 1, y: vertical ? 1 : (v > hi ? 1 : 0),
+                     xanchor: vertical && v < lo ? "left" : "right", yanchor: "bottom", showarrow: false,
+                     text: `${what} = ${num(v)} ${unit(axis)}: ${beyond}, off the axis`, font: { color: "firebrick", size: 11 } });
+        continue;
+      }
       shapes.push({ type: "line", xref: vertical ? "x" : "paper", yref: vertical ? "paper" : "y",
                     x0: vertical ? v : 0, x1: vertical ? v : 1, y0: vertical ? 0 : v, y1: vertical ? 1 : v,
                     line: { color: "firebrick", width: 1.5, dash: "dash" } });
@@ -154,7 +171,7 @@
     for (const f of frontsShown()) {
       const pts = f.point_ids.map((i) => byId.get(i)).filter((p) => p && passes(p) && finite(p[S.x]) && finite(p[S.y]));
       if (onObjectives()) pts.sort((a, b) => a[S.x] - b[S.x]);
-      traces.push({ type: "scatter", mode: onObjectives() ? "lines+markers" : "markers",
+      traces.push({ type: "scattergl", mode: onObjectives() ? "lines+markers" : "markers",
                     name: `${label(f.model)}: Pareto front (${pts.length} of ${f.point_ids.length})`, legendgroup: f.model,
                     x: pts.map((p) => p[S.x]), y: pts.map((p) => p[S.y]), customdata: pts.map((p) => p.point_id),
                     hovertext: pts.map(hoverText), hoverinfo: "text",
@@ -164,7 +181,7 @@
     }
     // the pins of the models and scenario shown (the others stay pinned, in the table)
     const pinned = S.pins.map((i) => byId.get(i)).filter((p) => base(p) && finite(p[S.x]) && finite(p[S.y]));
-    traces.push({ type: "scatter", mode: "markers+text", name: "pinned", x: pinned.map((p) => p[S.x]),
+    traces.push({ type: "scattergl", mode: "markers+text", name: "pinned", x: pinned.map((p) => p[S.x]),
                   y: pinned.map((p) => p[S.y]), customdata: pinned.map((p) => p.point_id),
                   text: pinned.map((p) => `#${p.point_id}`), textposition: "top center", hovertext: pinned.map(hoverText),
                   hoverinfo: "text", textfont: { color: pinned.map((p) => pinColor(p.point_id)) },
@@ -172,7 +189,7 @@
                   meta: { role: "pins" } });
     const lim = limitShapes();
     const what = S.model === "all" ? "every model" : label(S.model);
-    const frontNote = onObjectives() ? "" : ` (bold: the Pareto fronts of ${D.objectives.join(", ")}, drawn on these axes)`;
+    const frontNote = onObjectives() ? "" : ` of ${D.objectives.join(" and ")}, drawn on these axes`;
     Plotly.react($("diagram"), traces, {
       title: { text: `Conflict diagram, ${what}${hasScen ? ", " + scenarioText(S.scenario) : ""}`
                + `<br><span style="font-size:11px">faint: points; bold: Pareto front${frontNote}; click a point to pin it</span>`,
@@ -194,7 +211,8 @@
     for (const id of S.pins) {
       const r = D.freqresp.points[String(id)];
       if (!r) continue;
-      const p = byId.get(id), name = `#${id} ${label(p.model)}`, color = pinColor(id);
+      const p = byId.get(id), color = pinColor(id);
+      const name = `#${id} ${label(p.model)}` + (hasScen ? `, scenario ${p.scenario_id}` : "");
       traces.push({ type: "scatter", mode: "lines", x: f, y: r.acc, name, legendgroup: String(id), line: { color },
                     hovertemplate: "%{x:.3g} Hz: %{y:.4g} (m/s²)/m<extra>" + name + "</extra>", meta: { role: "acc", id } });
       traces.push({ type: "scatter", mode: "lines", x: f, y: r.fdyn.map((v) => v / 1000), name, legendgroup: String(id),
@@ -202,6 +220,9 @@
                     hovertemplate: "%{x:.3g} Hz: %{y:.4g} kN/m<extra>" + name + "</extra>", meta: { role: "fdyn", id } });
     }
     const empty = traces.length === 0;
+    const hint = S.pins.length === 0 ? "click a point of the conflict diagram:<br>its responses appear here"
+      : "no response stored for the pinned points:<br>front points have theirs; write the page with --pin ID<br>"
+        + "for others (models with a linear form only)";
     Plotly.react($("freqresp"), traces, {
       title: { text: "Frequency responses of the pinned settings (linear model)", font: { size: 14 } },
       grid: { rows: 2, columns: 1, pattern: "independent" },
@@ -211,16 +232,18 @@
       yaxis2: { title: { text: "|H zg→Fdyn| [kN/m]" }, rangemode: "tozero" },
       legend: { orientation: "h", y: -0.2, font: { size: 10 } }, margin: { t: 50, r: 20, b: 40, l: 70 },
       annotations: empty ? [{ xref: "paper", yref: "paper", x: 0.5, y: 0.5, showarrow: false,
-                              text: "click a point of the conflict diagram:<br>its responses appear here" }] : [],
+                              text: hint }] : [],
     }, PLOT_CONFIG);
   }
 
   // --- parallel coordinates with brushing -----------------------------------------------------
   let dimCols = [];
   function drawParcoords() {
-    const pts = P.filter(base);
+    const pts = P.filter(flagged);
     const objectives = [...new Set([S.x, S.y, ...D.objectives, ...["zcw_rms"].filter((c) => D.metrics.includes(c))])];
-    dimCols = S.model === "all" ? ["model", ...objectives] : [...D.models[S.model].params, ...objectives];
+    // a parameter without a finite value on the page (F_max = inf: no force limit) has no axis
+    const params = S.model === "all" ? [] : D.models[S.model].params.filter((c) => pts.some((p) => finite(p[c])));
+    dimCols = S.model === "all" ? ["model", ...objectives] : [...params, ...objectives];
     const all = pts.filter((p) => dimCols.every((c) => c === "model" || finite(p[c])));
     // at most PARCOORDS_LINES lines: every front point and an even share of the rest (software
     // WebGL draws a few thousand lines a second); the brushing still filters every point
@@ -235,15 +258,14 @@
       if (S.brush[c]) d.constraintrange = S.brush[c];
       return d;
     });
+    $("parcoords-note").textContent = `Parameters and objectives: ${rows.length === all.length ? rows.length + " points"
+      : rows.length + " of " + all.length + " points drawn (every front point, every " + nth(step) + " other)"}`
+      + "; dark lines: front points. Drag along an axis to brush a range: the other views keep only the points inside it.";
     Plotly.react($("parcoords"), [{
       type: "parcoords", dimensions: dims, labelfont: { size: 11 }, tickfont: { size: 10 },
       line: { color: rows.map((p) => (p.front ? 1 : 0)), colorscale: [[0, "rgb(190,190,190)"], [1, "rgb(20,20,20)"]],
               cmin: 0, cmax: 1 },
-    }], { title: { text: `Parameters and objectives (${rows.length === all.length ? rows.length + " points"
-                         : rows.length + " of " + all.length + " points: every front point, every " + nth(step) + " other"}`
-                         + "; dark: front points).<br>"
-                         + "Drag along an axis to brush a range: the other views keep only the points inside it",
-                   font: { size: 13 } }, margin: { t: 100, r: 60, b: 30, l: 70 } }, PLOT_CONFIG);
+    }], { margin: { t: 50, r: 60, b: 30, l: S.model === "all" ? 120 : 70 } }, PLOT_CONFIG);
   }
   function readBrush() {
     const dims = ($("parcoords").data || [{}])[0].dimensions || [];
@@ -259,13 +281,13 @@
 
   // --- pinned settings ------------------------------------------------------------------------
   const setLine = (p) => {
-    const sets = D.models[p.model].params.map((c) => `--set ${c}=${p[c]}`);
+    const sets = D.models[p.model].set_params.map((c) => `--set ${c}=${exact(p[c])}`);
     const scen = hasScen ? (D.scenarios.find((s) => s.scenario_id === p.scenario_id) || { assignments: {} }).assignments : {};
     sets.push(...Object.entries(scen).map(([k, v]) => `--set ${k}=${v}`));
     return `suspsweep simulate ${D.config_source || "CONFIG.yaml"} --model ${p.model} ${sets.join(" ")}`;
   };
   const yamlOf = (p) => {
-    const grid = D.models[p.model].params.map((c) => `${c}: [${p[c]}]`).join(", ");
+    const grid = D.models[p.model].set_params.map((c) => `${c}: [${yamlValue(p[c])}]`).join(", ");
     const scen = hasScen ? `    # ${scenarioText(p.scenario_id)}\n` : "";
     return `  - kind: ${p.model}  # point ${p.point_id}\n${scen}    grid: {${grid}}`;
   };
@@ -292,7 +314,7 @@
                      D.models[p.model].params.map((c) => withUnit(c, p[c])).join(", "),
                      ...D.objectives.map((c) => num(p[c])), String(p.safety_ok), String(p.travel_ok),
                      D.freqresp.points[String(id)] ? "drawn" : (D.models[p.model].linear
-                       ? `not stored: write the page with --pin ${id}` : "no linear model")];
+                       ? `not stored: write the page with <code>--pin ${id}</code>` : "no linear model")];
       tr.innerHTML = cells.map((c) => `<td>${c}</td>`).join("")
         + "<td><button type=\"button\" data-copy=\"set\">--set</button> <button type=\"button\" data-copy=\"yaml\">YAML</button></td>"
         + "<td><button type=\"button\" data-unpin>unpin</button></td>";
@@ -313,6 +335,14 @@
   function options(select, values, text, selected) {
     select.innerHTML = values.map((v) => `<option value="${v}"${v === selected ? " selected" : ""}>${text(v)}</option>`).join("");
   }
+  function pinsNote() {
+    const how = D.method === "exact"
+      ? " These results are the exact stationary rms (Lyapunov): simulate runs the RK4 kernel on the config's finite road, "
+        + "whose rms differs by a few per cent."
+      : "";
+    $("pins-note").textContent = `The command line names the config as the sweep recorded it (${D.config_source || "unknown"}): `
+      + "relative to the folder the sweep was run from, so run it from there." + how;
+  }
   function header() {
     const prov = D.provenance, r = prov.results || {};
     $("title").textContent = `suspsweep explore: ${prov.page.results}`;
@@ -327,7 +357,7 @@
       ? `This page holds ${P.length} of the study's ${d.rows} ok points: every front point (${d.front_points}), `
         + (hasLevel ? "every refined point, " : "") + "and, as the faint cloud, "
         + thinned.map(([m, v]) => `every ${nth(v.stride)} ${v.by === "carpet lines" ? "carpet line" : "point"} of `
-          + `${label(m)} (of ${v.rows} points)`).join(", ")
+          + `${label(m)} (of its ${v.candidates} grid points off the fronts)`).join(", ")
         + (whole.length ? `; every point of ${whole.join(", ")}` : "") + "."
       : `This page holds every ok point of the study (${d.rows}).`;
   }
@@ -364,6 +394,7 @@
 
   const start = performance.now();
   header();
+  pinsNote();
   controls();
   drawAll();
   timings.first_draw = performance.now() - start;
