@@ -1315,7 +1315,7 @@ def explore(
     target = out or _default_png(results, "explore").with_suffix(".html")
     try:
         outputs(force, ("--out", target, (".html",)))
-        data = explore_data(results, fronts, pins=pin)
+        data = explore_data(results, fronts, pins=pin, progress=lambda step: _say(f"explore: {step}"))
         path = write_page(data, target)
     except BAD_INPUT as exc:
         _fail(str(exc))

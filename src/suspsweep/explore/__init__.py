@@ -89,16 +89,20 @@ def _line_columns(carpet) -> list[str]:
     return [carpet.freq] + ([carpet.colour] if carpet.colour else [])
 
 
-def _plan_cloud(batches, names: list[str], budget: int, front_ids: set) -> dict[str, Cloud]:
+def _plan_cloud(batches, names: list[str], budget: int, front_ids: set, pins=()) -> tuple[dict[str, Cloud], dict]:
     """First pass (model and carpet columns only): rows per model and the stride that keeps the
     faint cloud (the grid's points off the fronts; front and refined points are all kept) within
-    ``budget`` points, shared between the models by their candidates."""
+    ``budget`` points, shared between the models by their candidates; and the status of each of
+    ``pins`` found."""
     from suspsweep.physics.models import REGISTRY
 
     carpet_cols = sorted({c for spec in REGISTRY.values() if spec.carpet is not None
                           for c in _line_columns(spec.carpet) if c in names})
     clouds: dict[str, Cloud] = {}
+    pinned: dict[int, str] = {}
     for batch in batches(["point_id", *carpet_cols, *(["level"] if "level" in names else [])]):
+        hit = batch[batch["point_id"].isin(pins)]
+        pinned.update(zip(hit["point_id"].astype(int), hit["status"]))
         batch = batch[batch["status"] == "ok"]
         for model, g in batch.groupby("model", sort=False):
             c = clouds.setdefault(model, Cloud())
@@ -120,7 +124,7 @@ def _plan_cloud(batches, names: list[str], budget: int, front_ids: set) -> dict[
         else:
             c.stride = max(1, math.ceil(c.candidates / share))
         budget_left -= min(c.candidates, share)
-    return clouds
+    return clouds, pinned
 
 
 def _kept(batch: pd.DataFrame, clouds: dict[str, Cloud], counters: dict[str, int], front_ids: set) -> np.ndarray:
@@ -268,7 +272,6 @@ def explore_data(results: str | Path, fronts: str | Path | None = None, pins=(),
             raise StorageError(f"{results}: is a {kind} file, not sweep results")
     names = file_columns(results)
     meta, _ = scan_results(results, columns=["point_id"])  # provenance and kind, checked
-    say("fronts")
     front_rows, fmeta, objectives = _fronts(results, Path(fronts) if fronts is not None else None, meta)
     return _build(lambda columns: scan_results(results, columns=columns)[1], names, meta, front_rows, fmeta,
                   objectives, pins, cloud_points, results, fronts, say)
@@ -296,31 +299,29 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
 
     pins = [int(p) for p in pins]
     front_ids = set(int(i) for i in front_rows["point_id"])
-    say("planning the cloud")
-    clouds = _plan_cloud(batches, names, cloud_points, front_ids)
+    clouds, pinned = _plan_cloud(batches, names, cloud_points, front_ids, pins)
     if not clouds:
         raise StorageError(f"{results}: no ok points to explore")
+    unknown = sorted(set(pins) - set(pinned))
+    if unknown:
+        raise StorageError(f"--pin {unknown[0]}: no point {unknown[0]} in {results}")
+    failed = sorted(p for p, status in pinned.items() if status != "ok")
+    if failed:
+        raise StorageError(f"--pin {failed[0]}: point {failed[0]} of {results} is {pinned[failed[0]]}, not ok: "
+                           "it has no metrics to show")
+    # the checks are done: from here on, progress (a large file takes a while)
     metrics = [c for c in NUMERIC_METRICS if c in names]
     params = [c for c in ALL_PARAMS if c in names]
     extra = [c for c in ("scenario_id", "level", "safety_ok", "travel_ok") if c in names]
-    kept, counters, seen_pins = [], {}, set()
-    say("reading the results")
+    kept, counters = [], {}
+    say(f"reading the rows it keeps of {sum(c.rows for c in clouds.values())} ok points")
     for batch in batches(["point_id", "model", "status", *extra, *params, *metrics]):
-        pinned = batch["point_id"].isin(pins).to_numpy()
-        seen_pins |= set(int(i) for i in batch.loc[pinned, "point_id"])
-        kept.append(batch[_kept(batch, clouds, counters, front_ids) | pinned])
+        kept.append(batch[_kept(batch, clouds, counters, front_ids) | batch["point_id"].isin(pins).to_numpy()])
     df = pd.concat(kept, ignore_index=True)
     missing = front_ids - set(int(i) for i in df.loc[df["status"] == "ok", "point_id"])
     if missing:
         raise StorageError(f"{fronts_path or results}: {len(missing)} front points are not ok rows of {results} "
                            f"(point_id {sorted(missing)[:5]}); give the results the fronts were built from")
-    unknown = sorted(set(pins) - seen_pins)
-    if unknown:
-        raise StorageError(f"--pin {unknown[0]}: no point {unknown[0]} in {results}")
-    failed = df[df["point_id"].isin(pins) & (df["status"] != "ok")]
-    if len(failed):
-        pid, status = int(failed["point_id"].iloc[0]), failed["status"].iloc[0]
-        raise StorageError(f"--pin {pid}: point {pid} of {results} is {status}, not ok: it has no metrics to show")
     df = df.drop(columns=["status"])
     df["front"] = df["point_id"].isin(front_ids)
     # a metric the study's path does not compute (the exact path's extremes) is not offered
@@ -335,7 +336,7 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
         front_lists.append({"model": entry["model"], "scenario_id": entry.get("scenario_id"),
                             "point_ids": [int(i) for i in order["point_id"]]})
 
-    say("frequency responses")
+    say(f"frequency responses of {min(len(df[df['front']]) + len(pins), MOST_RESPONSES)} points")
     vehicles = _vehicles(meta, results, scenario_ids)
     freq = np.logspace(math.log10(F_MIN), math.log10(F_MAX), N_FREQ)
     wanted = pd.concat([df[df["front"]], df[df["point_id"].isin(pins) & ~df["front"]]])
