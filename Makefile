@@ -93,13 +93,14 @@ $(OUT)_maps_%.json $(OUT)_maps_%.csv $(OUT)_maps_%.png: $(OUT)_fronts.parquet
 $(CLOSED_LOOP_OUT).md $(CLOSED_LOOP_OUT).csv $(CLOSED_LOOP_OUT)_fig6.png &: $(CLOSED_LOOP_CONFIG) configs/paper_fig4.yaml configs/roads/country_road_iso_c.csv $(SRC) $(STAMP)
 	$(BIN)/suspsweep compare $(CLOSED_LOOP_CONFIG) --out $(CLOSED_LOOP_OUT) --force
 
-# two pytest workers (pytest-xdist): the suite is one process busy at a time, CI has two cores
+# two pytest workers (pytest-xdist): the suite is one process busy at a time, CI has two cores;
+# loadgroup keeps the browser tests on one worker (one Chromium, one set of pages)
 test: $(STAMP) lint
-	$(BIN)/python -m pytest -q -m "not torture" -n 2 --durations=25
+	$(BIN)/python -m pytest -q -m "not torture" -n 2 --dist loadgroup --durations=25
 
 # the inner loop: what make test runs but the end-to-end tests marked slow
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow and not torture" -n 2
+	$(BIN)/python -m pytest -q -m "not slow and not torture" -n 2 --dist loadgroup
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

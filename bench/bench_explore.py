@@ -28,10 +28,9 @@ sys.path.insert(0, str(ROOT / "bench"))
 sys.path.insert(0, str(ROOT / "tests"))
 
 from _common import run_measured, write_markdown  # noqa: E402
+from test_explore_browser import FLAGS  # noqa: E402  (the tests' Chromium flags: closed network, no GPU)
 
 SUSPSWEEP = [sys.executable, "-m", "suspsweep"]
-FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-         "--disable-sync", "--no-first-run"]
 
 
 def study(tmp: Path, name: str, models: list[dict]) -> tuple[Path, Path]:

@@ -155,12 +155,29 @@ def test_a_decimated_page_keeps_every_front_point_and_whole_carpet_lines(study):
         # a line with a cloud point is there whole (its front points count in); the others only
         # by their front points
         with_cloud = set(page.loc[~page["front"], line].itertuples(index=False, name=None))
+        # the lines the page draws (carpet_line) are exactly the whole ones: a dropped line's front
+        # points are not drawn as a line of two or three points
+        drawn = set(page.loc[page["carpet_line"], line].itertuples(index=False, name=None))
+        assert with_cloud <= drawn, (model, with_cloud - drawn)
+        for key in drawn:
+            assert have.loc[key if len(key) > 1 else key[0]] == full.loc[key if len(key) > 1 else key[0]], (model, key)
+        # spread over both line values, not one colour (a stride dividing their number)
+        if c["colour"] and len(drawn) > 1:
+            assert len({k[1] for k in drawn}) > 1, (model, drawn)
         for key, n in have.items():
             key = key if isinstance(key, tuple) else (key,)
             if key in with_cloud:
                 assert n == full.loc[key if len(key) > 1 else key[0]], (model, key)
         thinned += len(with_cloud) < len(full)
     assert thinned  # some model lost lines
+
+
+def test_fronts_grouped_otherwise_than_the_page_are_refused(study, tmp_path):
+    """The page draws one front per model: fronts per model and Dc_high would be drawn as one."""
+    assert invoke("pareto", study["results"], "--by", "model,Dc_high", "--out", tmp_path / "f.parquet")[0] == 0
+    code, lines, written = _bad(tmp_path, study["results"], tmp_path / "f.parquet")
+    assert code == 2 and len(lines) == 1 and "fronts by model,Dc_high; the page draws one front per model" in lines[0], lines
+    assert not written
 
 
 def test_fronts_of_other_results_of_the_same_study_are_refused(study, tmp_path):

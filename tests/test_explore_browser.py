@@ -15,13 +15,15 @@ import pytest
 from typer.testing import CliRunner
 
 from suspsweep.cli import app
-from suspsweep.explore import read_page_data
+from suspsweep.explore import FREQUENCIES, read_page_data
 from suspsweep.files.results import load_results
 
 from conftest import write_config
 from test_explore import STUDY
 
 pytest.importorskip("plotly")
+# one worker runs them all (make test: --dist loadgroup): one Chromium, the pages built once
+pytestmark = pytest.mark.xdist_group("browser")
 REQUIRED = os.environ.get("SUSPSWEEP_REQUIRE_BROWSER") == "1"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 ARTEFACTS = Path(os.environ.get("SUSPSWEEP_ARTEFACTS", Path(__file__).resolve().parents[1] / "results" / "test-artefacts"))
@@ -86,32 +88,59 @@ class Opened:
     def js(self, expr: str, arg=None):
         return self.page.evaluate(expr, arg)
 
+    def draws(self) -> int:
+        return self.js("window.suspsweepExplore.draws.diagram")
+
+    def redrawn(self, before: int) -> None:
+        """Wait until the diagram has been redrawn since ``before`` (its draw count then)."""
+        self.page.wait_for_function(f"window.suspsweepExplore.draws.diagram > {before}", timeout=DRAW_MS)
+
     def select(self, selector: str, value: str) -> None:
+        """Pick ``value`` in a select and wait for the redraw (none when it is already picked)."""
+        if self.page.locator(selector).input_value() == value:
+            return
+        before = self.draws()
         self.page.select_option(selector, value)
-        self.page.wait_for_timeout(200)
+        self.redrawn(before)
+
+    def reset(self) -> None:
+        """The page as it opened (a test that failed half-way leaves nothing to the next)."""
+        before = self.draws()
+        self.js("window.suspsweepExplore.reset()")
+        self.redrawn(before)
 
     def point(self, pid: int) -> dict:
         return self.js("(id) => window.suspsweepExplore.pixelOf(id)", pid)
 
-    def shot(self, selector: str, name: str) -> Path:
-        """A screenshot of one view, kept as an artefact; fails if it is one flat colour."""
+    def shot(self, selector: str, name: str, coloured: bool = False) -> Path:
+        """A screenshot of one view, kept as an artefact; fails if it is one flat colour, or, when
+        ``coloured`` (a diagram: its points and lines have colour, its axes and text are grey),
+        if it has no colour."""
         import numpy as np
         from PIL import Image
 
         ARTEFACTS.mkdir(parents=True, exist_ok=True)
         path = ARTEFACTS / f"explore_{name}.png"
         self.page.locator(selector).screenshot(path=str(path))
-        pixels = np.asarray(Image.open(path).convert("L"), dtype=float)
+        rgb = np.asarray(Image.open(path).convert("RGB"), dtype=float)
+        pixels = rgb.mean(axis=2)
         dark = (pixels < 128).mean()  # ink: axes, text, lines, markers
-        assert pixels.std() > 10 and 0.002 < dark < 0.6, (name, pixels.std(), dark)
+        colour = (rgb.max(axis=2) - rgb.min(axis=2) > 60).mean()
+        assert pixels.std() > 10 and 0.002 < dark < 0.6 and (colour > 0.001 or not coloured), (name, pixels.std(), dark, colour)
         return path
 
 
 @pytest.fixture(scope="module")
-def study_page(browser, pages):
+def opened_study(browser, pages):
     opened = Opened(browser, pages["study"])
     yield opened
     opened.page.close()
+
+
+@pytest.fixture
+def study_page(opened_study):
+    opened_study.reset()
+    return opened_study
 
 
 def test_the_page_loads_from_a_file_with_no_console_error_and_no_network(study_page):
@@ -156,7 +185,7 @@ def test_clicking_a_point_pins_it_and_adds_its_frequency_response(study_page, pa
     traces = study_page.js("document.getElementById('freqresp').data.map(t => [t.meta.role, t.meta.id, t.y.length])")
     assert len(traces) == before + 2
     assert sorted(t[0] for t in traces if t[1] == pid) == ["acc", "fdyn"]
-    assert all(n == 120 for _, _, n in traces)
+    assert all(n == FREQUENCIES for _, _, n in traces)
     row = study_page.page.locator(f"#pin-table tr[data-point-id='{pid}']")
     assert row.count() == 1
     # the pinned setting copied as a --set line: the exact grid values
@@ -166,7 +195,7 @@ def test_clicking_a_point_pins_it_and_adds_its_frequency_response(study_page, pa
     assert copied.startswith("suspsweep simulate ") and f"--model type1 --set fc_low={p['fc_low']!r}" in copied
     study_page.shot("#freqresp", "freqresp")
     study_page.shot("#pins", "pins")
-    study_page.shot("#diagram", "diagram_type1_pinned")
+    study_page.shot("#diagram", "diagram_type1_pinned", coloured=True)
     study_page.select("#model", "all")
 
 
@@ -224,7 +253,7 @@ def test_brushing_a_parameter_range_filters_the_diagram(study_page):
     assert all(lo <= points[i]["fc_low"] <= hi for i in after)
     assert {i for i in before if lo <= points[i]["fc_low"] <= hi} == set(after)
     study_page.shot("#parcoords", "parcoords_brushed")
-    study_page.shot("#diagram", "diagram_brushed")
+    study_page.shot("#diagram", "diagram_brushed", coloured=True)
     study_page.page.click("#clear-brush")
     assert sorted(study_page.js("window.suspsweepExplore.drawnIds()")) == sorted(before)
     study_page.select("#model", "all")
@@ -241,10 +270,10 @@ def test_the_safety_filter_keeps_only_safe_points_and_the_limit_is_drawn(study_p
     shapes = study_page.js("document.getElementById('diagram').layout.shapes.map(s => [s.x0, s.x1])")
     limit = study_page.js("window.suspsweepExplore.data.limits.all.fdyn_limit")
     assert [limit, limit] in shapes
-    study_page.shot("#diagram", "diagram_safety_ok")
+    study_page.shot("#diagram", "diagram_safety_ok", coloured=True)
     study_page.page.uncheck("#only-safety")
     study_page.select("#model", "all")
-    study_page.shot("#diagram", "diagram_all")
+    study_page.shot("#diagram", "diagram_all", coloured=True)
     assert study_page.errors == []
 
 
@@ -258,7 +287,7 @@ def test_the_scenario_selector_shows_each_scenarios_own_front(browser, pages):
             assert sorted(opened.js("window.suspsweepExplore.drawnFrontIds()")) == want
             title = opened.js("document.getElementById('diagram').layout.title.text")
             assert f"scenario {sid} (vehicle.mc={[400, 600][sid]} kg)" in title
-        opened.shot("#diagram", "diagram_scenario_1")
+        opened.shot("#diagram", "diagram_scenario_1", coloured=True)
         assert opened.errors == []
     finally:
         opened.page.close()

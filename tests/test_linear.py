@@ -409,3 +409,26 @@ def test_exact_sweep_equals_the_point_by_point_path(make_config):
                 assert row[k] == pytest.approx(ref[k], rel=1e-9)
             else:
                 assert np.isnan(row[k])
+
+
+@pytest.mark.parametrize("kind, params", [("standard", {"fc": 1.2, "Dc": 0.3}), ("passive", {}),
+                                          ("type1", {"fc_low": 1.0, "Dc_low": 0.4, "Dc_high": 0.2}),
+                                          ("type2", {"fc_low": 0.9, "Dc_low": 0.3, "Dc_high": 0.1})])
+@pytest.mark.parametrize("output", ["zc_acc", "fdyn", "zcw", "zc", "vw"])
+def test_frequency_response_is_one_solve_per_frequency_bit_for_bit(vehicle, kind, params, output):
+    """The batched solve over every frequency equals solving (s I - A) x = B one frequency at a
+    time, as it was written first, to the last bit."""
+    import math
+
+    f = np.logspace(-1, math.log10(30.0), 97)
+    ss = linear.state_space(vehicle, kind, params)
+    n = ss.A.shape[0]
+    if output in linear.OUTPUTS:
+        c, feed = ss.C[linear.OUTPUTS.index(output)], 0.0
+    else:
+        weights, feed = linear.MOTION_OUTPUTS[output]
+        c = np.zeros(n)
+        c[:4] = weights
+    one_at_a_time = np.array([2j * math.pi * fk * (c @ np.linalg.solve(2j * math.pi * fk * np.eye(n) - ss.A, ss.B[:, 0])) + feed
+                              for fk in f])
+    assert np.array_equal(linear.frequency_response(vehicle, kind, params, f, output), one_at_a_time)

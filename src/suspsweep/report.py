@@ -456,13 +456,13 @@ def _explore_page(cfg: StudyConfig, results: pd.DataFrame, fronts: pd.DataFrame)
 
     if importlib.util.find_spec("plotly") is None:
         return None
+    from suspsweep.analysis.pareto import DEFAULT_X, DEFAULT_Y
     from suspsweep.engine.provenance import fingerprint
     from suspsweep.explore import explore_frame, page_html
-    from suspsweep.files.storage import display_path
+    from suspsweep.files.storage import provenance_stamp
 
-    meta = {"kind": "sweep_results", "version": __version__, "source": display_path(cfg.source),
-            "fingerprint": fingerprint(cfg), "config": cfg.to_dict()}
-    data = explore_frame(results, meta, fronts, ["fdyn_rms", "zc_iso_rms"], source=f"the sweep of {Path(cfg.source).name}")
+    meta = {**provenance_stamp("sweep_results", cfg), "fingerprint": fingerprint(cfg)}
+    data = explore_frame(results, meta, fronts, [DEFAULT_X, DEFAULT_Y], source=f"the sweep of {Path(cfg.source).name}")
     return page_html(data, title=f"suspsweep explore: {Path(cfg.source).name} (reproduction report)")
 
 

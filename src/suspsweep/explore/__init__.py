@@ -24,11 +24,11 @@ from suspsweep.errors import StorageError, SuspsweepError
 
 #: points of the faint cloud the page holds at most (front points come on top, all of them): a
 #: WebGL scatter and parallel coordinates of this many rows stay responsive in a browser
-CLOUD_POINTS = 12_000
+PAGE_CLOUD_POINTS = 12_000
 #: frequency responses the page holds at most (front points first, then the pins)
 MOST_RESPONSES = 3_000
 #: frequency grid of the stored responses [Hz]: log-spaced, as ``plot freqresp`` draws them
-F_MIN, F_MAX, N_FREQ = 0.1, 30.0, 120
+FREQ_MIN_HZ, FREQ_MAX_HZ, FREQUENCIES = 0.1, 30.0, 120
 #: the data contract's format name; a reader checks it before trusting the keys
 FORMAT = "suspsweep-explore/1"
 #: the script element holding the data contract
@@ -78,7 +78,7 @@ def _param_value(value):
     return _jsonable(value)
 
 
-def _carpet_key(model: str):
+def _carpet_axes(model: str):
     from suspsweep.physics.models import REGISTRY
 
     spec = REGISTRY.get(model)
@@ -109,7 +109,7 @@ def _plan_cloud(batches, names: list[str], budget: int, front_ids: set, pins=())
             c.rows += len(g)
             grid = g[g["level"] == 0] if "level" in g.columns else g
             c.candidates += int((~grid["point_id"].isin(front_ids)).sum())
-            carpet = _carpet_key(model)
+            carpet = _carpet_axes(model)
             if carpet is not None and all(col in g.columns for col in _line_columns(carpet)):
                 for key in grid[_line_columns(carpet)].drop_duplicates().itertuples(index=False, name=None):
                     c.lines.setdefault(key, None)
@@ -118,8 +118,11 @@ def _plan_cloud(batches, names: list[str], budget: int, front_ids: set, pins=())
     for i, c in enumerate(left):
         share = max(1, budget_left // (len(left) - i))
         if c.lines:
-            for k, key in enumerate(sorted(c.lines)):
-                c.lines[key] = k
+            # a diagonal through the (freq, colour) grid: line i_f + i_c of every stride-th kept, so
+            # that the kept lines spread over both values (not one colour when stride divides them)
+            ranks = [{v: i for i, v in enumerate(sorted({key[j] for key in c.lines}))} for j in range(len(next(iter(c.lines))))]
+            for key in c.lines:
+                c.lines[key] = sum(r[v] for r, v in zip(ranks, key))
             c.stride = min(max(1, math.ceil(c.candidates / share)), len(c.lines))  # whole lines: at least one
         else:
             c.stride = max(1, math.ceil(c.candidates / share))
@@ -127,31 +130,33 @@ def _plan_cloud(batches, names: list[str], budget: int, front_ids: set, pins=())
     return clouds, pinned
 
 
-def _kept(batch: pd.DataFrame, clouds: dict[str, Cloud], counters: dict[str, int], front_ids: set) -> np.ndarray:
+def _kept(batch: pd.DataFrame, clouds: dict[str, Cloud], counters: dict[str, int], front_ids: set
+          ) -> tuple[np.ndarray, np.ndarray]:
     """Rows of ``batch`` the page holds: every front point, every refined point (level > 0: few,
-    and where the study looked hardest) and the decimated cloud."""
-    keep = batch["point_id"].isin(front_ids).to_numpy().copy()
+    and where the study looked hardest) and the decimated cloud; and which rows lie on a carpet line
+    the page holds whole (the only lines it draws)."""
+    front = batch["point_id"].isin(front_ids).to_numpy()
     ok = (batch["status"] == "ok").to_numpy()
-    if "level" in batch.columns:
-        keep |= ok & (batch["level"].to_numpy() > 0)
+    grid = ok & (batch["level"].to_numpy() == 0) if "level" in batch.columns else ok
+    keep = front | (ok & ~grid)
+    on_line = np.zeros(len(batch), dtype=bool)
     for model, idx in batch.groupby("model", sort=False).indices.items():
         c = clouds.get(model)
         if c is None:
             continue
-        rows = idx[ok[idx]]
-        if c.stride == 1:
-            keep[rows] = True
-            continue
-        carpet = _carpet_key(model)
+        rows = idx[grid[idx]]
+        carpet = _carpet_axes(model)
         if c.lines and carpet is not None:
             keys = batch.iloc[rows][_line_columns(carpet)].itertuples(index=False, name=None)
-            keep[rows] |= np.array([c.lines.get(k, 1) is not None and c.lines.get(k, 1) % c.stride == 0
-                                    for k in keys], dtype=bool)
-        else:
+            whole = np.array([k in c.lines and c.lines[k] % c.stride == 0 for k in keys], dtype=bool)
+            keep[rows] |= whole if c.stride > 1 else True
+            on_line[rows] = whole
+        else:  # every stride-th point of the cloud's candidates
+            candidates = rows[~front[rows]]
             start = counters.get(model, 0)
-            keep[rows] |= (np.arange(start, start + len(rows)) % c.stride) == 0
-            counters[model] = start + len(rows)
-    return keep
+            keep[candidates] |= (np.arange(start, start + len(candidates)) % c.stride) == 0
+            counters[model] = start + len(candidates)
+    return keep, on_line
 
 
 def _fronts(results: Path, fronts_path: Path | None, meta: dict) -> tuple[pd.DataFrame, dict, list[str]]:
@@ -181,12 +186,21 @@ def _fronts(results: Path, fronts_path: Path | None, meta: dict) -> tuple[pd.Dat
     # be these results' fronts, rebuilt here as `pareto` built them
     from suspsweep.analysis.fronts import scan_fronts
 
-    by = list(fmeta.get("by") or ["model"])
+    from suspsweep.analysis.pareto import by_columns
+    from suspsweep.files.results import file_columns
+
+    page_by = ["model"] + (["scenario_id"] if "scenario_id" in file_columns(results) else [])
+    by = by_columns(fmeta.get("by") or "model")
+    if set(by) != set(page_by):
+        raise StorageError(f"{fronts_path}: fronts by {','.join(by)}; the page draws one front per "
+                           f"{' and '.join(page_by)} (suspsweep pareto {results} --out F, without --by)")
     ours_now, _, _ = scan_fronts(results, objectives, by, bool(fmeta.get("feasible_only")))
     if set(ours_now["point_id"]) != set(fronts["point_id"]):
-        raise StorageError(f"{fronts_path}: not the fronts of {results} ({len(set(fronts['point_id']) - set(ours_now['point_id']))} "
-                           f"of its {len(fronts)} points are not on their fronts; built from {source}?); "
-                           f"give its results, or none to compute them")
+        off = len(set(fronts["point_id"]) - set(ours_now["point_id"]))
+        missing = len(set(ours_now["point_id"]) - set(fronts["point_id"]))
+        raise StorageError(f"{fronts_path}: not the fronts of {results} ({off} of its {len(fronts)} points are off "
+                           f"their fronts, {missing} of theirs missing; built from {source}?); give its results, "
+                           "or none to compute them")
     return fronts, fmeta, objectives
 
 
@@ -235,7 +249,7 @@ def _responses(rows: pd.DataFrame, vehicles: dict, freq: np.ndarray) -> tuple[di
     return out, notes
 
 
-def explore_data(results: str | Path, fronts: str | Path | None = None, pins=(), cloud_points: int = CLOUD_POINTS,
+def explore_data(results: str | Path, fronts: str | Path | None = None, pins=(), cloud_points: int = PAGE_CLOUD_POINTS,
                  progress=None) -> dict:
     """The data contract of an explore page of the results file ``results`` (and its ``fronts``
     file), read a batch at a time: memory holds the rows the page keeps, not the file.
@@ -252,7 +266,7 @@ def explore_data(results: str | Path, fronts: str | Path | None = None, pins=(),
         ``results`` is not a suspsweep results file (a fronts file, any other Parquet), holds no
         ``ok`` point, or ``fronts`` is not a fronts file of it.
     """
-    from suspsweep.files.results import RESULTS_FILE_TYPES, file_columns, provenance_of, scan_results
+    from suspsweep.files.results import file_columns, provenance_of, scan_results
 
     results = Path(results)
     say = progress or (lambda _msg: None)
@@ -262,15 +276,11 @@ def explore_data(results: str | Path, fronts: str | Path | None = None, pins=(),
         raise
     except Exception:  # not Parquet: file_columns below says so in its words
         meta = {}
-    kind = meta.get("kind")
-    if kind is not None:
-        if kind == "fronts":
-            source = _source_of(results, meta) if meta.get("source") else "RESULTS"
-            raise StorageError(f"{results}: is a fronts file, not sweep results; give the results first: "
-                               f"suspsweep explore {source} {results}")
-        if kind is not None and kind not in RESULTS_FILE_TYPES:
-            raise StorageError(f"{results}: is a {kind} file, not sweep results")
-    names = file_columns(results)
+    if meta.get("kind") == "fronts":  # the common slip: named with the command that fixes it
+        source = _source_of(results, meta) if meta.get("source") else "RESULTS"
+        raise StorageError(f"{results}: is a fronts file, not sweep results; give the results first: "
+                           f"suspsweep explore {source} {results}")
+    names = file_columns(results)  # any other kind, or no results file, refused here
     meta, _ = scan_results(results, columns=["point_id"])  # provenance and kind, checked
     front_rows, fmeta, objectives = _fronts(results, Path(fronts) if fronts is not None else None, meta)
     return _build(lambda columns: scan_results(results, columns=columns)[1], names, meta, front_rows, fmeta,
@@ -278,7 +288,7 @@ def explore_data(results: str | Path, fronts: str | Path | None = None, pins=(),
 
 
 def explore_frame(results: pd.DataFrame, meta: dict, fronts: pd.DataFrame, objectives, source: str,
-                  pins=(), cloud_points: int = CLOUD_POINTS) -> dict:
+                  pins=(), cloud_points: int = PAGE_CLOUD_POINTS) -> dict:
     """:func:`explore_data` of a results table in memory (the report's sweep): ``meta`` its
     provenance (with ``config``), ``fronts`` its front rows, ``source`` what the page names it."""
     names = list(results.columns)
@@ -292,7 +302,7 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
     from matplotlib.colors import to_hex
 
     from suspsweep import __version__
-    from suspsweep.files.nomenclature import COLUMNS, units_of
+    from suspsweep.files.nomenclature import COLUMNS, assignments_text, units_of
     from suspsweep.files.storage import display_path
     from suspsweep.physics.metrics import NUMERIC_METRICS
     from suspsweep.physics.models import ALL_PARAMS, MODEL_PARAMS, REGISTRY, label, style
@@ -316,7 +326,9 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
     kept, counters = [], {}
     say(f"reading the rows it keeps of {sum(c.rows for c in clouds.values())} ok points")
     for batch in batches(["point_id", "model", "status", *extra, *params, *metrics]):
-        kept.append(batch[_kept(batch, clouds, counters, front_ids) | batch["point_id"].isin(pins).to_numpy()])
+        keep, on_line = _kept(batch, clouds, counters, front_ids)
+        keep |= batch["point_id"].isin(pins).to_numpy()
+        kept.append(batch[keep].assign(carpet_line=on_line[keep]))
     df = pd.concat(kept, ignore_index=True)
     missing = front_ids - set(int(i) for i in df.loc[df["status"] == "ok", "point_id"])
     if missing:
@@ -338,8 +350,10 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
 
     say(f"frequency responses of {min(len(df[df['front']]) + len(pins), MOST_RESPONSES)} points")
     vehicles = _vehicles(meta, results, scenario_ids)
-    freq = np.logspace(math.log10(F_MIN), math.log10(F_MAX), N_FREQ)
-    wanted = pd.concat([df[df["front"]], df[df["point_id"].isin(pins) & ~df["front"]]])
+    freq = np.logspace(math.log10(FREQ_MIN_HZ), math.log10(FREQ_MAX_HZ), FREQUENCIES)
+    # the pins first (asked for by name), then the front points; only laws with a state space count
+    linear_rows = df["model"].map(lambda m: bool(REGISTRY[m].linear) if m in REGISTRY else False).to_numpy(dtype=bool)
+    wanted = pd.concat([df[df["point_id"].isin(pins)], df[df["front"] & ~df["point_id"].isin(pins) & linear_rows]])
     responses, response_notes = _responses(wanted.head(MOST_RESPONSES), vehicles, freq)
 
     model_params = {m: [p for p in MODEL_PARAMS.get(m, ()) if p in params] for m in df["model"].unique()}
@@ -349,12 +363,14 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
         out.update({c: _jsonable(row[c]) for c in ("scenario_id", "level") if c in row})
         out.update({c: _param_value(row[c]) for c in model_params[out["model"]]})
         out.update({c: _jsonable(row[c]) for c in metrics})
-        out.update({c: bool(row[c]) for c in ("safety_ok", "travel_ok", "front") if c in row})
+        out.update({c: None if pd.isna(row[c]) else bool(row[c]) for c in ("safety_ok", "travel_ok", "front") if c in row})
+        if _carpet_axes(out["model"]) is not None:
+            out["carpet_line"] = bool(row["carpet_line"])
         points.append(out)
 
     models = {}
     for i, m in enumerate(df["model"].unique()):
-        carpet = _carpet_key(m)
+        carpet = _carpet_axes(m)
         # what a --set line or a config gives: Ba or Ba_ratio, not both (they agree; params_of_row)
         settable = [p for p in model_params[m] if not (p == "Ba_ratio" and "Ba" in model_params[m])]
         models[str(m)] = {"label": label(m), "params": model_params[m], "set_params": settable,
@@ -377,7 +393,8 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
                     **{k: {"unit": u, "description": f"scenario key {k}"} for k, u in units_of(
                         {k for e in meta.get("scenarios", []) for k in e.get("assignments", {})}).items()}},
         "models": models,
-        "scenarios": [{"scenario_id": int(e["scenario_id"]), "assignments": e.get("assignments", {})}
+        "scenarios": [{"scenario_id": int(e["scenario_id"]), "assignments": e.get("assignments", {}),
+                       "text": assignments_text(e.get("assignments", {}))}
                       for e in meta.get("scenarios", []) if int(e.get("scenario_id", -1)) in scenario_ids],
         "limits": {("all" if sid is None else str(sid)): {"fdyn_limit": v.fdyn_limit, "zcw_min": v.zcw_min,
                                                           "zcw_max": v.zcw_max} for sid, v in vehicles.items()},
@@ -392,12 +409,23 @@ def _build(batches, names, meta, front_rows, fmeta, objectives, pins, cloud_poin
     }
 
 
+def _clean(obj):
+    """``obj`` with every non-finite float as null (JSON has none; copied provenance may hold them)."""
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
 def page_html(data: dict, title: str | None = None) -> str:
     """The whole page: plotly.js, the page's style and script inlined, the data contract embedded."""
     from html import escape
 
     # "</" could end the script element early; "<\/" is the same JSON string
-    payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    payload = json.dumps(_clean(data), separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
     title = title or f"suspsweep explore: {data['provenance']['page']['results']}"
     css = (_HERE / "page.css").read_text(encoding="utf-8")
     js = (_HERE / "page.js").read_text(encoding="utf-8")

@@ -17,6 +17,8 @@
                       "#d62728", "#1f77b4", "#2ca02c"].filter((c) => !Object.values(D.models).some((m) => m.color === c));
   const PARCOORDS_LINES = 4000;
   const PLOT_CONFIG = { displaylogo: false, responsive: true };
+  const draws = { diagram: 0, freqresp: 0, parcoords: 0 };  // finished redraws of each view
+  const plot = (id, traces, layout) => Plotly.react($(id), traces, layout, PLOT_CONFIG).then(() => { draws[id] += 1; });
   const S = {
     model: models.length > 1 ? "all" : models[0], scenario: hasScen ? scenarioIds[0] : null,
     x: D.objectives[0], y: D.objectives[1], safety: false, travel: false,
@@ -37,8 +39,7 @@
   const label = (m) => (D.models[m] || {}).label || m;
   const scenarioText = (sid) => {
     const e = D.scenarios.find((s) => s.scenario_id === sid);
-    const a = e ? Object.entries(e.assignments).map(([k, v]) => `${k}=${v}${unit(k) ? " " + unit(k) : ""}`) : [];
-    return `scenario ${sid}` + (a.length ? ` (${a.join(", ")})` : "");
+    return `scenario ${sid}` + (e && e.text ? ` (${e.text})` : "");
   };
   const hoverCache = new Map();
   function hoverText(p) {
@@ -90,7 +91,7 @@
   function carpetTraces(m) {
     const c = D.models[m].carpet;
     if (!c || S.x === S.y) return [];
-    const grid = P.filter((p) => p.model === m && flagged(p) && (!hasLevel || p.level === 0)
+    const grid = P.filter((p) => p.model === m && p.carpet_line && flagged(p) && (!hasLevel || p.level === 0)
       && finite(p[S.x]) && finite(p[S.y]));
     const lines = new Map();
     for (const p of grid) {
@@ -190,14 +191,14 @@
     const lim = limitShapes();
     const what = S.model === "all" ? "every model" : label(S.model);
     const frontNote = onObjectives() ? "" : ` of ${D.objectives.join(" and ")}, drawn on these axes`;
-    Plotly.react($("diagram"), traces, {
+    plot("diagram", traces, {
       title: { text: `Conflict diagram, ${what}${hasScen ? ", " + scenarioText(S.scenario) : ""}`
                + `<br><span style="font-size:11px">faint: points; bold: Pareto front${frontNote}; click a point to pin it</span>`,
                font: { size: 14 } },
       xaxis: { title: { text: axisTitle(S.x) }, zeroline: false }, yaxis: { title: { text: axisTitle(S.y) }, zeroline: false },
       legend: { orientation: "h", y: -0.18, font: { size: 10 } }, hovermode: "closest", margin: { t: 70, r: 20, b: 40, l: 70 },
       shapes: lim.shapes, annotations: lim.notes, uirevision: `${S.model}|${S.scenario}|${S.x}|${S.y}`,
-    }, PLOT_CONFIG);
+    });
     const shown = traces.filter((t) => t.meta && (t.meta.role === "cloud" || t.meta.role === "front"))
       .reduce((n, t) => n + t.x.length, 0);
     const all = P.filter(base).length;
@@ -223,7 +224,7 @@
     const hint = S.pins.length === 0 ? "click a point of the conflict diagram:<br>its responses appear here"
       : "no response stored for the pinned points:<br>front points have theirs; write the page with --pin ID<br>"
         + "for others (models with a linear form only)";
-    Plotly.react($("freqresp"), traces, {
+    plot("freqresp", traces, {
       title: { text: "Frequency responses of the pinned settings (linear model)", font: { size: 14 } },
       grid: { rows: 2, columns: 1, pattern: "independent" },
       xaxis: { type: "log", range: [Math.log10(f[0]), Math.log10(f[f.length - 1])], matches: "x2", tickvals: TICKS },
@@ -233,7 +234,7 @@
       legend: { orientation: "h", y: -0.2, font: { size: 10 } }, margin: { t: 50, r: 20, b: 40, l: 70 },
       annotations: empty ? [{ xref: "paper", yref: "paper", x: 0.5, y: 0.5, showarrow: false,
                               text: hint }] : [],
-    }, PLOT_CONFIG);
+    });
   }
 
   // --- parallel coordinates with brushing -----------------------------------------------------
@@ -244,6 +245,7 @@
     // a parameter without a finite value on the page (F_max = inf: no force limit) has no axis
     const params = S.model === "all" ? [] : D.models[S.model].params.filter((c) => pts.some((p) => finite(p[c])));
     dimCols = S.model === "all" ? ["model", ...objectives] : [...params, ...objectives];
+    for (const c of Object.keys(S.brush)) if (!dimCols.includes(c)) delete S.brush[c];  // its axis is gone
     const all = pts.filter((p) => dimCols.every((c) => c === "model" || finite(p[c])));
     // at most PARCOORDS_LINES lines: every front point and an even share of the rest (software
     // WebGL draws a few thousand lines a second); the brushing still filters every point
@@ -261,18 +263,20 @@
     $("parcoords-note").textContent = `Parameters and objectives: ${rows.length === all.length ? rows.length + " points"
       : rows.length + " of " + all.length + " points drawn (every front point, every " + nth(step) + " other)"}`
       + "; dark lines: front points. Drag along an axis to brush a range: the other views keep only the points inside it.";
-    Plotly.react($("parcoords"), [{
+    plot("parcoords", [{
       type: "parcoords", dimensions: dims, labelfont: { size: 11 }, tickfont: { size: 10 },
       line: { color: rows.map((p) => (p.front ? 1 : 0)), colorscale: [[0, "rgb(190,190,190)"], [1, "rgb(20,20,20)"]],
               cmin: 0, cmax: 1 },
-    }], { margin: { t: 50, r: 60, b: 30, l: S.model === "all" ? 120 : 70 } }, PLOT_CONFIG);
+    }], { margin: { t: 50, r: 60, b: 30, l: S.model === "all" ? 120 : 70 } });
   }
   function readBrush() {
     const dims = ($("parcoords").data || [{}])[0].dimensions || [];
     const brush = {};
-    dims.forEach((d, i) => {
+    // by label, not position: dragging an axis sideways reorders the dimensions in place
+    const column = new Map(dimCols.map((c) => [c === "model" ? "model" : axisTitle(c), c]));
+    dims.forEach((d) => {
       const r = d.constraintrange;
-      if (r && r.length && dimCols[i] !== undefined) brush[dimCols[i]] = r;
+      if (r && r.length && column.has(d.label)) brush[column.get(d.label)] = r;
     });
     S.brush = brush;
     timed("brush", drawDiagram);
@@ -379,8 +383,8 @@
     $("scenario").addEventListener("change", (e) => { S.scenario = Number(e.target.value); drawAll(); });
     $("x").addEventListener("change", (e) => { S.x = e.target.value; drawAll(); });
     $("y").addEventListener("change", (e) => { S.y = e.target.value; drawAll(); });
-    $("only-safety").addEventListener("change", (e) => { S.safety = e.target.checked; drawDiagram(); });
-    $("only-travel").addEventListener("change", (e) => { S.travel = e.target.checked; drawDiagram(); });
+    $("only-safety").addEventListener("change", (e) => { S.safety = e.target.checked; drawAll(); });
+    $("only-travel").addEventListener("change", (e) => { S.travel = e.target.checked; drawAll(); });
     $("clear-brush").addEventListener("click", () => { S.brush = {}; drawAll(); });
     $("copy-all").addEventListener("click", () => copy("models:\n" + S.pins.map((i) => yamlOf(byId.get(i))).join("\n")));
   }
@@ -408,6 +412,17 @@
   // what a test (or a curious user at the console) reads of the page's state
   window.suspsweepExplore = {
     state: S, data: D, timings,
+    draws,
+    reset: () => {  // the page as it opened: all models, no filter, no brush, no pin
+      Object.assign(S, { model: models.length > 1 ? "all" : models[0], scenario: hasScen ? scenarioIds[0] : null,
+                         x: D.objectives[0], y: D.objectives[1], safety: false, travel: false, brush: {}, pins: [] });
+      S.levels = new Set(levels);
+      $("model").value = S.model; $("x").value = S.x; $("y").value = S.y;
+      if (hasScen) $("scenario").value = String(S.scenario);
+      $("only-safety").checked = false; $("only-travel").checked = false;
+      $("levels-box").querySelectorAll("input").forEach((box) => { box.checked = true; });
+      drawAll();
+    },
     drawnFrontIds: () => $("diagram").data.filter((t) => t.meta && t.meta.role === "front").flatMap((t) => t.customdata),
     drawnIds: () => $("diagram").data.filter((t) => t.meta && (t.meta.role === "front" || t.meta.role === "cloud"))
       .flatMap((t) => t.customdata),
