@@ -316,17 +316,22 @@ def simulate(
         from suspsweep.engine.inputs import build_road
 
         road = build_road(cfg)
-        _compile_notice(["point" if out is not None or plot is not None else "lanes"])
         runs = [({}, None)] if several is None else [({several[0]: v}, f"{several[0]}={v:g}") for v in several[1]]
+        from suspsweep.physics.linear import check_point
+        from suspsweep.physics.models import resolve_params
+
+        for extra, _ in runs:  # an unstable setting is refused before anything compiles or runs
+            resolved = resolve_params(cfg.vehicle_obj, kind, {**params, **extra})
+            if not check_point(cfg.vehicle_obj, kind, resolved, road.dt)[0]:
+                _unstable(config, kind, resolved)
+        _compile_notice(["point" if out is not None or plot is not None else "lanes"])
         results = [(simulate_one(cfg, kind, {**params, **extra}, record=out is not None or plot is not None, road=road),
                     label) for extra, label in runs]
     except BAD_INPUT as exc:
         _fail(str(exc))
     for result, _ in results:  # no stationary response to simulate: a bad setting, nothing written
         if result.metrics["status"] == "unstable":
-            shown = ", ".join(f"{k}={v:g}" for k, v in result.params.items())
-            _fail(f"{config}: {kind} ({shown}) is unstable: a mode does not decay (docs/model.md section 3), "
-                  "so there is nothing to simulate")
+            _unstable(config, kind, result.params)
     sim = cfg.simulation  # duration counts the settling time too: the metrics cover the rest
     where = f"{kind} on {cfg.road.kind} road, {sim.duration - sim.t_settle:g} s measured after {sim.t_settle:g} s settling"
     _echo_json({"model": kind, "road": cfg.road.kind, "duration_s": cfg.simulation.duration,
@@ -351,6 +356,12 @@ def simulate(
         plot_timeseries(stacked_timeseries(results), plot, title=title,
                         layout="motion" if several is not None else "ride")
         typer.echo(f"plot: {plot}")
+
+
+def _unstable(config: Path, kind: str, params: dict) -> None:
+    shown = ", ".join(f"{k}={v:g}" for k, v in params.items())
+    _fail(f"{config}: {kind} ({shown}) is unstable: a mode does not decay (docs/model.md section 3), "
+          "so there is nothing to simulate")
 
 
 def _shell_word(word: str) -> str:
