@@ -234,6 +234,15 @@ def _dimension_box(page, label: str) -> dict:
     }""", label)
 
 
+def _title_centre(page, label: str) -> dict:
+    """The screen centre of a parallel-coordinates axis' title (where a drag moves the axis)."""
+    return page.js("""(label) => {
+        const title = [...document.querySelectorAll('#parcoords g.y-axis .axis-title')].find((t) => t.textContent === label);
+        const r = title.getBoundingClientRect();
+        return {x: r.left + r.width / 2, y: r.top + r.height / 2};
+    }""", label)
+
+
 def test_brushing_a_parameter_range_filters_the_diagram(study_page):
     study_page.select("#model", "type2")
     before = study_page.js("window.suspsweepExplore.drawnIds()")
@@ -254,6 +263,18 @@ def test_brushing_a_parameter_range_filters_the_diagram(study_page):
     assert {i for i in before if lo <= points[i]["fc_low"] <= hi} == set(after)
     study_page.shot("#parcoords", "parcoords_brushed")
     study_page.shot("#diagram", "diagram_brushed", coloured=True)
+    # drag the brushed axis by its title to the right of Dc_high: the dimensions are reordered in
+    # place, and the brush must stay on fc_low (it moved to another column when read by position)
+    title = _title_centre(study_page, "fc_low [Hz]")
+    target = _title_centre(study_page, "Dc_high [-]")
+    mouse.move(title["x"], title["y"])
+    mouse.down()
+    mouse.move(target["x"] + 40, title["y"], steps=15)
+    mouse.up()
+    study_page.page.wait_for_function(
+        "document.getElementById('parcoords').data[0].dimensions.map(d => d.label).indexOf('fc_low [Hz]') > 0", timeout=10_000)
+    assert list(study_page.js("window.suspsweepExplore.state.brush")) == ["fc_low"]
+    assert sorted(study_page.js("window.suspsweepExplore.drawnIds()")) == sorted(after)
     study_page.page.click("#clear-brush")
     assert sorted(study_page.js("window.suspsweepExplore.drawnIds()")) == sorted(before)
     study_page.select("#model", "all")
