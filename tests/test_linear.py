@@ -432,3 +432,6 @@ def test_frequency_response_is_one_solve_per_frequency_bit_for_bit(vehicle, kind
     one_at_a_time = np.array([2j * math.pi * fk * (c @ np.linalg.solve(2j * math.pi * fk * np.eye(n) - ss.A, ss.B[:, 0])) + feed
                               for fk in f])
     assert np.array_equal(linear.frequency_response(vehicle, kind, params, f, output), one_at_a_time)
+    # several outputs from one solve: the same bits
+    together = linear.frequency_responses(vehicle, kind, params, f, ("zc_acc", "fdyn", "zcw", "zc", "vw"))
+    assert np.array_equal(together[output], one_at_a_time)

@@ -253,8 +253,8 @@ def freqresp_curves(vehicle: Vehicle, settings: dict[str, dict], f_max: float = 
             if which not in s:
                 continue
             params = s[which]
-            acc = np.abs(linear.frequency_response(vehicle, kind, params, freq, "zc_acc"))
-            fdyn = np.abs(linear.frequency_response(vehicle, kind, params, freq, "fdyn"))
+            h = linear.frequency_responses(vehicle, kind, params, freq, ("zc_acc", "fdyn"))
+            acc, fdyn = np.abs(h["zc_acc"]), np.abs(h["fdyn"])
             units = {k: PARAMS[k].unit if k in PARAMS and PARAMS[k].unit != "-" else "" for k in params}
             shown = ", ".join(f"{k}={v:.3g}{' ' + units[k] if units[k] else ''}" for k, v in params.items())
             curves.append({"label": f"{label(kind)}" + (f", q={q}" if q is not None else "") + f" ({shown})",

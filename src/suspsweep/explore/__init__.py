@@ -159,20 +159,18 @@ def _kept(batch: pd.DataFrame, clouds: dict[str, Cloud], counters: dict[str, int
     return keep, on_line
 
 
-def _fronts(results: Path, fronts_path: Path | None, meta: dict) -> tuple[pd.DataFrame, dict, list[str]]:
+def _fronts(results: Path, names: list[str], fronts_path: Path | None, meta: dict) -> tuple[pd.DataFrame, dict, list[str]]:
     """The front points (point_id, model, scenario_id where a scenario sweep) and their objectives:
-    the given fronts file's, checked against the results, or the default fronts of the results."""
-    from suspsweep.analysis.pareto import DEFAULT_X, DEFAULT_Y
+    the given fronts file's, checked against the results (columns ``names``), or the default
+    fronts of the results."""
+    from suspsweep.analysis.fronts import scan_fronts
+    from suspsweep.analysis.pareto import DEFAULT_X, DEFAULT_Y, by_columns
     from suspsweep.files.results import load_results
 
+    page_by = ["model"] + (["scenario_id"] if "scenario_id" in names else [])  # as `pareto` groups by default
     if fronts_path is None:
-        from suspsweep.analysis.fronts import scan_fronts
-        from suspsweep.files.results import file_columns
-
-        names = file_columns(results)
-        by = ["model"] + (["scenario_id"] if "scenario_id" in names else [])
-        fronts, _, _ = scan_fronts(results, [DEFAULT_X, DEFAULT_Y], by)
-        return fronts, {"objectives": [DEFAULT_X, DEFAULT_Y], "by": by, "source": "computed from the results"}, [DEFAULT_X, DEFAULT_Y]
+        fronts, _, _ = scan_fronts(results, [DEFAULT_X, DEFAULT_Y], page_by)
+        return fronts, {"objectives": [DEFAULT_X, DEFAULT_Y], "by": page_by, "source": "computed from the results"}, [DEFAULT_X, DEFAULT_Y]
     fronts, fmeta = load_results(fronts_path, kinds=("fronts",), what="fronts", require_ok=False)
     if fronts.empty:
         raise StorageError(f"{fronts_path}: holds no front points")
@@ -184,12 +182,6 @@ def _fronts(results: Path, fronts_path: Path | None, meta: dict) -> tuple[pd.Dat
     objectives = list(fmeta.get("objectives") or [DEFAULT_X, DEFAULT_Y])
     # the same study is not enough (a refined file keeps its source's fingerprint): the fronts must
     # be these results' fronts, rebuilt here as `pareto` built them
-    from suspsweep.analysis.fronts import scan_fronts
-
-    from suspsweep.analysis.pareto import by_columns
-    from suspsweep.files.results import file_columns
-
-    page_by = ["model"] + (["scenario_id"] if "scenario_id" in file_columns(results) else [])
     by = by_columns(fmeta.get("by") or "model")
     if set(by) != set(page_by):
         raise StorageError(f"{fronts_path}: fronts by {','.join(by)}; the page draws one front per "
@@ -239,8 +231,8 @@ def _responses(rows: pd.DataFrame, vehicles: dict, freq: np.ndarray) -> tuple[di
             continue
         try:
             params = params_of_row(row)
-            acc = np.abs(linear.frequency_response(vehicle, row["model"], params, freq, "zc_acc"))
-            fdyn = np.abs(linear.frequency_response(vehicle, row["model"], params, freq, "fdyn"))
+            h = linear.frequency_responses(vehicle, row["model"], params, freq, ("zc_acc", "fdyn"))
+            acc, fdyn = np.abs(h["zc_acc"]), np.abs(h["fdyn"])
         except SuspsweepError as exc:  # a switching law (a force limit): no state space
             notes.append(f"point {int(row['point_id'])}: {exc}")
             continue
@@ -266,7 +258,7 @@ def explore_data(results: str | Path, fronts: str | Path | None = None, pins=(),
         ``results`` is not a suspsweep results file (a fronts file, any other Parquet), holds no
         ``ok`` point, or ``fronts`` is not a fronts file of it.
     """
-    from suspsweep.files.results import file_columns, provenance_of, scan_results
+    from suspsweep.files.results import RESULTS_FILE_TYPES, provenance_of, results_schema, scan_results
 
     results = Path(results)
     say = progress or (lambda _msg: None)
@@ -280,9 +272,8 @@ def explore_data(results: str | Path, fronts: str | Path | None = None, pins=(),
         source = _source_of(results, meta) if meta.get("source") else "RESULTS"
         raise StorageError(f"{results}: is a fronts file, not sweep results; give the results first: "
                            f"suspsweep explore {source} {results}")
-    names = file_columns(results)  # any other kind, or no results file, refused here
-    meta, _ = scan_results(results, columns=["point_id"])  # provenance and kind, checked
-    front_rows, fmeta, objectives = _fronts(results, Path(fronts) if fronts is not None else None, meta)
+    names, meta = results_schema(results, "results", RESULTS_FILE_TYPES)  # any other kind, or none, refused here
+    front_rows, fmeta, objectives = _fronts(results, names, Path(fronts) if fronts is not None else None, meta)
     return _build(lambda columns: scan_results(results, columns=columns)[1], names, meta, front_rows, fmeta,
                   objectives, pins, cloud_points, results, fronts, say)
 

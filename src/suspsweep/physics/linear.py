@@ -432,22 +432,32 @@ def frequency_response(vehicle: Vehicle, kind: str, params: dict | None, freq_hz
     >>> np.abs(frequency_response(Vehicle(), "passive", {}, [1.0, 10.0], "fdyn")).round(-3)
     array([ 61000., 730000.])
     """
-    if output not in OUTPUTS and output not in MOTION_OUTPUTS:
-        raise SuspsweepError(f"unknown output {output!r}; known: {', '.join(OUTPUTS + tuple(MOTION_OUTPUTS))}")
+    return frequency_responses(vehicle, kind, params, freq_hz, (output,))[output]
+
+
+def frequency_responses(vehicle: Vehicle, kind: str, params: dict | None, freq_hz, outputs) -> dict[str, np.ndarray]:
+    """:func:`frequency_response` of several ``outputs`` from one solve (the solve is the cost;
+    the outputs only project its result): output name -> complex responses, one per frequency."""
+    for output in outputs:
+        if output not in OUTPUTS and output not in MOTION_OUTPUTS:
+            raise SuspsweepError(f"unknown output {output!r}; known: {', '.join(OUTPUTS + tuple(MOTION_OUTPUTS))}")
     ss = state_space(vehicle, kind, params)
     n = ss.A.shape[0]
-    if output in OUTPUTS:
-        c, feed = ss.C[OUTPUTS.index(output)], 0.0
-    else:
-        weights, feed = MOTION_OUTPUTS[output]
-        c = np.zeros(n)
-        c[:4] = weights
     f = np.atleast_1d(np.asarray(freq_hz, dtype=float))
     s = 2j * math.pi * f
     # one batched solve of (s I - A) x = B over every frequency (a loop of solves cost 0.1 ms each)
-    x = np.linalg.solve(s[:, None, None] * np.eye(n) - ss.A, np.broadcast_to(ss.B[:, :1], (f.size, n, 1)))
-    # the projection one frequency at a time: a matrix product sums in another order (last bits)
-    return s * np.array([c @ xk for xk in x[:, :, 0]]) + feed
+    x = np.linalg.solve(s[:, None, None] * np.eye(n) - ss.A, np.broadcast_to(ss.B[:, :1], (f.size, n, 1)))[:, :, 0]
+    out = {}
+    for output in outputs:
+        if output in OUTPUTS:
+            c, feed = ss.C[OUTPUTS.index(output)], 0.0
+        else:
+            weights, feed = MOTION_OUTPUTS[output]
+            c = np.zeros(n)
+            c[:4] = weights
+        # the projection one frequency at a time: a matrix product sums in another order (last bits)
+        out[output] = s * np.array([c @ xk for xk in x]) + feed
+    return out
 
 
 def complex_stiffness(vehicle: Vehicle, kind: str, params: dict | None, freq_hz: float) -> complex:
